@@ -1,12 +1,11 @@
 """
 The learner node: PNAC-Sarsa (NACSarsaAgent) driven by the /pnac/step stream alone.
 
-Message t of an episode carries a_{t-1}, r_{t-1} and s_t, so transition t-1 -> t is
-complete (it needs a_t) when message t + 1 arrives; at a terminated message the last
-transition is observed with done=True, at a truncated one with a_next=None, then
-end_episode: exactly the agent calls of pnac_ros.experiment.trial, in the same order. The
-gains go out on /pnac/gains (tag ``episode=k``: after k episodes) at startup and after every
-episode; with pnac and pnac-e only gains inside the safe region are ever published. The
+The stream becomes agent calls in pnac_ros.transitions.TransitionLearner (exactly the
+calls of pnac_ros.experiment.trial, in the same order; `pnac relearn` repeats them from a
+bag). The gains go out on /pnac/gains (tag ``episode=k``: after k episodes) at startup and
+after every episode; with pnac and pnac-e only gains inside the safe region are ever
+published (pnac_ros.transitions.publishable). The
 exploration sigma is the controller's own parameter, read from its parameter service at
 startup (``controller_node``), so that both use one value.
 """
@@ -22,6 +21,7 @@ from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.params import agent_config
+from pnac_ros.transitions import publishable, TransitionLearner
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
@@ -48,7 +48,7 @@ class LearnerNode(GraphNode):
                 "in-process loop only when every update falls on an episode's last step)")
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta0 = load_region(p)
-        self.agent = self.sigma = self.cur = self.held = self.future = None
+        self.agent = self.stream = self.sigma = self.future = None
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.steps = self.published = self.refused = self.dropped = 0
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
@@ -86,6 +86,7 @@ class LearnerNode(GraphNode):
                                           self.sigma)
             self.agent = NACSarsaAgent(policy, self.theta0, self.spec.n_baseline,
                                        agent_config(self.p), self.region.A, self.region.b)
+            self.stream = TransitionLearner(self.agent, self.spec, self._begin_episode)
         except ValueError as exc:
             return self._fail(f'cannot build the agent: {exc}')
         self.message = 'learning'
@@ -104,6 +105,10 @@ class LearnerNode(GraphNode):
             self.reporter.set_period(value)
         elif name in _STEP_SIZES:
             self.step_sizes_changed = True      # applied when the next episode begins
+
+    def _begin_episode(self):
+        if self.step_sizes_changed:
+            self._apply_step_sizes()
 
     def _apply_step_sizes(self):
         p, actor, critic = self.p, self.agent.actor, self.agent.critic
@@ -124,46 +129,22 @@ class LearnerNode(GraphNode):
             self._fail(f'cannot learn from /pnac/step: {exc}')
 
     def _learn(self, rec):
-        agent, spec = self.agent, self.spec
-        e2, phi2 = spec.features(rec.obs), spec.baseline_features(rec.obs)
         self.steps += 1
-        if not rec.has_action:                  # step 0: a new episode
-            if agent.in_episode:
-                raise RuntimeError(f'episode {agent.episode} had no final state')
-            if self.step_sizes_changed:
-                self._apply_step_sizes()
-            agent.begin_episode()
-            self.cur, self.held = (phi2, e2), None
+        label = self.stream.feed(rec)
+        if label is None:
             return
-        if self.cur is None:
-            raise RuntimeError(f'episode {rec.episode} step {rec.step} without its step 0')
-        a, r, updates = rec.action, rec.reward, []
-        if self.held is not None:               # a_{t-1} completes transition t-2 -> t-1
-            updates.append(agent.observe(*self.held, *self.cur, a, done=False))
-        phi, e = self.cur
-        if rec.terminated:
-            agent.observe(phi, e, a, r, done=True)
-        elif rec.truncated:                     # no action for the last state
-            agent.observe(phi, e, a, r, phi2, e2, None, done=False)
-        else:
-            self.held, self.cur = (phi, e, a, r), (phi2, e2)
-            if any(u is not None for u in updates):     # update_every > 0: publish now
-                self._publish_gains(messages.tag('gains', transition=agent.steps))
-            return
-        self._end_episode(rec)
-
-    def _end_episode(self, rec):
-        step = self.agent.end_episode()
-        self.cur = self.held = None
-        status = step.status if step is not None else 'no update'
-        self.get_logger().info(f'episode {rec.episode}: return {self.agent.returns[-1]:.4f}, '
-                               f'{status}, gains {self.agent.theta.tolist()}')
-        self._publish_gains()
+        if rec.final:
+            update = self.stream.last_update
+            self.get_logger().info(
+                f'episode {rec.episode}: return {self.agent.returns[-1]:.4f}, '
+                f'{update.status if update is not None else "no update"}, gains '
+                f'{self.agent.theta.tolist()}')
+        self._publish_gains(label)
 
     def _publish_gains(self, label=None):
         theta = self.agent.theta
         if not self.region.contains(theta):
-            if self.p['algorithm'] != 'nac':
+            if not publishable(self.region, self.p['algorithm'], theta):
                 self.refused += 1
                 self.message = f'refused to publish gains outside the safe region: {theta}'
                 self.get_logger().error(self.message)

@@ -1,0 +1,62 @@
+"""
+The transition stream of /pnac/step turned into NACSarsaAgent calls.
+
+Message t of an episode carries a_{t-1}, r_{t-1} and s_t, so transition t-1 -> t is
+complete (it needs a_t) when message t + 1 arrives; at a terminated message the last
+transition is observed with done=True, at a truncated one with a_next=None, then
+end_episode: exactly the agent calls of pnac_ros.experiment.trial, in the same order. The
+learner node and ``pnac relearn`` (the same computation, offline, from a bag) share it.
+"""
+
+from pnac_ros.nodes.messages import tag
+
+__all__ = ['TransitionLearner', 'publishable']
+
+
+def publishable(region, algorithm, theta):
+    """Return True if the learner may publish `theta`: inside the region, or any with nac."""
+    return algorithm == 'nac' or bool(region.contains(theta))
+
+
+class TransitionLearner:
+    """Feed decoded step records to an agent; say when new gains are due."""
+
+    def __init__(self, agent, spec, on_begin=None):
+        self.agent, self.spec, self.on_begin = agent, spec, on_begin
+        self.cur = self.held = None
+        self.last_update = None         # the PolicyStep (or None) of the latest episode end
+
+    def feed(self, rec):
+        """
+        Learn from one StepRecord; return the tag of gains to publish now, or None.
+
+        Raises RuntimeError for a stream that breaks the episode structure.
+        """
+        agent, spec = self.agent, self.spec
+        e2, phi2 = spec.features(rec.obs), spec.baseline_features(rec.obs)
+        if not rec.has_action:                  # step 0: a new episode
+            if agent.in_episode:
+                raise RuntimeError(f'episode {agent.episode} had no final state')
+            if self.on_begin is not None:
+                self.on_begin()
+            agent.begin_episode()
+            self.cur, self.held = (phi2, e2), None
+            return None
+        if self.cur is None:
+            raise RuntimeError(f'episode {rec.episode} step {rec.step} without its step 0')
+        a, r, updates = rec.action, rec.reward, []
+        if self.held is not None:               # a_{t-1} completes transition t-2 -> t-1
+            updates.append(agent.observe(*self.held, *self.cur, a, done=False))
+        phi, e = self.cur
+        if rec.terminated:
+            agent.observe(phi, e, a, r, done=True)
+        elif rec.truncated:                     # no action for the last state
+            agent.observe(phi, e, a, r, phi2, e2, None, done=False)
+        else:
+            self.held, self.cur = (phi, e, a, r), (phi2, e2)
+            if any(u is not None for u in updates):     # update_every > 0: publish now
+                return tag('gains', transition=agent.steps)
+            return None
+        self.last_update = agent.end_episode()
+        self.cur = self.held = None
+        return tag('gains', episode=agent.episode)
