@@ -57,6 +57,14 @@ COMMANDS = [
             'train in-process (no ROS): many trials of pnac, nac, pnac-e; records and plots'),
     Command('bringup', 'pnac_ros.bringup',
             'train through the ROS graph (simulator, controller, learner); summary and plots'),
+    Command('audit', 'pnac_ros.bags.audit',
+            'check every published and applied gain in a bag against the safe region'),
+    Command('replay', 'pnac_ros.bags.replay',
+            "republish a bag's messages with their timing, QoS and /clock"),
+    Command('relearn', 'pnac_ros.bags.relearn',
+            "re-run the learner on a bag's transitions; compare with its recorded gains"),
+    Command('monitor', 'pnac_ros.live.command',
+            'live view of the running graph: topics and rates, gains, margin, diagnostics'),
 ]
 
 

@@ -1,0 +1,156 @@
+"""
+`pnac audit BAG`: prove from a bag that no unsafe gain was published or applied.
+
+Every /pnac/gains and /pnac/applied_gains message is decoded with the bag's own schema
+(mcap_ros2, independent of the nodes' code) and checked against the safe region: the
+bag's ``pnac_safe_region`` metadata, or --config (a safe-region YAML, or a parameter file
+naming one), which takes precedence. Prints the number checked, the worst margin and the
+first violation (time, topic, tag, gains, the violated rows). Exit status: 0 when nothing
+violates, 1 when something does, 2 when the bag or the region cannot be used (missing,
+truncated or corrupt bag, no metadata and no --config, gains of the wrong length, no gain
+message at all); --partial audits the readable part of a truncated bag.
+"""
+
+from datetime import datetime, timezone
+import json
+
+__all__ = ['GAIN_TOPICS', 'add_arguments', 'audit_bag', 'run_command']
+
+GAIN_TOPICS = ('/pnac/gains', '/pnac/applied_gains')
+ARRAY_TYPE = 'std_msgs/msg/Float64MultiArray'
+
+
+def _stamp(ns):
+    return datetime.fromtimestamp(ns / 1e9, tz=timezone.utc).isoformat(timespec='microseconds')
+
+
+def _region_from_config(path):
+    import yaml
+    from pnac_ros.nodes.controller import load_region
+    from pnac_ros.params import load_parameters
+    from pnac_ros.regions import config_path, load_safe_region
+    found = config_path(path)
+    try:
+        data = yaml.safe_load(found.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{found}: not valid YAML: {exc}') from None
+    if isinstance(data, dict) and 'safe_region' in data:
+        return load_safe_region(found)[0], f'--config {found}'
+    _, region, _ = load_region(load_parameters(found))
+    return region, f'--config {found} (safe_region_file {region.source})'
+
+
+def _region(contents, config):
+    from pnac_ros.bags.metadata import region_from_metadata, SAFE_REGION
+    if config is not None:
+        return _region_from_config(config)
+    if SAFE_REGION not in contents.metadata:
+        raise ValueError(f'{contents.path}: no {SAFE_REGION} metadata record; give the '
+                         'region with --config FILE')
+    region, _ = region_from_metadata(contents.metadata[SAFE_REGION], str(contents.path))
+    return region, f'bag metadata {SAFE_REGION}'
+
+
+def _decoders(contents):
+    from mcap_ros2.decoder import DecoderFactory
+    factory, out = DecoderFactory(), {}
+    for topic in GAIN_TOPICS:
+        if topic not in contents.channels:
+            continue
+        channel = contents.channels[topic]
+        schema = contents.schemas.get(channel.schema_id)
+        if schema is None or schema.name != ARRAY_TYPE:
+            raise ValueError(f'{contents.path}: {topic} is recorded as '
+                             f'{schema.name if schema else "no schema"}, not {ARRAY_TYPE}')
+        out[topic] = factory.decoder_for(channel.message_encoding, schema)
+    return out
+
+
+def _violation(region, theta, m):
+    import numpy as np
+    rows = list(region.violated_rows(theta)) if np.all(np.isfinite(theta)) else []
+    return {'time': _stamp(m.log_time), 'log_time_ns': m.log_time, 'topic': m.topic,
+            'gains': theta.tolist(), 'finite': bool(np.all(np.isfinite(theta))),
+            'violated_rows': [{'row': int(i), 'label': region.row_labels[i],
+                               'A_theta': float(region.A[i] @ theta),
+                               'b': float(region.b[i])} for i in rows]}
+
+
+def audit_bag(path, config=None, partial=False):
+    """Audit the bag at `path`; return the JSON-ready result (ValueError if unusable)."""
+    import numpy as np
+    from pnac_ros.bags.reader import read_bag
+    contents = read_bag(path, topics=GAIN_TOPICS, partial=partial)
+    region, source = _region(contents, config)
+    decoders = _decoders(contents)
+    checked = dict.fromkeys(GAIN_TOPICS, 0)
+    worst = first = None
+    for m in sorted(contents.messages, key=lambda m: m.log_time):
+        msg = decoders[m.topic](m.data)
+        theta = np.array(msg.data, dtype=float)
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        if theta.shape != (region.n,):
+            raise ValueError(f'{path}: {m.topic} at {_stamp(m.log_time)} ({label!r}): '
+                             f'{theta.size} gains, the region has {region.n} '
+                             f'({", ".join(region.gain_names)})')
+        checked[m.topic] += 1
+        margin = float(np.min(region.margins(theta))) if np.all(np.isfinite(theta)) \
+            else float('-inf')
+        if worst is None or margin < worst['margin']:
+            worst = {'margin': margin, 'time': _stamp(m.log_time), 'topic': m.topic,
+                     'tag': label, 'gains': theta.tolist(),
+                     'row': region.row_labels[int(np.argmin(region.margins(theta)))]
+                     if np.isfinite(margin) else 'non-finite gains'}
+        if first is None and not (np.all(np.isfinite(theta)) and region.contains(theta)):
+            first = dict(_violation(region, theta, m), tag=label)
+    if not sum(checked.values()):
+        raise ValueError(f'{path}: no /pnac/gains or /pnac/applied_gains message to audit')
+    return {'bag': str(path), 'region_source': source, 'gain_names': region.gain_names,
+            'rows': len(region.b), 'checked': sum(checked.values()), 'checked_by_topic':
+            checked, 'worst_margin': worst, 'first_violation': first,
+            'safe': first is None, 'complete': contents.complete,
+            'problem': contents.problem}
+
+
+def add_arguments(parser):
+    """Options of `pnac audit`."""
+    parser.add_argument('bag', metavar='BAG', help='an MCAP bag written by the recorder')
+    parser.add_argument('--config', default=None, metavar='FILE',
+                        help='safe-region YAML or parameter file (wins over the metadata)')
+    parser.add_argument('--json', action='store_true', help='print the result as JSON')
+    parser.add_argument('--partial', action='store_true',
+                        help='audit the readable part of a truncated bag')
+
+
+def _report(r):
+    lines = [f'audit {r["bag"]}: region from {r["region_source"]} ({r["rows"]} rows, gains '
+             f'{", ".join(r["gain_names"])})',
+             f'checked {r["checked"]} gain messages (' + ', '.join(
+                 f'{t} {n}' for t, n in r['checked_by_topic'].items()) + ')']
+    w = r['worst_margin']
+    lines.append(f'worst margin {w["margin"]:.6g} ({w["row"]}) at {w["time"]} on '
+                 f'{w["topic"]} {w["tag"]!r} {w["gains"]}')
+    if r['problem']:
+        lines.append(f'PARTIAL: {r["problem"]}')
+    v = r['first_violation']
+    if v is None:
+        lines.append('SAFE: no published or applied gain outside the safe region')
+    else:
+        rows = '; '.join(f'row {x["row"]} {x["label"]!r}: {x["A_theta"]:.6g} > {x["b"]:.6g}'
+                         for x in v['violated_rows']) or 'non-finite gains'
+        lines.append(f'VIOLATION: first at {v["time"]} on {v["topic"]} {v["tag"]!r} gains '
+                     f'{v["gains"]}: {rows}')
+    return '\n'.join(lines)
+
+
+def run_command(args):
+    """Audit the bag; print the verdict; exit 0 safe, 1 violation, 2 unusable input."""
+    import sys
+    from pnac_ros.bags.reader import BagError
+    try:
+        result = audit_bag(args.bag, args.config, args.partial)
+    except (BagError, ValueError, OSError) as exc:
+        print(f'pnac audit: error: {exc}', file=sys.stderr)
+        return 2
+    print(json.dumps(result) if args.json else _report(result))
+    return 0 if result['safe'] else 1
