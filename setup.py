@@ -26,6 +26,7 @@ setup(
             'simulator = pnac_ros.nodes.simulator:main',
             'controller = pnac_ros.nodes.controller:main',
             'learner = pnac_ros.nodes.learner:main',
+            'recorder = pnac_ros.nodes.recorder:main',
             'bringup = pnac_ros.bringup:main',
         ],
     },

@@ -5,15 +5,18 @@ Starts the simulator, controller and learner as separate processes (default; eac
 ``python -m pnac_ros.nodes.<role> --ros-args --params-file FILE -p ...``) or in this
 process on one executor (``--single-process``), prefixes every node's output with its
 name, prints one progress line per episode, forwards SIGINT and SIGTERM, and writes
-summary.json and the experiment runner's figures into the run folder (never overwriting).
+summary.json and the experiment runner's figures into the run folder (never overwriting);
+the recorder node writes every topic into run.mcap there (--record FILE elsewhere,
+--no-record for none), for `pnac audit`, `pnac replay` and `pnac relearn`.
 Exit status: 0 when every episode ran, 1 when a node died or failed, 130 / 143 when
 interrupted. With --algorithm nac the controller's gate is turned off (``gate: false``,
 said on the console and in summary.json) unless --gate on is given.
 """
 
+from pathlib import Path
 import sys
 
-from pnac_ros.graph.summary import ARTEFACTS
+from pnac_ros.graph.summary import ARTEFACTS, BAG
 
 __all__ = ['add_arguments', 'main', 'run_command']
 
@@ -43,6 +46,10 @@ def add_arguments(parser):
                         help="the controller's safety gate (auto: off for nac, else on)")
     parser.add_argument('--start-timeout', type=positive_float, default=None, metavar='SEC',
                         help='seconds the nodes wait for each other at startup')
+    parser.add_argument('--record', default=None, metavar='FILE.mcap',
+                        help=f'record the run into this MCAP bag (default: {BAG} in the run '
+                             'folder); an existing file is never replaced')
+    parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     add_out_dir_arguments(parser, 'runs/bringup', ARTEFACTS)
 
 
@@ -76,11 +83,15 @@ def run_command(args):
     from pnac_ros.graph.summary import build_summary, write_outputs
     from pnac_ros.regions import ConfigError
     s = _settings(args)
+    if args.record and not args.no_record and Path(args.record).exists():
+        raise CommandError(f'--record {args.record}: the file exists; not overwritten')
     out = open_out_dir(args)
+    s['bag'] = None if args.no_record else str(args.record or out / BAG)
     printer = Printer()
     printer.line('bringup', f'{s["task"]}, {s["algorithm"]}, {s["episodes_requested"]} '
                  f'episodes, seed {s["seed"]}, trial {s["trial"]}, {s["mode"]}, '
                  f'{s["processes"]}-process, parameters {s["params_file"]}')
+    printer.line('bringup', f'recording {s["bag"]}' if s['bag'] else 'not recording')
     if not s['gate']:
         printer.line('bringup', 'WARNING: safety gate OFF (controller gate: false); gains '
                      'outside the safe region reach the plant')
@@ -97,7 +108,8 @@ def run_command(args):
                  f'{"on" if s["gate"] else "OFF"}, published gains all inside: '
                  f'{summary["all_published_inside_region"]}, applied gains all inside: '
                  f'{summary["all_applied_inside_region"]}')
-    printer.line('bringup', f'wrote {", ".join(str(out / w) for w in written)}')
+    bag = [s['bag']] if s['bag'] and Path(s['bag']).exists() else []
+    printer.line('bringup', f'wrote {", ".join([str(out / w) for w in written] + bag)}')
     if status == 'interrupted':
         return codes.get('bringup', 130)
     return 0 if status == 'completed' else 1

@@ -92,6 +92,14 @@ PARAMETERS = {
                                3600.0),
     'step_timeout': Parameter(10.0, 'lock-step: seconds to wait for a command or for the '
                               'applied gains after an episode', 0.1, 3600.0),
+    'bag': Parameter('', 'recorder: the MCAP file to write (it must not exist yet)'),
+    'record_topics': Parameter(['/clock', '/joint_states', '/diagnostics', '/pnac/step',
+                                '/pnac/command', '/pnac/gains', '/pnac/applied_gains',
+                                '/pnac/safe_region'],
+                               'recorder: topics to record (every other /pnac/ topic that '
+                               'appears is recorded too)'),
+    'params_file': Parameter('', 'recorder: the parameter file the run uses (empty: the '
+                             '--params-file of its command line)'),
     'diagnostics_period': Parameter(1.0, 'seconds (wall clock) between /diagnostics reports',
                                     0.05, 60.0),
 }

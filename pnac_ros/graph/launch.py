@@ -14,7 +14,7 @@ import signal
 import time
 
 from pnac_ros.nodes.monitor import MonitorNode
-from pnac_ros.nodes.runner import make_executor
+from pnac_ros.nodes.runner import drain, make_executor
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -22,7 +22,13 @@ from rclpy.signals import SignalHandlerOptions
 
 __all__ = ['ROLES', 'node_overrides', 'run_graph']
 
-ROLES = ('controller', 'learner', 'simulator')       # start order: the simulator waits
+ROLES = ('recorder', 'controller', 'learner', 'simulator')    # start order: sim waits
+STOP_LAST = 'recorder'      # stopped after the others, so that it records every message
+
+
+def roles(s):
+    """Return the roles of the run `s` in start order (the recorder only when recording)."""
+    return tuple(r for r in ROLES if r != 'recorder' or s.get('bag'))
 
 
 def node_overrides(s):
@@ -32,12 +38,15 @@ def node_overrides(s):
         timeouts = {'start_timeout': s['start_timeout']}
     else:
         timeouts = {}
+    waiting = ['controller', 'learner', 'bringup'] + (['recorder'] if s.get('bag') else [])
     return {
+        'recorder': dict(common, algorithm=s['algorithm'], gate=s['gate'],
+                         bag=str(s.get('bag') or ''), params_file=str(s['params_file'])),
         'controller': dict(common, gate=s['gate'], use_sim_time=True),
         'learner': dict(common, **timeouts, algorithm=s['algorithm'], use_sim_time=True),
         'simulator': dict(common, **timeouts, episodes=s['episodes_requested'],
                           real_time=s['mode'] == 'real-time',
-                          wait_for_nodes=['controller', 'learner', 'bringup'])}
+                          wait_for_nodes=waiting)}
 
 
 class _Signals:
@@ -79,10 +88,15 @@ def _multi(ctx, executor, monitor, s, printer, signals):
     procs = {}
     try:
         status = 'running'
-        for role in ROLES:
+        for role in roles(s):
             procs[role] = NodeProcess(role, s['params_file'], overrides[role], printer,
                                       env=s.get('env'))
             printer.line('bringup', f'started {role} (pid {procs[role].pid})')
+            gate = (_RECORDING_GATES if s.get('bag') else _GATES).get(role)
+            if gate and not _wait_gate(executor, monitor, procs[role], s, gate[0]):
+                printer.line('bringup', gate[1])
+                status = 'failed'
+                break
         while status == 'running':
             executor.spin_until_future_complete(monitor.done, timeout_sec=0.1)
             codes = {r: p.poll() for r, p in procs.items()}
@@ -96,22 +110,73 @@ def _multi(ctx, executor, monitor, s, printer, signals):
                 _finish(executor, monitor, s['episodes_requested'])
                 status = 'completed'
     finally:
-        for p in procs.values():            # all at once, then wait for each
-            p.signal(signal.SIGINT)
-        codes = {r: p.stop(interrupted=True) for r, p in procs.items()}
+        codes = _stop(procs, last=STOP_LAST if status == 'completed' else None)
     return status, codes
+
+
+def _subscribed(monitor):
+    """Return True once the recorder subscribes to every topic it records by default."""
+    from pnac_ros.params import PARAMETERS
+    return all('recorder' in {i.node_name for i in monitor.get_subscriptions_info_by_topic(t)}
+               for t in PARAMETERS['record_topics'].default)
+
+
+def _monitor_has_startup(monitor):
+    """Return True once this process's monitor has the controller's first latched messages."""
+    return bool(monitor.applied) and monitor.published_region is not None
+
+
+def _recorder_has_startup(monitor):
+    """Return True once the monitor and the recorder have the controller's startup messages."""
+    topics = monitor.statuses.get('pnac_ros/recorder', {}).get('topics recorded', '').split()
+    return _monitor_has_startup(monitor) and {'/pnac/applied_gains',
+                                              '/pnac/safe_region'} <= set(topics)
+
+
+# After starting a role, before the next one: what the monitor (and the recorder) must have,
+# so that neither misses a latched message that a later node's answer would replace.
+_GATES = {
+    'recorder': (_subscribed, 'the recorder did not subscribe to its topics'),
+    'controller': (_monitor_has_startup, "bringup did not receive the controller's startup "
+                   'messages (applied gains, safe region)'),
+}
+_RECORDING_GATES = dict(_GATES, controller=(_recorder_has_startup, (
+    "bringup or the recorder did not receive the controller's startup messages")))
+
+
+def _wait_gate(executor, monitor, proc, s, condition):
+    """Spin until condition(monitor) holds; False on start_timeout or if `proc` exits."""
+    from pnac_ros.params import PARAMETERS
+    end = time.monotonic() + (s.get('start_timeout') or PARAMETERS['start_timeout'].default)
+    while time.monotonic() < end and proc.poll() is None:
+        if condition(monitor):
+            return True
+        executor.spin_once(timeout_sec=0.05)
+    return False
+
+
+def _stop(procs, last=None):
+    """Stop every process (SIGINT to all at once, then wait), `last` after the others."""
+    first = {r: p for r, p in procs.items() if r != last}
+    for p in first.values():
+        p.signal(signal.SIGINT)
+    codes = {r: p.stop(interrupted=True) for r, p in first.items()}
+    if last in procs:
+        codes[last] = procs[last].stop()
+    return codes
 
 
 def _single(ctx, executor, monitor, s, printer, signals):
     from pnac_ros.nodes.controller import ControllerNode
     from pnac_ros.nodes.learner import LearnerNode
+    from pnac_ros.nodes.recorder import RecorderNode
     from pnac_ros.nodes.simulator import SimulatorNode
     overrides = node_overrides(s)
     classes = {'controller': ControllerNode, 'learner': LearnerNode,
-               'simulator': SimulatorNode}
+               'simulator': SimulatorNode, 'recorder': RecorderNode}
     nodes = {}
     try:
-        for role in ROLES:
+        for role in roles(s):
             nodes[role] = classes[role](context=ctx, parameter_overrides=[
                 Parameter(k, value=v) for k, v in overrides[role].items()])
             executor.add_node(nodes[role])
@@ -124,6 +189,8 @@ def _single(ctx, executor, monitor, s, printer, signals):
                 status = 'failed'
             elif sim.exit_code == 0:
                 _finish(executor, monitor, s['episodes_requested'])
+                if 'recorder' in nodes:
+                    drain(executor, RecorderNode.DRAIN_SECONDS)
                 status = 'completed'
     finally:
         codes = {r: n.exit_code for r, n in nodes.items()}

@@ -2,9 +2,10 @@
 
 import json
 
-__all__ = ['ARTEFACTS', 'build_summary', 'write_outputs']
+__all__ = ['ARTEFACTS', 'BAG', 'build_summary', 'write_outputs']
 
-ARTEFACTS = ('summary.json', 'returns.png', 'gain_trace.png', 'final_returns.png')
+ARTEFACTS = ('summary.json', 'returns.png', 'gain_trace.png', 'final_returns.png', 'run.mcap')
+BAG = 'run.mcap'
 
 
 def build_summary(monitor, run, status, exit_codes, seconds):

@@ -34,6 +34,7 @@ class MonitorNode(GraphNode):
         self.gains, self.applied = [], []           # (tag fields, values) in arrival order
         self.gains_by_episode, self.applied_by_episode = {}, {}
         self.controller_status, self.published_region, self._errors = {}, None, set()
+        self.statuses = {}          # the latest values of every /diagnostics status, by name
         self.step_sub = None        # created once the initial gains are in (see _ready)
         self.create_subscription(Float64MultiArray, 'pnac/gains', self._on_gains,
                                  qos.LATCHED_LOG)
@@ -92,8 +93,9 @@ class MonitorNode(GraphNode):
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
+            self.statuses[status.name] = status_values(status)
             if status.name == 'pnac_ros/controller':
-                self.controller_status = status_values(status)
+                self.controller_status = self.statuses[status.name]
             if level_name(status.level) == 'ERROR' and self.on_error is not None:
                 key = (status.name, status.message)
                 if key not in self._errors:

@@ -32,6 +32,7 @@ NODE_PARAMETERS = {
                             'start_timeout', 'step_timeout'),
     'controller': _COMMON + ('sigma', 'gate'),
     'learner': _COMMON + _LEARNING + ('controller_node', 'start_timeout'),
+    'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.
 RUNTIME = {
@@ -39,6 +40,7 @@ RUNTIME = {
     'controller': ('diagnostics_period',),
     'learner': ('diagnostics_period', 'actor_alpha', 'actor_alpha_tau', 'critic_alpha',
                 'critic_alpha_tau'),
+    'recorder': ('diagnostics_period',),
 }
 _BUILTIN = ('use_sim_time', 'start_type_description_service')
 _BIG = sys.float_info.max      # an open end: inf itself would pass rclpy's edge test

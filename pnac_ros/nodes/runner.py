@@ -12,6 +12,7 @@ SingleThreadedExecutor instead.
 import os
 import signal
 import sys
+import time
 
 from pnac_ros.params import PARAMETERS
 from pnac_ros.regions import ConfigError
@@ -21,13 +22,20 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-__all__ = ['GraphNode', 'make_executor', 'run_node', 'spin_nodes']
+__all__ = ['GraphNode', 'drain', 'make_executor', 'run_node', 'spin_nodes']
 
 EXIT_CONFIG = 2         # a bad parameter or configuration file
 
 
 class GraphNode(Node):
-    """A node that can finish: ``exit_code`` (None while running) and the ``done`` future."""
+    """
+    A node that can finish: ``exit_code`` (None while running) and the ``done`` future.
+
+    ``DRAIN_SECONDS``: how long run_node keeps handling callbacks after the loop ends (a
+    recorder takes the messages still on their way before it closes its file).
+    """
+
+    DRAIN_SECONDS = 0.0
 
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
@@ -47,6 +55,13 @@ def make_executor(context=None):
         return SingleThreadedExecutor(context=context)
     from rclpy.experimental import EventsExecutor
     return EventsExecutor(context=context)
+
+
+def drain(executor, seconds):
+    """Handle callbacks for `seconds` more (wall clock)."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
 
 
 def spin_nodes(executor, nodes, context=None, until=None, period=0.5):
@@ -100,6 +115,7 @@ def run_node(node_class, args=None):
         executor = make_executor()
         executor.add_node(node)
         spin_nodes(executor, [node], until=lambda: bool(stop), period=0.2)
+        drain(executor, node.DRAIN_SECONDS)
         return node.exit_code or 0
     except ConfigError as exc:
         print(f'[{node_class.ROLE}] error: {exc}', file=sys.stderr, flush=True)

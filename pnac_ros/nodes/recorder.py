@@ -1,0 +1,150 @@
+"""
+The recorder node: every pnac topic, /joint_states, /clock and /diagnostics into one MCAP bag.
+
+Messages are taken serialized (raw subscriptions, nothing is decoded) and written with their
+receive time. A topic's channel is created at its first message, with the offered QoS of
+its publishers at that moment (``offered_qos_profiles``, rosbag2's format). The bag starts
+with the metadata records ``pnac_safe_region`` and ``pnac_run`` (pnac_ros.bags.metadata),
+read from the same parameter file as the other nodes (``params_file``, else the
+``--params-file`` of the command line) with this node's task, seed, trial, algorithm and
+gate. Gains, applied gains and the safe region are flushed to the file as they arrive, and
+everything else at least once a second, so a recorder killed with SIGKILL leaves a bag
+whose readable part can be audited; SIGINT and SIGTERM close the bag properly. New topics
+under /pnac/ are picked up once a second.
+"""
+
+import sys
+import time
+
+from pnac_ros.bags import metadata, qos_yaml
+from pnac_ros.bags.schema import message_class
+from pnac_ros.bags.writer import BagWriter
+from pnac_ros.nodes.controller import load_region
+from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.parameters import declare_parameters
+from pnac_ros.nodes.qos import adapted
+from pnac_ros.nodes.runner import GraphNode, run_node
+from pnac_ros.params import load_parameters
+from pnac_ros.regions import ConfigError
+from rclpy.clock import Clock, ClockType
+
+__all__ = ['RecorderNode', 'main']
+
+KNOWN_TYPES = {'/clock': 'rosgraph_msgs/msg/Clock', '/joint_states': 'sensor_msgs/msg/JointState',
+               '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+               '/pnac/step': 'sensor_msgs/msg/JointState'}
+LATCHED_TOPICS = ('/pnac/gains', '/pnac/applied_gains', '/pnac/safe_region')
+FLUSHED_TOPICS = LATCHED_TOPICS
+
+
+def params_file_from_argv(argv):
+    """Return the last ``--params-file FILE`` of a command line, or ''."""
+    found = ''
+    for i, arg in enumerate(argv[:-1]):
+        if arg == '--params-file':
+            found = argv[i + 1]
+    return found
+
+
+class RecorderNode(GraphNode):
+    """Record the run's topics into an MCAP bag with its safe region and settings."""
+
+    ROLE = 'recorder'
+    DRAIN_SECONDS = 0.5
+
+    def __init__(self, **kwargs):
+        super().__init__('recorder', **kwargs)
+        self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
+        if not p['bag']:
+            raise ConfigError('recorder: bag: required (the MCAP file to write)')
+        run = self._run_parameters()
+        _, region, theta0 = load_region(run)
+        try:
+            self.bag = BagWriter(p['bag'])
+        except OSError as exc:
+            raise ConfigError(f'recorder: bag: {exc}') from None
+        self.bag.add_metadata(metadata.SAFE_REGION, metadata.safe_region_record(region, theta0))
+        self.bag.add_metadata(metadata.RUN, metadata.run_record(run, region))
+        self.subscriptions_by_topic, self.messages, self.last_flush = {}, 0, time.monotonic()
+        for topic in p['record_topics']:
+            self._subscribe(topic, KNOWN_TYPES.get(topic, 'std_msgs/msg/Float64MultiArray'))
+        self.create_timer(1.0, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
+        self.get_logger().info(f'recording {len(self.subscriptions_by_topic)} topics to '
+                               f'{self.bag.path}')
+
+    def _run_parameters(self):
+        """Return the run nodes' parameters: the shared file plus this node's overrides."""
+        given = getattr(self, '_parameter_overrides', {}) or {}
+        overrides = {k: self.p[k] for k in ('task', 'seed', 'trial', 'algorithm', 'gate',
+                                            'safe_region_file') if k in given}
+        path = self.p['params_file'] or params_file_from_argv(sys.argv)
+        if not path:
+            raise ConfigError('recorder: params_file: required (or --params-file): the '
+                              "run's parameter file, for the bag's metadata")
+        return load_parameters(path, overrides=overrides)
+
+    def _on_parameter(self, name, value):
+        if name == 'diagnostics_period':
+            self.reporter.set_period(value)
+
+    def _subscribe(self, topic, type_name):
+        topic = self.resolve_topic_name(topic)
+        if topic in self.subscriptions_by_topic:
+            return
+        try:
+            cls = message_class(type_name)
+        except ValueError as exc:
+            self.get_logger().warning(f'not recording {topic}: {exc}')
+            return
+        qos = adapted(self.get_publishers_info_by_topic(topic), topic in LATCHED_TOPICS)
+        self.subscriptions_by_topic[topic] = (type_name, self.create_subscription(
+            cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True))
+
+    def _on_message(self, topic, data):
+        if self.bag.closed:
+            return
+        if topic not in self.bag.channels:
+            infos = self.get_publishers_info_by_topic(topic)
+            hashes = {str(i.topic_type_hash) for i in infos}
+            self.bag.channel(topic, self.subscriptions_by_topic[topic][0],
+                             qos_yaml.encode([i.qos_profile for i in infos]),
+                             hashes.pop() if len(hashes) == 1 else '')
+            self.reporter.report()          # tells bringup which topics have arrived
+        self.bag.write(topic, data, time.time_ns())
+        self.messages += 1
+        if topic in FLUSHED_TOPICS:
+            self.bag.flush()
+            self.last_flush = time.monotonic()
+
+    def _tick(self):
+        if self.bag.closed:
+            return
+        if time.monotonic() - self.last_flush >= 1.0:
+            self.bag.flush()
+            self.last_flush = time.monotonic()
+        for topic, types in self.get_topic_names_and_types():
+            if topic.startswith('/pnac/') and topic not in self.subscriptions_by_topic \
+                    and self.get_publishers_info_by_topic(topic):
+                self._subscribe(topic, types[0])
+
+    def _diagnose(self):
+        values = {'bag': str(self.bag.path), 'messages': self.messages,
+                  'topics recorded': ' '.join(sorted(self.bag.channels))}
+        return 'OK', 'recording', values
+
+    def destroy_node(self):
+        """Close the bag (summary, statistics), then destroy the node."""
+        self.bag.close()
+        self.get_logger().info(f'closed {self.bag.path}: {self.messages} messages on '
+                               f'{len(self.bag.channels)} topics')
+        super().destroy_node()
+
+
+def main(args=None):
+    """Run the recorder node (console script `recorder`)."""
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
