@@ -5,8 +5,8 @@ rosbag2 (Jazzy, format version 9) writes a YAML list with one mapping per publis
 history, depth, reliability, durability, deadline, lifespan, liveliness,
 liveliness_lease_duration ({sec, nsec}) and avoid_ros_namespace_conventions; the policies
 are strings such as ``keep_last`` and ``transient_local``. Older bags used the integer
-values; ``decode`` reads both. ``replay_profile`` chooses the profile a player offers, as
-rosbag2 does: the recorded one when every publisher offered the same, else the default.
+values; ``decode`` reads both. ``replay_profile`` chooses the profile a player offers: like
+rosbag2, the recorded one when every publisher offered the same.
 """
 
 from rclpy.duration import Duration
@@ -88,19 +88,24 @@ def _compatible_part(p):
             p.liveliness_lease_duration.nanoseconds)
 
 
-def replay_profile(profiles, depth=10):
+def replay_profile(profiles, depth=1000):
     """
     Return the QoSProfile to publish recorded messages with.
 
     The recorded offer when every recorded publisher offered the same compatibility-relevant
-    policies (a latched topic replays latched), with the recorded depth for transient-local
-    topics and ``depth`` otherwise; else rclpy's default reliable volatile profile.
+    policies (a latched topic replays latched, keeping its latest message); a reliable topic
+    keeps all (a slow reliable reader slows the replay instead of losing messages; DDS
+    discovery does not carry the original history), a best-effort one the last `depth`.
+    Publishers that differed: a reliable volatile profile that keeps all.
     """
     if not profiles or len({_compatible_part(p) for p in profiles}) != 1:
-        return QoSProfile(depth=depth)
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL)
     p = profiles[0]
-    latched = p.durability == DurabilityPolicy.TRANSIENT_LOCAL
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST,
-                      depth=max(p.depth, 1) if latched else depth,
-                      reliability=p.reliability, durability=p.durability,
+    if p.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+        history = {'history': HistoryPolicy.KEEP_LAST, 'depth': max(p.depth, 1)}
+    elif p.reliability == ReliabilityPolicy.RELIABLE:
+        history = {'history': HistoryPolicy.KEEP_ALL}
+    else:
+        history = {'history': HistoryPolicy.KEEP_LAST, 'depth': depth}
+    return QoSProfile(**history, reliability=p.reliability, durability=p.durability,
                       liveliness=p.liveliness)
