@@ -1,0 +1,1 @@
+"""`pnac monitor`: a live view of the running graph."""

@@ -1,0 +1,120 @@
+"""
+`pnac monitor`: watch the running graph live (``ros2 topic hz`` and ``echo`` in one view).
+
+Refreshes the terminal every --period seconds until Ctrl-C: every topic with its type,
+publishers and rate, the latest published and applied gains with their tags and safety
+margins, the episode and its return, and every /diagnostics status. ``--once`` waits (at
+most --timeout seconds) until a pnac topic is discovered, listens for --window seconds
+and prints one snapshot (``--json`` as JSON, for scripts); exit 0, or 1 with --once when
+no pnac topic was found.
+"""
+
+import json
+import sys
+import time
+
+__all__ = ['add_arguments', 'render', 'run_command']
+
+
+def add_arguments(parser):
+    """Options of `pnac monitor`."""
+    from pnac_ros.cli import positive_float
+    parser.add_argument('--once', action='store_true', help='print one snapshot and exit')
+    parser.add_argument('--json', action='store_true', help='print snapshots as JSON')
+    parser.add_argument('--window', type=positive_float, default=2.0, metavar='SEC',
+                        help='seconds of messages a rate is measured over (and, with '
+                             '--once, listened to before the snapshot; default 2)')
+    parser.add_argument('--period', type=positive_float, default=1.0, metavar='SEC',
+                        help='seconds between refreshes (default 1)')
+    parser.add_argument('--timeout', type=positive_float, default=10.0, metavar='SEC',
+                        help='--once: seconds to wait for a pnac topic (default 10)')
+    parser.add_argument('--config', default=None, metavar='FILE',
+                        help='safe-region YAML for the margins (default: /pnac/safe_region)')
+
+
+def _fmt(value, spec='.4g'):
+    return '-' if value is None else format(value, spec)
+
+
+def render(snap):
+    """Return the snapshot as a text table."""
+    lines = [f'pnac monitor: {len(snap["nodes"])} nodes ({", ".join(snap["nodes"])}), '
+             f'rates over {snap["window_seconds"]:g} s', '',
+             f'{"topic":<24} {"type":<38} {"pubs":>4} {"rate Hz":>9} {"messages":>9}']
+    for t in snap['topics']:
+        lines.append(f'{t["name"]:<24} {t["type"]:<38} {t["publishers"]:>4} '
+                     f'{_fmt(t["rate_hz"], ".1f"):>9} {t["messages"]:>9}')
+    lines.append('')
+    for key in ('published', 'applied'):
+        g = snap['gains'][key]
+        if g is None:
+            lines.append(f'{key} gains: none yet')
+            continue
+        inside = {True: 'inside', False: 'OUTSIDE', None: '?'}[g.get('inside')]
+        lines.append(f'{key} gains: {[round(v, 4) for v in g["values"]]} ({g["tag"]!r}), '
+                     f'margin {_fmt(g.get("margin"))} {inside} (region from '
+                     f'{snap["region_source"] or "nowhere yet"})')
+    ep = snap['episode']
+    so_far = f'{ep["return_so_far"]:.4f}' + ('' if ep['whole'] else ' (joined mid-episode)')
+    lines.append(f'episode {_fmt(ep["episode"], "d")} step {_fmt(ep["step"], "d")}: return '
+                 f'so far {so_far}; last whole episode '
+                 f'{_fmt(ep["last_episode"], "d")}: return {_fmt(ep["last_return"])}')
+    lines.append('')
+    for name, d in sorted(snap['diagnostics'].items()):
+        lines.append(f'{d["level"]:<5} {name}: {d["message"]}')
+    return '\n'.join(lines)
+
+
+def _region(path):
+    from pnac_ros.cli import CommandError
+    from pnac_ros.regions import ConfigError, load_safe_region
+    if path is None:
+        return None
+    try:
+        return load_safe_region(path)[0]
+    except ConfigError as exc:
+        raise CommandError(str(exc)) from None
+
+
+def _spin_for(executor, seconds, until=lambda: False):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and not until():
+        executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
+
+
+def run_command(args):
+    """Run the live view (or one snapshot with --once)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from pnac_ros.live.view import GraphView
+    region = _region(args.config)
+    rclpy.init(args=[])
+    view = GraphView(window=args.window, region=region)
+    executor = SingleThreadedExecutor()
+    executor.add_node(view)
+    try:
+        if args.once:
+            _spin_for(executor, args.timeout, view.watching)
+            if not view.watching():
+                print(f'pnac monitor: no pnac topic found within {args.timeout:g} s (is a '
+                      'graph running on this ROS_DOMAIN_ID?)', file=sys.stderr)
+                return 1
+            _spin_for(executor, args.window)
+            snap = view.snapshot()
+            print(json.dumps(snap) if args.json else render(snap))
+            return 0
+        while rclpy.ok():
+            _spin_for(executor, args.period)
+            snap = view.snapshot()
+            if args.json:
+                print(json.dumps(snap), flush=True)
+            else:
+                sys.stdout.write('\x1b[H\x1b[2J' + render(snap) + '\n')
+                sys.stdout.flush()
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        executor.shutdown()
+        view.destroy_node()
+        rclpy.try_shutdown()
