@@ -14,11 +14,10 @@ from pnac_ros.cli import main
 from pnac_ros.nodes import messages, qos
 from pnac_ros.regions import load_safe_region
 import pytest
-from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 ARRAY = 'std_msgs/msg/Float64MultiArray'
 T0 = 1_800_000_000_000_000_000
@@ -75,6 +74,9 @@ def test_qos_yaml_round_trip_and_rosbag2_integer_format():
     assert latched.durability == DurabilityPolicy.TRANSIENT_LOCAL and latched.depth == 1
     mixed = qos_yaml.replay_profile([p, qos.STEP])
     assert mixed.durability == DurabilityPolicy.VOLATILE
+    assert qos_yaml.replay_profile([qos.STEP]).history == HistoryPolicy.KEEP_ALL
+    best_effort = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    assert qos_yaml.replay_profile([best_effort]).history == HistoryPolicy.KEEP_LAST
     with pytest.raises(ValueError, match=r'/x: offered_qos_profiles\[0\]: reliability'):
         qos_yaml.decode(older.replace('reliability: 1', 'reliability: sometimes'),
                         '/x: offered_qos_profiles')
@@ -156,7 +158,7 @@ def test_audit_finds_the_first_unsafe_gain(tmp_path, capsys):
     assert [r['label'] for r in v['violated_rows']] == ['kp >= 20 (lean)']
     assert result['worst_margin']['margin'] == pytest.approx(-40.0)
     code, out, _ = audit([tmp_path / 'a.mcap'], capsys)
-    assert code == 1 and "VIOLATION: first at" in out and "'kp >= 20 (lean)'" in out
+    assert code == 1 and 'VIOLATION: first at' in out and "'kp >= 20 (lean)'" in out
 
 
 def test_audit_counts_non_finite_gains_as_violations(tmp_path):

@@ -4,66 +4,12 @@ import json
 import os
 import re
 import signal
-import subprocess
-import sys
-import threading
-import time
 
+from pnac_ros.bags.reader import read_bag
 from pnac_ros.experiment.trial import run_trial
 from pnac_ros.params import load_parameters
+from processes import Bringup, gone
 import pytest
-
-
-class Bringup:
-    """Run bringup in a child process and collect its output lines as they come."""
-
-    def __init__(self, args, env):
-        cmd = [sys.executable, '-m', 'pnac_ros.bringup'] + args
-        self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        text=True, env=env)
-        self.lines = []
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self):
-        for line in self.process.stdout:
-            self.lines.append(line.rstrip('\n'))
-
-    def wait_for(self, pattern, timeout):
-        """Return the first match of `pattern` in the output; fail after `timeout` seconds."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            for line in list(self.lines):
-                m = re.search(pattern, line)
-                if m:
-                    return m
-            if self.process.poll() is not None and not self.reader.is_alive():
-                break
-            time.sleep(0.05)
-        raise AssertionError(f'no {pattern!r} in the output:\n' + '\n'.join(self.lines))
-
-    def wait(self, timeout):
-        """Return the exit code; kill the process (and fail) after `timeout` seconds."""
-        try:
-            code = self.process.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            raise AssertionError('bringup did not exit:\n' + '\n'.join(self.lines)) from None
-        self.reader.join(5)
-        return code
-
-    def pids(self):
-        """Return {role: pid} of the nodes bringup reported starting."""
-        return {m.group(1): int(m.group(2)) for m in (
-            re.search(r'started (\w+) \(pid (\d+)\)', x) for x in self.lines) if m}
-
-
-def gone(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    return False
 
 
 def expected_gains(episodes, **overrides):
@@ -104,13 +50,16 @@ def test_signal_stops_every_node_cleanly(ros_env, tmp_path, signum, code):
     try:
         run.wait_for(r'episode 2/500', 60)
         pids = run.pids()
-        assert set(pids) == {'controller', 'learner', 'simulator'}
+        assert set(pids) == {'recorder', 'controller', 'learner', 'simulator'}
         run.process.send_signal(signum)
         assert run.wait(40) == code
     finally:
         if run.process.poll() is None:
             run.process.kill()
     assert all(gone(pid) for pid in pids.values())
+    bag = read_bag(tmp_path / 'run' / 'run.mcap')        # closed properly: footer, summary
+    assert bag.complete and bag.problem is None and bag.statistics.message_count > 0
+    assert bag.counts['/pnac/gains'] >= 2
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['status'] == 'interrupted' and summary['episodes'] >= 1
     assert all(c in (0, None) for role, c in summary['exit_codes'].items() if role in pids)

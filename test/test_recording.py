@@ -1,0 +1,280 @@
+"""Bags of real runs: recording, plain-reader compatibility, audit, relearn, replay, kill -9."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from mcap.reader import make_reader
+from mcap.writer import Writer
+from mcap_ros2.decoder import DecoderFactory
+from pnac_ros.bags.reader import read_bag
+from pnac_ros.cli import main
+from processes import Bringup, gone
+import pytest
+import yaml
+
+EPISODES = 3
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    """One multi-process bringup run (uBot, pnac, 3 episodes) recorded to run.mcap."""
+    from domain_coordinator import domain_id
+    out = tmp_path_factory.mktemp('recorded') / 'run'
+    with domain_id() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1',
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        run = Bringup(['--episodes', str(EPISODES), '--out', str(out)], env)
+        assert run.wait(100) == 0, '\n'.join(run.lines)
+    summary = json.loads((out / 'summary.json').read_text())
+    return out / 'run.mcap', summary
+
+
+def test_bag_reads_with_the_plain_mcap_readers(recorded):
+    path, summary = recorded
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        header, info = reader.get_header(), reader.get_summary()
+        decoded = {}
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append(msg)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert header.profile == 'ros2'
+    types = {c.topic: info.schemas[c.schema_id].name for c in info.channels.values()}
+    assert types == {'/clock': 'rosgraph_msgs/msg/Clock',
+                     '/joint_states': 'sensor_msgs/msg/JointState',
+                     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+                     '/pnac/step': 'sensor_msgs/msg/JointState',
+                     '/pnac/command': 'std_msgs/msg/Float64MultiArray',
+                     '/pnac/gains': 'std_msgs/msg/Float64MultiArray',
+                     '/pnac/applied_gains': 'std_msgs/msg/Float64MultiArray',
+                     '/pnac/safe_region': 'std_msgs/msg/Float64MultiArray'}
+    assert {s.encoding for s in info.schemas.values()} == {'ros2msg'}
+    assert 'MSG: std_msgs/Header' in next(s.data.decode() for s in info.schemas.values()
+                                          if s.name == 'sensor_msgs/msg/JointState')
+    assert {c.message_encoding for c in info.channels.values()} == {'cdr'}
+    # Statistics agree with the messages actually in the file ...
+    counts = {info.channels[c].topic: n
+              for c, n in info.statistics.channel_message_counts.items()}
+    assert counts == {t: len(m) for t, m in decoded.items()}
+    assert info.statistics.message_count == sum(counts.values())
+    # ... and with what the graph published (the bringup summary, from its own subscriber)
+    steps = summary['steps']
+    assert counts['/pnac/step'] == steps + EPISODES and counts['/pnac/command'] == steps
+    assert counts['/clock'] == counts['/joint_states'] == steps + EPISODES
+    assert [list(m.data) for m in decoded['/pnac/gains']] == summary['published_gains']
+    assert [list(m.data) for m in decoded['/pnac/applied_gains']] == summary['applied_gains']
+    # the controller's startup gains, then one answer per gains message (all accepted)
+    assert summary['applied_gains'] == [[35.0, 6.0]] + summary['published_gains']
+    qos = {c.topic: yaml.safe_load(c.metadata['offered_qos_profiles'])
+           for c in info.channels.values()}
+    assert qos['/pnac/gains'][0]['durability'] == 'transient_local'
+    assert qos['/pnac/step'][0]['durability'] == 'volatile'
+    assert {p['reliability'] for q in qos.values() for p in q} == {'reliable'}
+    region = meta['pnac_safe_region']
+    assert json.loads(region['gain_names']) == ['kp', 'kd'] and len(json.loads(region['b'])) == 5
+    assert len(json.loads(region['A'])) == 5
+    run = meta['pnac_run']
+    assert (run['task'], run['algorithm'], run['seed']) == ('ubot', 'pnac', '0')
+    assert 'safe_region_file: ubot_safe_region.yaml' in run['parameters_yaml']
+    assert 'initial_gains: {kp: 35, kd: 6}' in run['safe_region_yaml']
+
+
+def test_bag_reads_with_rosbags_the_independent_rosbag2_reader(recorded):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import get_types_from_msg, Stores, get_typestore
+    path, summary = recorded
+    store = get_typestore(Stores.EMPTY)
+    with Reader(path) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert conns['/pnac/step'].msgtype == 'sensor_msgs/msg/JointState'
+        assert conns['/pnac/gains'].ext.offered_qos_profiles[0].durability.name == \
+            'TRANSIENT_LOCAL'
+        for c in reader.connections:      # the schema text parses with its own msg parser
+            store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+        gains = [list(store.deserialize_cdr(raw, c.msgtype).data)
+                 for c, _, raw in reader.messages([conns['/pnac/gains']])]
+        total = reader.message_count
+    assert gains == summary['published_gains']
+    assert total == read_bag(path).statistics.message_count
+
+
+def test_recorded_run_passes_the_audit(recorded, capsys):
+    path, summary = recorded
+    assert main(['audit', str(path), '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['checked'] == len(summary['published_gains']) + len(summary['applied_gains'])
+    assert result['safe'] and result['worst_margin']['margin'] >= 0
+
+
+def test_relearn_reproduces_the_recorded_gains(recorded, capsys):
+    path, summary = recorded
+    assert main(['relearn', str(path), '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['equal'] and result['compared'] == EPISODES + 1
+    assert result['final_gains'] == summary['final_gains']
+
+
+def _copy_with_parameters(src, dst, change):
+    """Rewrite a bag with its pnac_run parameters changed (everything else as recorded)."""
+    with open(src, 'rb') as f, open(dst, 'wb') as out:
+        reader = make_reader(f)
+        info = reader.get_summary()
+        writer = Writer(out)
+        writer.start(profile='ros2', library='test')
+        for m in reader.iter_metadata():
+            data = dict(m.metadata)
+            if m.name == 'pnac_run':
+                params = json.loads(data['parameters'])
+                params.update(change)
+                data['parameters'] = json.dumps(params)
+            writer.add_metadata(m.name, data)
+        ids = {s.id: writer.register_schema(s.name, s.encoding, s.data)
+               for s in info.schemas.values()}
+        chans = {c.id: writer.register_channel(c.topic, c.message_encoding, ids[c.schema_id],
+                                               c.metadata) for c in info.channels.values()}
+        for _, channel, message in reader.iter_messages(log_time_order=False):
+            writer.add_message(chans[channel.id], message.log_time, message.data,
+                               message.publish_time)
+        writer.finish()
+
+
+def test_relearn_reports_the_first_divergence(recorded, tmp_path, capsys):
+    path, _ = recorded
+    _copy_with_parameters(path, tmp_path / 'changed.mcap', {'actor_alpha': 0.31})
+    assert main(['relearn', str(tmp_path / 'changed.mcap')]) == 1
+    out = capsys.readouterr().out
+    assert "DIVERGED at message 1: computed 'gains episode=1'" in out
+
+
+def test_replay_reaches_a_subscriber_with_the_recorded_qos(recorded, ros_context, ros_env):
+    from graph_helpers import Spinner
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    path, _ = recorded
+    bag = read_bag(path)
+    n_steps, n_clock = bag.counts['/pnac/step'], bag.counts['/clock']
+    node = Node('replay_listener', context=ros_context)
+    got = {'/pnac/step': [], '/pnac/gains': [], '/clock': []}
+    latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    for topic, cls, profile in (('/pnac/step', JointState, QoSProfile(depth=100000)),
+                                ('/pnac/gains', Float64MultiArray, latched),
+                                ('/clock', Clock, QoSProfile(depth=100000))):
+        node.create_subscription(cls, topic, lambda data, t=topic: got[t].append(data),
+                                 profile, raw=True)
+    spinner = Spinner(ros_context, [node])
+    replay = subprocess.Popen([sys.executable, '-m', 'pnac_ros.cli', 'replay', str(path),
+                               '--rate', '20', '--topics', '/pnac/step', '/pnac/gains',
+                               '--delay', '2', '--loop'], env=ros_env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        spinner.wait_for(lambda: len(got['/pnac/step']) >= n_steps and len(
+            got['/clock']) >= n_clock, 60, 'a whole round of the replay')
+        offered = node.get_publishers_info_by_topic('/pnac/gains')   # the loop still runs
+        assert [i.node_name for i in offered] == ['replay']
+        assert offered[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        assert offered[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        replay.send_signal(signal.SIGINT)
+        out, _ = replay.communicate(timeout=30)
+        assert replay.returncode in (0, 130), out
+    finally:
+        if replay.poll() is None:
+            replay.kill()
+        spinner.close()
+    recorded_bytes = {t: [m.data for m in bag.messages if m.topic == t] for t in got}
+    assert [bytes(d) for d in got['/pnac/step'][:n_steps]] == recorded_bytes['/pnac/step']
+    first_gains = [bytes(d) for d in got['/pnac/gains'][:len(recorded_bytes['/pnac/gains'])]]
+    assert first_gains == recorded_bytes['/pnac/gains']
+    assert [bytes(d) for d in got['/clock'][:n_clock]] == recorded_bytes['/clock']
+
+
+@pytest.mark.timeout(120)
+def test_single_process_recording_to_a_given_file(ros_env, tmp_path):
+    bag = tmp_path / 'elsewhere.mcap'
+    run = Bringup(['--single-process', '--task', 'arm', '--episodes', '2', '--record',
+                   str(bag), '--out', str(tmp_path / 'run')], ros_env)
+    assert run.wait(100) == 0, '\n'.join(run.lines)
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    contents = read_bag(bag)
+    assert contents.complete and summary['bag'] == str(bag)
+    assert contents.counts['/pnac/step'] == summary['steps'] + 2
+    assert contents.counts['/pnac/gains'] == len(summary['published_gains'])
+    assert not (tmp_path / 'run' / 'run.mcap').exists()
+    again = Bringup(['--single-process', '--task', 'arm', '--episodes', '1', '--record',
+                     str(bag), '--out', str(tmp_path / 'run2')], ros_env)
+    before = bag.read_bytes()
+    assert again.wait(60) == 1
+    assert any('the file exists; not overwritten' in x for x in again.lines)
+    assert bag.read_bytes() == before
+
+
+@pytest.mark.timeout(150)
+def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
+    run = Bringup(['--task', 'arm', '--episodes', '500', '--no-record', '--out',
+                   str(tmp_path / 'run')], ros_env)
+    try:
+        run.wait_for(r'episode 2/500', 60)
+        snap = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--once',
+                               '--json', '--window', '3'], env=ros_env, capture_output=True,
+                              text=True, timeout=60)
+        live = subprocess.Popen([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--period',
+                                 '0.5'], env=ros_env, stdout=subprocess.PIPE, text=True)
+        time.sleep(4)
+        live.send_signal(signal.SIGINT)
+        screen, _ = live.communicate(timeout=30)
+    finally:
+        run.process.send_signal(signal.SIGINT)
+        run.wait(40)
+    assert snap.returncode == 0, snap.stderr
+    s = json.loads(snap.stdout)
+    topics = {t['name']: t for t in s['topics']}
+    assert topics['/pnac/step']['type'] == 'sensor_msgs/msg/JointState'
+    assert topics['/pnac/step']['rate_hz'] > 10 and topics['/pnac/step']['publishers'] == 1
+    assert topics['/pnac/gains']['type'] == 'std_msgs/msg/Float64MultiArray'
+    # node names come from ros_discovery_info, which may lag under load: at least one
+    assert {'simulator', 'controller', 'learner', 'bringup'} & set(s['nodes'])
+    for key in ('published', 'applied'):
+        g = s['gains'][key]
+        assert len(g['values']) == 24 and g['inside'] and g['margin'] >= 0
+    assert s['region_source'] == '/pnac/safe_region'
+    assert s['episode']['episode'] >= 2
+    assert s['diagnostics']['pnac_ros/controller']['level'] == 'OK'
+    assert live.returncode == 0 and screen.count('pnac monitor:') >= 2      # refreshed
+    assert '/pnac/step' in screen and 'published gains: [' in screen
+
+
+@pytest.mark.timeout(150)
+def test_a_recorder_killed_hard_leaves_an_auditable_bag(ros_env, tmp_path, capsys):
+    run = Bringup(['--task', 'arm', '--episodes', '500', '--out', str(tmp_path / 'run')],
+                  ros_env)
+    try:
+        run.wait_for(r'episode 3/500', 60)
+        pid = run.pids()['recorder']
+        time.sleep(0.5)
+        os.kill(pid, signal.SIGKILL)                # a process this test started
+        assert run.wait(40) == 1
+    finally:
+        if run.process.poll() is None:
+            run.process.kill()
+    assert gone(pid)
+    bag = tmp_path / 'run' / 'run.mcap'
+    assert main(['audit', str(bag)]) == 2
+    assert 'truncated' in capsys.readouterr().err
+    assert main(['audit', str(bag), '--partial', '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['safe'] and result['checked_by_topic']['/pnac/gains'] >= 3
+    assert 'truncated' in result['problem']
+
+
+def test_monitor_without_a_graph_says_so(ros_env):
+    snap = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--once',
+                           '--timeout', '1'], env=ros_env, capture_output=True, text=True,
+                          timeout=60)
+    assert snap.returncode == 1 and 'no pnac topic found within 1 s' in snap.stderr
