@@ -6,9 +6,9 @@ The file has the ``ros2`` profile, one ``ros2msg`` schema per message type (name
 metadata ``offered_qos_profiles`` (rosbag2's YAML, so that latched topics replay latched)
 and, when known, ``topic_type_hash``; ``close()`` writes the summary with its Statistics
 record. The file is created exclusively (an existing bag is never replaced). Chunks are
-zstd-compressed, and chunks, the data section and the summary carry CRCs; ``flush()`` ends the chunk in progress and hands everything to the
-operating system, so a process killed afterwards leaves every message written before it
-readable.
+zstd-compressed; chunks, the data section and the summary carry CRCs. ``flush()`` ends
+the chunk in progress and hands everything to the operating system, so a process killed
+afterwards leaves every message written before it readable.
 """
 
 from pathlib import Path
