@@ -41,6 +41,7 @@ bench: $(BENCH_STAMP)
 	$(PY) bench/bench_projection.py
 	$(PY) bench/bench_inprocess.py
 	$(PY) bench/bench_ros.py
+	$(PY) bench/bench_bag.py
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

@@ -9,7 +9,7 @@ import time
 
 
 class Bringup:
-    """Run bringup in a child process and collect its output lines as they come."""
+    """Run ``python -m MODULE ARGS`` (bringup by default); collect its output lines."""
 
     def __init__(self, args, env, module='pnac_ros.bringup'):
         cmd = [sys.executable, '-m', module] + args

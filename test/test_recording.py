@@ -224,11 +224,13 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
         snap = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--once',
                                '--json', '--window', '3'], env=ros_env, capture_output=True,
                               text=True, timeout=60)
-        live = subprocess.Popen([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--period',
-                                 '0.5'], env=ros_env, stdout=subprocess.PIPE, text=True)
-        time.sleep(4)
-        live.send_signal(signal.SIGINT)
-        screen, _ = live.communicate(timeout=30)
+        live = Bringup(['monitor', '--period', '0.5'], ros_env, module='pnac_ros.cli')
+        try:        # screens refresh until /pnac/step has been discovered and shown
+            live.wait_for(r'^/pnac/step +sensor_msgs/msg/JointState', 60)
+        finally:
+            live.process.send_signal(signal.SIGINT)
+        assert live.wait(30) == 0
+        screen = '\n'.join(live.lines)
     finally:
         run.process.send_signal(signal.SIGINT)
         run.wait(40)
@@ -246,8 +248,7 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
     assert s['region_source'] == '/pnac/safe_region'
     assert s['episode']['episode'] >= 2
     assert s['diagnostics']['pnac_ros/controller']['level'] == 'OK'
-    assert live.returncode == 0 and screen.count('pnac monitor:') >= 2      # refreshed
-    assert '/pnac/step' in screen and 'published gains: [' in screen
+    assert screen.count('pnac monitor:') >= 2 and 'published gains: [' in screen
 
 
 @pytest.mark.timeout(150)

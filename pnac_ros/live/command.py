@@ -4,7 +4,7 @@
 Refreshes the terminal every --period seconds until Ctrl-C: every topic with its type,
 publishers and rate, the latest published and applied gains with their tags and safety
 margins, the episode and its return, and every /diagnostics status. ``--once`` waits (at
-most --timeout seconds) until a pnac topic is discovered, listens for --window seconds
+most --timeout seconds) until /pnac/step is discovered, listens for --window seconds
 and prints one snapshot (``--json`` as JSON, for scripts); exit 0, or 1 with --once when
 no pnac topic was found.
 """
@@ -94,8 +94,8 @@ def run_command(args):
     executor.add_node(view)
     try:
         if args.once:
-            _spin_for(executor, args.timeout, view.watching)
-            if not view.watching():
+            _spin_for(executor, args.timeout, lambda: view.watching('/pnac/step'))
+            if not view.watching('/pnac/'):
                 print(f'pnac monitor: no pnac topic found within {args.timeout:g} s (is a '
                       'graph running on this ROS_DOMAIN_ID?)', file=sys.stderr)
                 return 1

@@ -70,7 +70,7 @@ class GraphView(Node):
                                      qos, raw=True)
 
     def watching(self, prefix='/pnac/'):
-        """Return True once a topic under `prefix` is subscribed to."""
+        """Return True once a topic whose name starts with `prefix` is subscribed to."""
         return any(name.startswith(prefix) for name in self.topics)
 
     def _on_message(self, topic, data):
