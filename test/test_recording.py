@@ -227,6 +227,10 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
         live = Bringup(['monitor', '--period', '0.5'], ros_env, module='pnac_ros.cli')
         try:        # screens refresh until /pnac/step has been discovered and shown
             live.wait_for(r'^/pnac/step +sensor_msgs/msg/JointState', 60)
+            end = time.monotonic() + 30
+            while sum('pnac monitor:' in x for x in live.lines) < 2:   # a refreshed screen
+                assert time.monotonic() < end, 'the screen was not refreshed'
+                time.sleep(0.1)
         finally:
             live.process.send_signal(signal.SIGINT)
         assert live.wait(30) == 0
