@@ -227,6 +227,7 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
         live = Bringup(['monitor', '--period', '0.5'], ros_env, module='pnac_ros.cli')
         try:        # screens refresh until /pnac/step has been discovered and shown
             live.wait_for(r'^/pnac/step +sensor_msgs/msg/JointState', 60)
+            live.wait_for(r'^published gains: \[', 60)
             end = time.monotonic() + 30
             while sum('pnac monitor:' in x for x in live.lines) < 2:   # a refreshed screen
                 assert time.monotonic() < end, 'the screen was not refreshed'
@@ -252,7 +253,7 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
     assert s['region_source'] == '/pnac/safe_region'
     assert s['episode']['episode'] >= 2
     assert s['diagnostics']['pnac_ros/controller']['level'] == 'OK'
-    assert screen.count('pnac monitor:') >= 2 and 'published gains: [' in screen
+    assert screen.count('pnac monitor:') >= 2
 
 
 @pytest.mark.timeout(150)
