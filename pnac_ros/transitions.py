@@ -6,6 +6,12 @@ complete (it needs a_t) when message t + 1 arrives; at a terminated message the 
 transition is observed with done=True, at a truncated one with a_next=None, then
 end_episode: exactly the agent calls of pnac_ros.experiment.trial, in the same order. The
 learner node and ``pnac relearn`` (the same computation, offline, from a bag) share it.
+
+Gains after an episode are tagged with the simulator's index of the next episode
+(``episode=e+1`` after the final state of episode e; in an uninterrupted run that is the
+agent's own episode count). A learner that joins in the middle of an episode (a restart
+from a checkpoint) learns nothing from it but still answers its final state with its
+current gains, so the simulator need not wait for it; it learns again from the next step 0.
 """
 
 from pnac_ros.nodes.messages import tag
@@ -25,14 +31,22 @@ class TransitionLearner:
         self.agent, self.spec, self.on_begin = agent, spec, on_begin
         self.cur = self.held = None
         self.last_update = None         # the PolicyStep (or None) of the latest episode end
+        self.skipping = False           # joined mid-episode: wait for the next step 0
+        self.skipped_steps = 0
 
     def feed(self, rec):
         """
         Learn from one StepRecord; return the tag of gains to publish now, or None.
 
-        Raises RuntimeError for a stream that breaks the episode structure.
+        Raises RuntimeError for a stream that breaks the episode structure (a new episode
+        before the last one ended).
         """
         agent, spec = self.agent, self.spec
+        if rec.has_action and self.cur is None:     # joined mid-episode: skip to its end
+            self.skipping = True
+            self.skipped_steps += 1
+            self.last_update = None
+            return tag('gains', episode=rec.episode + 1) if rec.final else None
         e2, phi2 = spec.features(rec.obs), spec.baseline_features(rec.obs)
         if not rec.has_action:                  # step 0: a new episode
             if agent.in_episode:
@@ -40,10 +54,8 @@ class TransitionLearner:
             if self.on_begin is not None:
                 self.on_begin()
             agent.begin_episode()
-            self.cur, self.held = (phi2, e2), None
+            self.cur, self.held, self.skipping = (phi2, e2), None, False
             return None
-        if self.cur is None:
-            raise RuntimeError(f'episode {rec.episode} step {rec.step} without its step 0')
         a, r, updates = rec.action, rec.reward, []
         if self.held is not None:               # a_{t-1} completes transition t-2 -> t-1
             updates.append(agent.observe(*self.held, *self.cur, a, done=False))
@@ -59,4 +71,4 @@ class TransitionLearner:
             return None
         self.last_update = agent.end_episode()
         self.cur = self.held = None
-        return tag('gains', episode=agent.episode)
+        return tag('gains', episode=rec.episode + 1)

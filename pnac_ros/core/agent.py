@@ -24,7 +24,8 @@ from pnac_ros.core.fisher import FisherEstimate
 
 __all__ = ['AgentConfig', 'NACSarsaAgent', 'STATUSES']
 
-STATUSES = ('unconstrained', 'inside', 'projected', 'projection_failed', 'verification_failed')
+STATUSES = ('unconstrained', 'inside', 'projected', 'projection_failed', 'verification_failed',
+            'step_not_finite')
 _PARTS = ('critic', 'fisher', 'actor')
 
 
@@ -161,6 +162,12 @@ class NACSarsaAgent:
         if self.config.update_every == 'episode':
             return self._policy_update()
         return None
+
+    def abort_episode(self):
+        """Discard the episode in progress (a broken transition stream): no return, no step."""
+        self.in_episode = False
+        self.critic.in_episode = False
+        self._next_score = None
 
     def _append(self, lst, item):
         lst.append(item)

@@ -10,10 +10,12 @@ exploration sigma is the controller's own parameter, read from its parameter ser
 startup (``controller_node``), so that both use one value.
 """
 
+from pathlib import Path
 import sys
 import time
 
 import numpy as np
+from pnac_ros import checkpoint
 from pnac_ros.core import as_schedule, GaussianLinearPolicy, NACSarsaAgent
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import load_region
@@ -21,6 +23,7 @@ from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.params import agent_config
+from pnac_ros.regions import ConfigError
 from pnac_ros.transitions import publishable, TransitionLearner
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
@@ -50,7 +53,8 @@ class LearnerNode(GraphNode):
         self.spec, self.region, self.theta0 = load_region(p)
         self.agent = self.stream = self.sigma = self.future = None
         self.decoder = messages.StepDecoder(self.spec.n_actions)
-        self.steps = self.published = self.refused = self.dropped = 0
+        self.steps = self.published = self.refused = self.dropped = self.rejected = 0
+        self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.gains_pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
         self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP)
@@ -92,7 +96,17 @@ class LearnerNode(GraphNode):
         self.message = 'learning'
         self.get_logger().info(f'{self.p["algorithm"]} on {self.p["task"]}, sigma '
                                f'{self.sigma:g} (from {self.p["controller_node"]})')
-        self._publish_gains()
+        path = self.p['checkpoint_file']
+        if path and Path(path).is_file():
+            try:
+                episode = checkpoint.load(path, self.agent, self.p, self.region)
+            except ConfigError as exc:
+                return self._fail(str(exc))
+            self.get_logger().info(f'resumed from {path}: {self.agent.episode} episodes '
+                                   f'learned, gains {self.agent.theta.tolist()}, next '
+                                   f'episode {episode}')
+            return self._publish_gains(messages.tag('gains', episode=episode, resumed=1))
+        self._publish_gains(messages.tag('gains', episode=0))
 
     def _fail(self, message):
         self.get_logger().error(message)
@@ -124,24 +138,45 @@ class LearnerNode(GraphNode):
             return
         try:
             rec = self.decoder.decode(msg)
+        except ValueError as exc:           # not a step record (another publisher?): ignore
+            self.rejected += 1
+            self._problem(f'rejected a /pnac/step message: {exc}')
+            return
+        try:
             self._learn(rec)
-        except (ValueError, RuntimeError, FloatingPointError) as exc:
-            self._fail(f'cannot learn from /pnac/step: {exc}')
+        except (ValueError, RuntimeError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            # A broken stream or a numerical fault: drop the episode, keep the last gains.
+            self.agent.abort_episode()
+            self.stream.cur = self.stream.held = None
+            self.aborted += 1
+            self._problem(f'episode {rec.episode} dropped at step {rec.step}: {exc}; '
+                          'the published gains stay')
+
+    def _problem(self, message):
+        self.last_problem = message
+        self.get_logger().error(message, throttle_duration_sec=5.0)
+        self.reporter.report()
 
     def _learn(self, rec):
         self.steps += 1
         label = self.stream.feed(rec)
         if label is None:
             return
-        if rec.final:
+        if rec.final and self.stream.skipping:
+            self.get_logger().info(f'episode {rec.episode} (joined mid-episode): not '
+                                   f'learned from; gains {self.agent.theta.tolist()}')
+        elif rec.final:
             update = self.stream.last_update
             self.get_logger().info(
                 f'episode {rec.episode}: return {self.agent.returns[-1]:.4f}, '
                 f'{update.status if update is not None else "no update"}, gains '
                 f'{self.agent.theta.tolist()}')
+            if self.p['checkpoint_file']:       # saved before the gains go out
+                checkpoint.save(self.p['checkpoint_file'], self.agent, self.p, self.region,
+                                rec.episode + 1)
         self._publish_gains(label)
 
-    def _publish_gains(self, label=None):
+    def _publish_gains(self, label):
         theta = self.agent.theta
         if not self.region.contains(theta):
             if not publishable(self.region, self.p['algorithm'], theta):
@@ -151,23 +186,28 @@ class LearnerNode(GraphNode):
                 self.reporter.report()
                 return
             self.get_logger().warning(f'nac: gains outside the safe region {theta.tolist()}')
-        label = label or messages.tag('gains', episode=self.agent.episode)
         self.gains_pub.publish(messages.array_message(theta, label))
         self.published += 1
 
     def _diagnose(self):
         values = {'steps': self.steps, 'loop rate (steps/s)': self.reporter.rate(self.steps),
                   'gains published': self.published, 'gains refused': self.refused,
-                  'dropped messages': self.dropped, 'algorithm': self.p['algorithm']}
+                  'dropped messages': self.dropped, 'algorithm': self.p['algorithm'],
+                  'rejected step messages': self.rejected, 'dropped episodes': self.aborted,
+                  'last problem': self.last_problem or '-'}
         if self.agent is None:
             return ('ERROR' if self.exit_code else 'STALE'), self.message, values
         theta = self.agent.theta
+        values['fisher regularised'] = self.agent.fisher.n_regularised
         values.update(episode=self.agent.episode, gains=theta.tolist(),
                       margin=float(np.min(self.region.margins(theta))),
                       **{'return': self.agent.returns[-1] if self.agent.returns else
                          float('nan')})
         if self.exit_code or self.refused:
             return 'ERROR', self.message, values
+        if self.last_problem:
+            message, self.last_problem = self.last_problem, ''
+            return 'ERROR', message, values
         if not self.region.contains(theta):
             return 'WARN', 'gains outside the safe region (nac)', values
         return 'OK', self.message, values

@@ -1,0 +1,86 @@
+"""
+Learner checkpoints: the whole NACSarsaAgent state, saved atomically, checked on load.
+
+A checkpoint is one ``.npz`` file: ``NACSarsaAgent.state_dict()`` (theta, critic weights
+and trace, Fisher estimate, schedule positions, episode and step counts, history) plus
+``meta.*`` entries naming the run it belongs to (task, algorithm, seed, trial, the safe
+region's A and b, the agent configuration) and ``next_episode`` (the simulator's index of
+the episode the saved gains are for). ``save`` writes a temporary file in the same folder,
+fsyncs it and renames it over the old one, so a process killed at any moment leaves
+either the previous checkpoint or the new one, never a torn file. ``load`` refuses a
+checkpoint of another run (ConfigError naming the file and the field) and gains outside the
+region unless the algorithm is nac.
+"""
+
+import os
+from pathlib import Path
+import tempfile
+
+import numpy as np
+from pnac_ros.regions import ConfigError
+
+__all__ = ['load', 'save']
+
+_META = ('task', 'algorithm', 'seed', 'trial')
+
+
+def _meta(p, region):
+    out = {f'meta.{k}': str(p[k]) for k in _META}
+    out['meta.A'] = np.asarray(region.A, dtype=float)
+    out['meta.b'] = np.asarray(region.b, dtype=float)
+    return out
+
+
+def save(path, agent, p, region, next_episode):
+    """Write the agent's state for run parameters `p` atomically to `path`."""
+    path = Path(path)
+    state = dict(agent.state_dict(), **_meta(p, region))
+    state['next_episode'] = int(next_episode)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + '.', suffix='.tmp', dir=path.parent)
+    try:
+        with os.fdopen(fd, 'wb') as f:
+            np.savez(f, **state)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    try:                                    # make the rename itself durable
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except OSError:
+        pass
+
+
+def load(path, agent, p, region):
+    """Restore `agent` from the checkpoint at `path`; return the next episode's index."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            state = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise ConfigError(f'{path}: not a readable checkpoint: {exc}') from None
+    expected = _meta(p, region)
+    for key, value in expected.items():
+        if key not in state:
+            raise ConfigError(f'{path}: {key} missing: not a pnac_ros learner checkpoint')
+        got = state[key]
+        same = np.array_equal(got, value) if isinstance(value, np.ndarray) \
+            else str(got) == value
+        if not same:
+            raise ConfigError(f'{path}: {key} is {got!r}, this run has {value!r}: a '
+                              'checkpoint of another run (remove it or use another file)')
+    agent_state = {k: (v.item() if v.shape == () and v.dtype.kind in 'iufbU' else v)
+                   for k, v in state.items() if not k.startswith('meta.')}
+    try:
+        agent.load_state_dict(agent_state)
+    except (KeyError, ValueError) as exc:
+        raise ConfigError(f'{path}: does not fit this learner: {exc}') from None
+    if p['algorithm'] != 'nac' and not region.contains(agent.theta):
+        raise ConfigError(f'{path}: its gains {agent.theta.tolist()} are outside the safe '
+                          'region; not resumed')
+    return int(state['next_episode'])
