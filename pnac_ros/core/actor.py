@@ -38,7 +38,8 @@ class ActorStep:
     Result of one actor step (paper eq. 6).
 
     ``status`` is 'unconstrained' (nac), 'inside' (y already in Theta), 'projected',
-    'projection_failed' or 'verification_failed' (theta_k kept in the last two).
+    'projection_failed', 'verification_failed' or 'step_not_finite' (y overflowed; theta_k
+    is kept in the last three).
     ``feasible`` is A theta_{k+1} <= b, or None when no region is set.
     """
 
@@ -52,8 +53,8 @@ class ActorStep:
 
     @property
     def kept(self):
-        """Return True when theta_k was kept because the projection failed."""
-        return self.status in ('projection_failed', 'verification_failed')
+        """Return True when theta_k was kept: the projection failed or y is not finite."""
+        return self.status in ('projection_failed', 'verification_failed', 'step_not_finite')
 
 
 class Actor:
@@ -111,8 +112,11 @@ class Actor:
         """Return the step direction d_k: w, optionally normalised (module docstring)."""
         if self.normalise == 'none':
             return w.copy()
-        norm = math.sqrt(float(w @ w)) if self.normalise == 'l2' else \
-            math.sqrt(max(float(w @ G @ w), 0.0))
+        with np.errstate(over='ignore', invalid='ignore'):
+            sq = float(w @ w) if self.normalise == 'l2' else max(float(w @ G @ w), 0.0)
+        norm = math.sqrt(sq) if math.isfinite(sq) else math.inf
+        if not math.isfinite(norm):         # |w| overflows: the direction is undefined
+            return np.full_like(w, np.nan)
         return w / norm if norm > 0.0 else np.zeros_like(w)
 
     def step(self, theta, w, G):
@@ -122,9 +126,12 @@ class Actor:
         G = self._check('G', G, (self.n, self.n))
         k, alpha = self.k, float(self.alpha(self.k))
         self.k += 1
-        y = theta + alpha * self.direction(w, G)
-        if not np.all(np.isfinite(y)):
-            raise ValueError('theta + alpha * d is not finite; lower alpha')
+        with np.errstate(over='ignore', invalid='ignore'):
+            y = theta + alpha * self.direction(w, G)
+        if not np.all(np.isfinite(y)):      # keep the current (safe) gains
+            return ActorStep(theta.copy(), y, k, alpha, 'step_not_finite',
+                             self.is_feasible(theta) if self.A is not None else None,
+                             'theta + alpha d is not finite (w too large); theta kept')
         if self.variant == 'nac':
             return ActorStep(y.copy(), y, k, alpha, 'unconstrained',
                              None if self.A is None else self.is_feasible(y))
