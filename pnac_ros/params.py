@@ -92,6 +92,16 @@ PARAMETERS = {
                                3600.0),
     'step_timeout': Parameter(10.0, 'lock-step: seconds to wait for a command or for the '
                               'applied gains after an episode', 0.1, 3600.0),
+    'checkpoint_file': Parameter('', 'learner: checkpoint written atomically after every '
+                                 'episode and resumed from at startup; empty: none'),
+    'state_timeout': Parameter(1.0, 'controller: seconds without a valid state before it '
+                               'outputs safe_command', 0.001, 3600.0),
+    'safe_command': Parameter([0.0], 'controller: the command when the state stream stops or '
+                              'is not finite (one value for every action, or one each)'),
+    'learner_timeout': Parameter(10.0, 'controller: seconds without a /pnac/gains publisher '
+                                 'before its status goes STALE (WARN before)', 0.001, 3600.0),
+    'max_gains_rate': Parameter(20.0, 'controller: gains messages per second above which '
+                                'they are rejected', 0.001, 1e6),
     'bag': Parameter('', 'recorder: the MCAP file to write (it must not exist yet)'),
     'record_topics': Parameter(['/clock', '/joint_states', '/diagnostics', '/pnac/step',
                                 '/pnac/command', '/pnac/gains', '/pnac/applied_gains',

@@ -10,9 +10,20 @@ on) outside A theta <= b is never applied; the last safe gains stay, the rejecti
 logged and reported on /diagnostics at ERROR. After each gains message, and at startup, the
 gains applied now go out on /pnac/applied_gains (tagged like the message they answer).
 Only ``gate: false`` turns the region check off (needed for nac), and the node says so.
+
+Faults. Gains arriving faster than ``max_gains_rate`` per second are rejected like unsafe
+ones. A state with a non-finite value is answered with ``safe_command`` instead of a
+policy draw; when no valid state arrived for ``state_timeout`` seconds (wall clock) in the
+middle of an episode, the node publishes ``safe_command`` (tag ``command safe=1``) every
+control period until valid states return; both are reported at ERROR. Between episodes
+(after a final state, before the next step 0) no command is due and none is sent. While no /pnac/gains publisher is matched (the
+learner is down) the last safe gains stay and the status is WARN, STALE after
+``learner_timeout`` seconds.
 """
 
+from collections import deque
 import sys
+import time
 
 import numpy as np
 from pnac_ros.core import GaussianLinearPolicy
@@ -23,6 +34,7 @@ from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.regions import ConfigError, load_safe_region
 from pnac_ros.seeding import action_rng
 from pnac_ros.tasks import get_task
+from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -56,6 +68,10 @@ class ControllerNode(GraphNode):
         self.rng = action_rng(p['seed'], p['trial'])
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.command_msg = messages.array_message(np.zeros(self.spec.n_actions))
+        self.safe = self._safe_command(p['safe_command'])
+        self.gain_times, self.safe_commands, self.fallback = deque(), 0, ''
+        self.last_state = self.learner_seen = time.monotonic()
+        self.armed = False          # by a non-final state; a final one disarms the watch
         self.received = self.rejected = self.recent_rejections = self.draws = 0
         self.episode, self.last_rejection, self.bad_steps = 0, '', 0
         self.command_pub = self.create_publisher(Float64MultiArray, 'pnac/command',
@@ -65,8 +81,10 @@ class ControllerNode(GraphNode):
         self.region_pub = self.create_publisher(Float64MultiArray, 'pnac/safe_region',
                                                 qos.LATCHED)
         self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP)
-        self.create_subscription(Float64MultiArray, 'pnac/gains', self._on_gains,
-                                 qos.LATCHED)
+        self.gains_sub = self.create_subscription(Float64MultiArray, 'pnac/gains',
+                                                  self._on_gains, qos.LATCHED)
+        self.create_timer(self.spec.dt, self._watch_state,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
         self.region_pub.publish(messages.region_message(self.region))
         self.applied_pub.publish(messages.array_message(self.theta, 'applied'))
@@ -81,8 +99,24 @@ class ControllerNode(GraphNode):
         if name == 'diagnostics_period':
             self.reporter.set_period(value)
 
+    def _safe_command(self, values):
+        n = self.spec.n_actions
+        if len(values) not in (1, n):
+            raise ConfigError(f'controller: safe_command: {len(values)} values; the task '
+                              f'{self.p["task"]} has {n} actions (give 1 or {n})')
+        return np.resize(np.array(values, dtype=float), n)
+
+    def _rate_exceeded(self):
+        now = time.monotonic()
+        self.gain_times.append(now)
+        while self.gain_times and self.gain_times[0] < now - 1.0:
+            self.gain_times.popleft()
+        return len(self.gain_times) > self.p['max_gains_rate']
+
     def _reason(self, theta):
         """Return why gains `theta` must not be applied, or None."""
+        if self._rate_exceeded():
+            return f'more than {self.p["max_gains_rate"]:g} gains messages per second'
         n = self.policy.n_params
         if theta.shape != (n,):
             return f'wrong length {theta.size}, expected {n}'
@@ -109,8 +143,8 @@ class ControllerNode(GraphNode):
             self.last_rejection = f'rejected gains {list(msg.data)}: {reason}'
             self.get_logger().error(f'{self.last_rejection}; keeping {self.theta.tolist()}')
             self.reporter.report('ERROR', self.last_rejection, self._values())
-        label = messages.tag('applied', **({'episode': fields['episode']}
-                                           if 'episode' in fields else {}))
+        label = messages.tag('applied', **{k: fields[k] for k in ('episode', 'resumed')
+                                           if k in fields})
         self.applied_pub.publish(messages.array_message(self.theta, label))
 
     def _on_step(self, msg):
@@ -121,12 +155,35 @@ class ControllerNode(GraphNode):
             self.get_logger().error(str(exc), throttle_duration_sec=5.0)
             return
         self.episode = rec.episode
-        if rec.final:
+        if rec.final:                       # between episodes no command is due
+            self.armed, self.fallback = False, ''
             return
+        label = messages.tag('command', episode=rec.episode, step=rec.step)
+        if not (np.all(np.isfinite(rec.obs)) and np.all(np.isfinite(rec.action))):
+            self._fall_back(f'non-finite state at episode {rec.episode} step {rec.step}',
+                            label)
+            return
+        self.last_state, self.fallback, self.armed = time.monotonic(), '', True
         a = self.policy.sample(self.theta, self.spec.features(rec.obs), self.rng)
         self.draws += 1
-        label = messages.tag('command', episode=rec.episode, step=rec.step)
         self.command_pub.publish(messages.array_message(a, label, self.command_msg))
+
+    def _fall_back(self, why, label):
+        """Publish the safe command (tagged `label`) and report `why` at ERROR."""
+        self.command_pub.publish(messages.array_message(self.safe, label))
+        self.safe_commands += 1
+        if self.fallback != why:
+            self.fallback = why
+            self.get_logger().error(f'{why}: safe command {self.safe.tolist()}')
+            self.reporter.report()
+
+    def _watch_state(self):
+        now = time.monotonic()
+        if self.gains_sub.get_publisher_count():
+            self.learner_seen = now
+        if self.armed and now - self.last_state > self.p['state_timeout']:
+            self._fall_back(f'no valid state for {now - self.last_state:.2f} s (state_timeout '
+                            f'{self.p["state_timeout"]:g} s)', messages.tag('command', safe=1))
 
     def _values(self):
         margins = self.region.margins(self.theta)
@@ -136,15 +193,22 @@ class ControllerNode(GraphNode):
                 'gains messages': self.received, 'rejected gain messages': self.rejected,
                 'last rejection': self.last_rejection or '-', 'commands': self.draws,
                 'loop rate (commands/s)': self.reporter.rate(self.draws),
-                'bad step messages': self.bad_steps}
+                'bad step messages': self.bad_steps, 'safe commands': self.safe_commands,
+                'seconds without a learner': time.monotonic() - self.learner_seen}
 
     def _diagnose(self):
         values = self._values()
-        if self.recent_rejections:
+        silent = time.monotonic() - self.learner_seen
+        if self.fallback:
+            level, message = 'ERROR', f'safe command: {self.fallback}'
+        elif self.recent_rejections:
             level, message = 'ERROR', (f'{self.recent_rejections} gains message(s) rejected '
                                        f'since the last report: {self.last_rejection}')
         elif not self.p['gate']:
             level, message = 'WARN', 'safety gate off'
+        elif not self.gains_sub.get_publisher_count():
+            level = 'STALE' if silent > self.p['learner_timeout'] else 'WARN'
+            message = f'no learner for {silent:.1f} s: applying the last safe gains'
         elif self.rejected:
             level, message = 'WARN', f'{self.rejected} gains message(s) rejected so far'
         else:

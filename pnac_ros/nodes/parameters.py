@@ -10,6 +10,7 @@ with a reason that names the parameter. A parameter file or ``-p`` naming a para
 is not in the table at all is an error (a typo must not fall back to a default).
 """
 
+import math
 import sys
 
 from pnac_ros.params import PARAMETERS
@@ -30,8 +31,9 @@ _LEARNING = ('algorithm', 'gamma', 'lambda', 'unbiased', 'critic_alpha', 'critic
 NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',
                             'start_timeout', 'step_timeout'),
-    'controller': _COMMON + ('sigma', 'gate'),
-    'learner': _COMMON + _LEARNING + ('controller_node', 'start_timeout'),
+    'controller': _COMMON + ('sigma', 'gate', 'state_timeout', 'safe_command',
+                             'learner_timeout', 'max_gains_rate'),
+    'learner': _COMMON + _LEARNING + ('controller_node', 'start_timeout', 'checkpoint_file'),
     'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.
@@ -64,7 +66,8 @@ def describe(name, read_only=True):
     if spec.choices is not None:
         notes.append('one of: ' + ', '.join(spec.choices))
     if kind is list:
-        notes.append('non-empty names')
+        notes.append('non-empty list of finite numbers' if all(
+            isinstance(v, float) for v in spec.default) else 'non-empty names')
     d.additional_constraints = '; '.join(notes)
     return d
 
@@ -79,7 +82,11 @@ def _python(value):
 def check(node_name, name, value):
     """Return the checked, converted value of table entry `name`, or raise ConfigError."""
     value = PARAMETERS[name].check(name, _python(value), node_name)
-    if isinstance(value, list):
+    if isinstance(value, list) and all(isinstance(v, float) for v in PARAMETERS[name].default):
+        if not value or not all(isinstance(v, float) and math.isfinite(v) for v in value):
+            raise ConfigError(f'{node_name}: {name}: expected a non-empty list of finite '
+                              f'numbers, got {value!r}')
+    elif isinstance(value, list):
         if not value or not all(isinstance(v, str) and v for v in value):
             raise ConfigError(f'{node_name}: {name}: expected a non-empty list of non-empty '
                               f'names, got {value!r}')
@@ -131,7 +138,9 @@ def declare_parameters(node, role, on_change=None):
                                    describe(name, read_only=name not in RUNTIME[role]))
         except InvalidParameterTypeException as exc:
             kind = {bool: 'bool', int: 'integer', float: 'double', str: 'string',
-                    list: 'string array'}[type(spec.default)]
+                    list: 'array'}[type(spec.default)]
+            if kind == 'array':
+                kind = f'{"double" if isinstance(spec.default[0], float) else "string"} array'
             raise ConfigError(f'{where}: {name}: expected a {kind} ({exc})') from None
         except InvalidParameterValueException as exc:
             reason = str(exc).split('Reason: ', 1)[-1]

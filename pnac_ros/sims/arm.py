@@ -247,7 +247,7 @@ def register():
 ARM_TASK = TaskSpec(
     name='fes_arm', env_id=ENV_ID, make_env=FESArmEnv, gain_names=GAIN_NAMES,
     n_actions=len(MUSCLES), n_features=4, features=_features, baseline_features=_baseline,
-    n_baseline=6, sigma=0.1, safe_region_file='arm_safe_region.yaml',
+    n_baseline=6, sigma=0.1, safe_region_file='arm_safe_region.yaml', dt=ArmParams.dt,
     notes={'features': 'e = (phi1_target - phi1, phi2_target - phi2, -dphi1, -dphi2); '
                        'u = clip(K e, 0, 1), K (6, 4) row-major over MUSCLES',
            'baseline': f'(1, e1^2, e2^2, e1 w1, e2 w2, w1^2 + w2^2), w = dphi / {_V} rad/s',

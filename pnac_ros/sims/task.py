@@ -28,6 +28,7 @@ class TaskSpec:
     n_baseline: int
     sigma: float
     safe_region_file: str          # a file name in the package's config/ folder
+    dt: float = 0.01               # s, the control period
     notes: dict = field(default_factory=dict)
 
     def __post_init__(self):

@@ -258,7 +258,7 @@ def register():
 UBOT_TASK = TaskSpec(
     name='ubot', env_id=ENV_ID, make_env=UBotBalanceEnv, gain_names=['kp', 'kd'],
     n_actions=1, n_features=2, features=_features, baseline_features=_baseline,
-    n_baseline=5, sigma=1.0, safe_region_file='ubot_safe_region.yaml',
+    n_baseline=5, sigma=1.0, safe_region_file='ubot_safe_region.yaml', dt=UBotParams.dt,
     notes={'features': 'e = [pitch, pitch rate]; torque = kp e1 + kd e2',
            'baseline': '[1, (pitch / 0.1 rad)^2, rate^2, (pitch / 0.1) rate, 1 - t / T]',
            'sigma': 'exploration std of the wheel torque, N m (5 % of the 20 N m limit)'})
