@@ -3,8 +3,10 @@ Per-node status on /diagnostics (diagnostic_msgs/DiagnosticArray), without diagn
 
 A node gives ``Reporter`` a function returning (level, message, values); the reporter
 publishes it every ``period`` seconds of wall-clock time (sim time may run much faster or
-stop) and on demand (``report``), stamped with the node's clock. Levels are the names
-'OK', 'WARN', 'ERROR', 'STALE' (in rclpy ``DiagnosticStatus.OK`` and friends are bytes).
+stop) and on demand (``report``), stamped with the node's clock. A node's callback
+exceptions (see pnac_ros.nodes.runner.GraphNode) turn the next report into ERROR and are
+counted. Levels are the names 'OK', 'WARN', 'ERROR', 'STALE' (in rclpy
+``DiagnosticStatus.OK`` and friends are bytes).
 """
 
 import time
@@ -48,7 +50,7 @@ class Reporter:
                                                qos.DIAGNOSTICS)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = node.create_timer(period, self.report, clock=self._steady)
-        self._count, self._time = 0, time.monotonic()
+        self._count, self._time, self._errors = 0, time.monotonic(), 0
 
     def set_period(self, period):
         """Change the reporting period (seconds of wall-clock time)."""
@@ -67,6 +69,13 @@ class Reporter:
         """Publish the node's status now; explicit arguments override ``diagnose()``."""
         if level is None:
             level, message, values = self.diagnose()
+            errors = getattr(self.node, 'callback_errors', 0)
+            if errors:
+                values = dict(values, **{'callback exceptions': errors})
+            if errors > self._errors:       # new ones since the last report
+                level = 'ERROR'
+                message = f'exception in a callback: {self.node.last_callback_error}'
+            self._errors = errors
         msg = DiagnosticArray()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.status = [DiagnosticStatus(

@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import time
+import traceback
 
 from pnac_ros.params import PARAMETERS
 from pnac_ros.regions import ConfigError
@@ -33,6 +34,11 @@ class GraphNode(Node):
 
     ``DRAIN_SECONDS``: how long run_node keeps handling callbacks after the loop ends (a
     recorder takes the messages still on their way before it closes its file).
+
+    Every subscription and timer callback runs guarded: an exception is logged with its
+    traceback and the callback's topic, counted (``callback_errors``) and passed to
+    ``on_callback_error`` (by default: reported at ERROR on /diagnostics through the node's
+    ``reporter``), and the node goes on instead of dying with its executor.
     """
 
     DRAIN_SECONDS = 0.0
@@ -41,6 +47,39 @@ class GraphNode(Node):
         super().__init__(name, **kwargs)
         self.exit_code = None
         self.done = Future()
+        self.callback_errors, self.last_callback_error = 0, ''
+
+    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+        """Create a subscription whose callback runs guarded (see the class docstring)."""
+        def guarded(msg):
+            self._guarded(callback, msg, where=f'subscription {topic}')
+        return super().create_subscription(msg_type, topic, guarded, *args, **kwargs)
+
+    def create_timer(self, period, callback, *args, **kwargs):
+        """Create a timer whose callback runs guarded (see the class docstring)."""
+        def guarded():
+            self._guarded(callback, where=f'timer {getattr(callback, "__name__", "")}')
+        return super().create_timer(period, guarded, *args, **kwargs)
+
+    def _guarded(self, callback, *args, where):
+        try:
+            callback(*args)
+        except Exception as exc:         # noqa: B902 - any bug in a callback is reported
+            self.callback_errors += 1
+            self.last_callback_error = f'{where}: {type(exc).__name__}: {exc}'
+            self.get_logger().error(f'exception in {where}:\n{traceback.format_exc()}',
+                                    throttle_duration_sec=5.0)
+            try:
+                self.on_callback_error(self.last_callback_error)
+            except Exception:           # noqa: B902 - reporting must not raise again
+                pass
+
+    def on_callback_error(self, message):
+        """Report a callback exception (default: ERROR on /diagnostics, if a reporter)."""
+        reporter = getattr(self, 'reporter', None)
+        if reporter is not None:
+            reporter.report('ERROR', f'exception in a callback: {message}',
+                            {'callback exceptions': self.callback_errors})
 
     def finish(self, code):
         """Record the exit code (the first one counts) and complete ``done``."""

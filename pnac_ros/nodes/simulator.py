@@ -7,7 +7,10 @@ After a final state it waits until /pnac/applied_gains answers the learner's gai
 that episode (tag ``episode=k+1``), then resets with episode_seed(seed, trial, k + 1). It
 starts once the ``wait_for_nodes`` subscribe to /pnac/step, the controller's command
 publisher is matched and the controller has applied the learner's initial gains
-(``episode=0``); every wait is bounded (start_timeout, step_timeout). Real time
+(``episode=0``); every wait is bounded (start_timeout, step_timeout). When no answer to
+an episode comes within step_timeout (the learner is down) the next episode starts with
+the gains the controller applies (a warning); gains of a restarted learner (tag
+``resumed=1``) end the wait at once. Real time
 (``real_time: true``): a wall-clock timer at 1 / dt steps with the latest command held.
 """
 
@@ -46,7 +49,7 @@ class SimulatorNode(GraphNode):
         self.joints, self.clock_msg = messages.JointStateEncoder(p['task']), ClockMsg()
         self.next_clock = 0
         self.phase, self.episode, self.t, self.sim_steps = 'starting', 0, 0, 0
-        self.applied_episode, self.stray = -1, 0
+        self.applied_episode, self.stray, self.learner_timeouts = -1, 0, 0
         self.ep_return, self.returns, self.falls = 0.0, [], 0
         self.hold = np.zeros(self.spec.n_actions)
         self.need_reset, self.message = False, 'waiting for the other nodes'
@@ -93,7 +96,14 @@ class SimulatorNode(GraphNode):
             elif time.monotonic() > self.deadline:
                 self._fail(f'timed out after {self.p["start_timeout"]:g} s waiting for: '
                            + '; '.join(missing))
-        elif self.phase == 'gains' or (self.phase == 'running' and not self.p['real_time']):
+        elif self.phase == 'gains' and time.monotonic() > self.deadline:
+            # The learner is down or slow: go on with the gains the controller applies now.
+            self.learner_timeouts += 1
+            self.get_logger().warning(f'{self.message} within {self.p["step_timeout"]:g} s: '
+                                      'going on with the gains the controller applies now')
+            self.applied_episode = max(self.applied_episode, self.episode)
+            self._maybe_continue()
+        elif self.phase == 'running' and not self.p['real_time']:
             if time.monotonic() > self.deadline:
                 self._fail(f'timed out after {self.p["step_timeout"]:g} s: {self.message}')
 
@@ -176,7 +186,10 @@ class SimulatorNode(GraphNode):
             self._maybe_continue()
 
     def _on_applied(self, msg):
-        episode = messages.parse_tag(msg)[1].get('episode')
+        fields = messages.parse_tag(msg)[1]
+        episode = fields.get('episode')
+        if fields.get('resumed') and self.phase == 'gains':
+            episode = self.episode          # a restarted learner's gains: go on with them
         if episode is not None:
             self.applied_episode = max(self.applied_episode, episode)
             self._maybe_continue()
@@ -213,7 +226,8 @@ class SimulatorNode(GraphNode):
             'falls': self.falls, 'loop rate (steps/s)': rate,
             'real-time factor': sim / wall if wall > 0 else float('nan'),
             'mode': 'real time' if self.p['real_time'] else 'lock-step',
-            'ignored commands': self.stray}
+            'ignored commands': self.stray, 'episodes started without new gains':
+            self.learner_timeouts}
 
     def destroy_node(self):
         """Close the simulator, then destroy the node."""
