@@ -16,7 +16,7 @@ said on the console and in summary.json) unless --gate on is given.
 from pathlib import Path
 import sys
 
-from pnac_ros.graph.summary import ARTEFACTS, BAG
+from pnac_ros.graph.summary import ARTEFACTS, BAG, CHECKPOINT
 
 __all__ = ['add_arguments', 'main', 'run_command']
 
@@ -50,6 +50,9 @@ def add_arguments(parser):
                         help=f'record the run into this MCAP bag (default: {BAG} in the run '
                              'folder); an existing file is never replaced')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
+    parser.add_argument('--respawn', type=int, default=0, metavar='N',
+                        help='restart a learner or controller that dies, up to N times in '
+                             'all (the learner resumes from its checkpoint)')
     add_out_dir_arguments(parser, 'runs/bringup', ARTEFACTS)
 
 
@@ -87,6 +90,7 @@ def run_command(args):
         raise CommandError(f'--record {args.record}: the file exists; not overwritten')
     out = open_out_dir(args)
     s['bag'] = None if args.no_record else str(args.record or out / BAG)
+    s['checkpoint'], s['respawn'] = str(out / CHECKPOINT), max(args.respawn, 0)
     printer = Printer()
     printer.line('bringup', f'{s["task"]}, {s["algorithm"]}, {s["episodes_requested"]} '
                  f'episodes, seed {s["seed"]}, trial {s["trial"]}, {s["mode"]}, '

@@ -102,6 +102,7 @@ def _contents(args):
 def run_command(args):
     """Replay the bag; print what was sent."""
     import rclpy
+    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from pnac_ros.bags.reader import BagError
     from pnac_ros.cli import CommandError
@@ -128,7 +129,7 @@ def run_command(args):
               f'({", ".join(sorted(player.publishers))}) in {time.monotonic() - start:.2f} s, '
               f'rate {args.rate:g}, {rounds} round(s)')
         return 0
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         print('replay: interrupted')
         return 130
     finally:

@@ -24,6 +24,7 @@ __all__ = ['ROLES', 'node_overrides', 'run_graph']
 
 ROLES = ('recorder', 'controller', 'learner', 'simulator')    # start order: sim waits
 STOP_LAST = 'recorder'      # stopped after the others, so that it records every message
+RESPAWNABLE = ('learner', 'controller')     # --respawn N restarts these when they die
 
 
 def roles(s):
@@ -43,7 +44,8 @@ def node_overrides(s):
         'recorder': dict(common, algorithm=s['algorithm'], gate=s['gate'],
                          bag=str(s.get('bag') or ''), params_file=str(s['params_file'])),
         'controller': dict(common, gate=s['gate'], use_sim_time=True),
-        'learner': dict(common, **timeouts, algorithm=s['algorithm'], use_sim_time=True),
+        'learner': dict(common, **timeouts, algorithm=s['algorithm'], use_sim_time=True,
+                        checkpoint_file=str(s.get('checkpoint') or '')),
         'simulator': dict(common, **timeouts, episodes=s['episodes_requested'],
                           real_time=s['mode'] == 'real-time',
                           wait_for_nodes=waiting)}
@@ -85,13 +87,16 @@ def _finish(executor, monitor, episodes, seconds=5.0):
 def _multi(ctx, executor, monitor, s, printer, signals):
     from pnac_ros.graph.processes import NodeProcess
     overrides = node_overrides(s)
-    procs = {}
+    procs, respawns = {}, 0
+
+    def start(role):
+        procs[role] = NodeProcess(role, s['params_file'], overrides[role], printer,
+                                  env=s.get('env'))
+        printer.line('bringup', f'started {role} (pid {procs[role].pid})')
     try:
         status = 'running'
         for role in roles(s):
-            procs[role] = NodeProcess(role, s['params_file'], overrides[role], printer,
-                                      env=s.get('env'))
-            printer.line('bringup', f'started {role} (pid {procs[role].pid})')
+            start(role)
             gate = (_RECORDING_GATES if s.get('bag') else _GATES).get(role)
             if gate and not _wait_gate(executor, monitor, procs[role], s, gate[0]):
                 printer.line('bringup', gate[1])
@@ -105,7 +110,15 @@ def _multi(ctx, executor, monitor, s, printer, signals):
             elif any(c is not None and (c != 0 or r != 'simulator') for r, c in codes.items()):
                 dead = [f'{r} (exit {c})' for r, c in codes.items() if c is not None]
                 printer.line('bringup', f'node died: {", ".join(dead)}')
-                status = 'failed'
+                again = [r for r, c in codes.items() if c is not None and r in RESPAWNABLE]
+                if len(again) == len(dead) and respawns + len(again) <= s.get('respawn', 0):
+                    respawns += len(again)
+                    for role in again:
+                        start(role)
+                    printer.line('bringup', f'respawned {", ".join(again)} ({respawns} of '
+                                 f'{s["respawn"]} respawns used)')
+                else:
+                    status = 'failed'
             elif codes['simulator'] == 0:
                 _finish(executor, monitor, s['episodes_requested'])
                 status = 'completed'

@@ -2,10 +2,11 @@
 
 import json
 
-__all__ = ['ARTEFACTS', 'BAG', 'build_summary', 'write_outputs']
+__all__ = ['ARTEFACTS', 'BAG', 'CHECKPOINT', 'build_summary', 'write_outputs']
 
-ARTEFACTS = ('summary.json', 'returns.png', 'gain_trace.png', 'final_returns.png', 'run.mcap')
-BAG = 'run.mcap'
+ARTEFACTS = ('summary.json', 'returns.png', 'gain_trace.png', 'final_returns.png', 'run.mcap',
+             'learner_checkpoint.npz')
+BAG, CHECKPOINT = 'run.mcap', 'learner_checkpoint.npz'
 
 
 def build_summary(monitor, run, status, exit_codes, seconds):

@@ -85,7 +85,7 @@ def _spin_for(executor, seconds, until=lambda: False):
 def run_command(args):
     """Run the live view (or one snapshot with --once)."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from pnac_ros.live.view import GraphView
     region = _region(args.config)
     rclpy.init(args=[])
@@ -112,7 +112,7 @@ def run_command(args):
                 sys.stdout.write('\x1b[H\x1b[2J' + render(snap) + '\n')
                 sys.stdout.flush()
         return 0
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):      # Ctrl-C ends the view
         return 0
     finally:
         executor.shutdown()
