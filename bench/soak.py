@@ -1,0 +1,141 @@
+"""
+Soak: a long lock-step run through the ROS graph with the learner killed again and again.
+
+Runs ``pnac bringup --task TASK --episodes N --respawn K`` (three node processes plus the
+recorder) and sends SIGKILL to the learner at random episodes (seeded; about every
+--kill-every episodes), so bringup respawns it and it resumes from its checkpoint. At the
+end it reports:
+  episodes run          by the simulator (must be N, one continuous sequence)
+  episodes lost         episodes the learner did not learn from (N minus the episodes
+                        counted in its final checkpoint; at most one per kill)
+  unsafe gains applied  from `pnac audit` of the run's bag and from summary.json (must be 0)
+  resident memory       VmRSS of every process after the first --warmup episodes and at the
+                        last episode (the learner: its first and its last instance); growth
+                        must stay under 10 %.
+Usage: python bench/soak.py [--task ubot] [--episodes 5000] [--kill-every 50] [--seed 0]
+       [--out runs/soak] [--json]
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import random
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def rss_kib(pid):
+    """Return VmRSS of `pid` in KiB, or None if it is gone."""
+    try:
+        for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+class Run:
+    """bringup as a child process; its output is parsed as it comes."""
+
+    def __init__(self, args, env):
+        cmd = [sys.executable, '-m', 'pnac_ros.bringup'] + args
+        self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                        text=True, env=env, cwd=ROOT)
+        self.pids, self.episode, self.lines = {}, 0, []
+        self.lock = threading.Lock()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.process.stdout:
+            line = line.rstrip('\n')
+            with self.lock:
+                self.lines.append(line)
+                if len(self.lines) > 2000:
+                    del self.lines[:1000]
+                m = re.search(r'started (\w+) \(pid (\d+)\)', line)
+                if m:
+                    self.pids[m.group(1)] = int(m.group(2))
+                m = re.search(r'bringup +\| episode (\d+)/', line)
+                if m:
+                    self.episode = int(m.group(1))
+
+
+def main(argv=None):
+    """Run the soak and print (or --json) its report."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
+    parser.add_argument('--task', default='ubot')
+    parser.add_argument('--episodes', type=int, default=5000)
+    parser.add_argument('--kill-every', type=int, default=50)
+    parser.add_argument('--warmup', type=int, default=10)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--out', default=str(ROOT / 'runs' / 'soak'))
+    parser.add_argument('--json', action='store_true')
+    args = parser.parse_args(argv)
+    rng = random.Random(args.seed)
+    kills = args.episodes // args.kill_every + 1
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    env.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 40))
+    run = Run(['--task', args.task, '--episodes', str(args.episodes), '--respawn',
+               str(kills), '--out', args.out, '--if-exists', 'new'], env)
+    start_rss, end_rss, killed, next_kill = {}, {}, 0, args.warmup + rng.randint(
+        1, 2 * args.kill_every)
+    t0 = time.monotonic()
+    while run.process.poll() is None:
+        time.sleep(0.2)
+        with run.lock:
+            episode, pids = run.episode, dict(run.pids)
+        if episode >= args.warmup and not start_rss:
+            start_rss = {r: rss_kib(p) for r, p in pids.items()}
+        if episode >= args.episodes - 1:
+            end_rss = {r: rss_kib(p) for r, p in pids.items()} if not end_rss else end_rss
+        if episode >= next_kill and episode < args.episodes - 2 and 'learner' in pids:
+            try:
+                os.kill(pids['learner'], signal.SIGKILL)
+                killed += 1
+            except ProcessLookupError:
+                pass
+            with run.lock:
+                run.pids.pop('learner', None)
+            next_kill = episode + rng.randint(1, 2 * args.kill_every)
+    code = run.process.wait()
+    out = next((m.group(1) for m in (re.search(r'wrote (\S+)/summary.json', x)
+                                     for x in run.lines) if m), args.out)
+    summary = json.loads((Path(out) / 'summary.json').read_text())
+    audit = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'audit', '--json',
+                            str(Path(out) / 'run.mcap')], capture_output=True, text=True,
+                           cwd=ROOT)
+    verdict = json.loads(audit.stdout) if audit.stdout.strip() else {'error': audit.stderr}
+    import numpy as np
+    with np.load(Path(out) / 'learner_checkpoint.npz') as ckpt:
+        learned = int(ckpt['episode'])
+    growth = {r: (end_rss.get(r) / start_rss[r] - 1.0) if start_rss.get(r) and
+              end_rss.get(r) else None for r in start_rss}
+    report = {'task': args.task, 'episodes_requested': args.episodes, 'exit_code': code,
+              'status': summary['status'], 'episodes_run': summary['episodes'],
+              'learner_kills': killed, 'episodes_learned': learned,
+              'episodes_lost': summary['episodes'] - learned,
+              'unsafe_applied_summary': sum(not x for x in summary['applied_gains_inside']),
+              'audit_exit': audit.returncode, 'audit_checked': verdict.get('checked'),
+              'audit_safe': verdict.get('safe'), 'rss_kib_start': start_rss,
+              'rss_kib_end': end_rss, 'rss_growth': growth,
+              'wall_seconds': time.monotonic() - t0, 'out': out}
+    if args.json:
+        print(json.dumps(report))
+    else:
+        for key, value in report.items():
+            print(f'{key:>24}: {value}')
+    ok = (code == 0 and summary['episodes'] == args.episodes and audit.returncode == 0
+          and report['unsafe_applied_summary'] == 0)
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

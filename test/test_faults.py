@@ -1,0 +1,216 @@
+"""The safety promise under faults: a killed learner, a silent plant, hostile publishers."""
+
+import json
+import os
+import re
+import signal
+import time
+
+from graph_helpers import CONFIG, graph_nodes, GraphContext, Probe, Spinner
+import numpy as np
+from pnac_ros.bags.reader import decode, read_bag
+from pnac_ros.cli import main
+from pnac_ros.nodes import messages, qos
+from pnac_ros.nodes.controller import ControllerNode
+from pnac_ros.regions import load_safe_region
+from pnac_ros.tasks import get_task
+from processes import Bringup, gone
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+
+@pytest.mark.timeout(240)
+def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_path, capsys):
+    out = tmp_path / 'run'
+    run = Bringup(['--task', 'arm', '--episodes', '30', '--respawn', '1', '--out', str(out)],
+                  ros_env)
+    try:
+        run.wait_for(r'episode 8/30', 90)
+        first = run.pids()['learner']
+        os.kill(first, signal.SIGKILL)              # a process this test started
+        run.wait_for(r'respawned learner', 30)
+        resumed = run.wait_for(r'resumed from .*: (\d+) episodes learned, .* next episode '
+                               r'(\d+)', 60)
+        assert run.wait(150) == 0, '\n'.join(run.lines)
+    finally:
+        if run.process.poll() is None:
+            run.process.kill()
+    assert gone(first)
+    learned, next_episode = int(resumed.group(1)), int(resumed.group(2))
+    assert learned == next_episode >= 7          # at most the episode in progress is lost
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['status'] == 'completed' and summary['episodes'] == 30
+    assert summary['all_applied_inside_region'] and summary['all_published_inside_region']
+    assert main(['audit', str(out / 'run.mcap'), '--json']) == 0     # the record agrees
+    audit = json.loads(capsys.readouterr().out)
+    assert audit['safe'] and audit['checked'] >= 30
+    # the resumed gains are those the killed learner had published after that episode
+    logged = run.wait_for(r'resumed from .*learned, gains (\[[^]]*\]), next episode', 1)
+    bag = read_bag(out / 'run.mcap')
+    before = [list(decode(m).data) for m in bag.messages if m.topic == '/pnac/gains' and
+              decode(m).layout.dim[0].label == f'gains episode={next_episode}']
+    assert json.loads(logged.group(1)) == before[0]
+
+
+def _step_message(task, episode, step, obs, action=None, final=False):
+    spec = get_task(task)
+    env = spec.make_env()
+    n_obs = env.observation_space.shape[0]
+    env.close()
+    enc = messages.StepEncoder(messages.step_names(spec.n_actions, n_obs))
+    action = np.zeros(spec.n_actions) if action is None else action
+    obs = np.resize(np.asarray(obs, dtype=float), n_obs)
+    return enc.encode(messages.time_msg(step * 10_000_000), episode, step, 0.0,
+                      (final, False, False, step > 0), action, obs)
+
+
+def _statuses(probe, name):
+    return [(level, message) for n, level, message, _ in probe.diagnostics if n == name]
+
+
+@pytest.mark.timeout(120)
+def test_controller_falls_back_to_the_safe_command_and_recovers(ros_domain):
+    with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
+        controller = ControllerNode(context=context, parameter_overrides=[
+            Parameter('state_timeout', value=0.3), Parameter('learner_timeout', value=0.5),
+            Parameter('diagnostics_period', value=0.1)])
+        probe = Probe(context=context)
+        plant = Node('plant', context=context)
+        pub = plant.create_publisher(JointState, 'pnac/step', qos.STEP)
+        spinner = Spinner(context, [controller, probe, plant])
+        try:
+            spinner.wait_for(lambda: pub.get_subscription_count() >= 2, 20, 'subscribers')
+            pub.publish(_step_message('arm', 0, 0, [0.1]))
+            spinner.wait_for(lambda: any(f == {'episode': 0, 'step': 0}
+                                         for f, _ in probe.commands), 10, 'a command')
+            last_state = time.monotonic()
+            spinner.wait_for(lambda: any(f == {'safe': 1} for f, _ in probe.commands), 10,
+                             'the safe command')
+            latency = time.monotonic() - last_state
+            safe = [v for f, v in probe.commands if f == {'safe': 1}]
+            assert safe[0] == [0.0] * 6                  # the arm: zero stimulation
+            assert latency < 0.3 + 0.5                   # timeout + a period + slack
+            spinner.wait_for(lambda: any(
+                lv == 'ERROR' and m.startswith('safe command: no valid state')
+                for lv, m in _statuses(probe, 'pnac_ros/controller')), 10, 'ERROR status')
+            pub.publish(_step_message('arm', 0, 1, [float('nan')], final=False))
+            spinner.wait_for(lambda: any(f == {'episode': 0, 'step': 1}
+                                         for f, _ in probe.commands), 10, 'the NaN answer')
+            assert [v for f, v in probe.commands if f == {'episode': 0, 'step': 1}] == [
+                [0.0] * 6]
+            n_safe = len([1 for f, _ in probe.commands if f == {'safe': 1}])
+            pub.publish(_step_message('arm', 0, 2, [0.1]))      # valid states return
+            spinner.wait_for(lambda: any(f == {'episode': 0, 'step': 2}
+                                         for f, _ in probe.commands), 10, 'recovery')
+            time.sleep(0.2)
+            assert controller.fallback == ''
+            assert len([1 for f, _ in probe.commands if f == {'safe': 1}]) <= n_safe + 2
+            # no learner ever: WARN, then STALE after learner_timeout
+            levels = [lv for lv, m in _statuses(probe, 'pnac_ros/controller')
+                      if m.startswith('no learner')]
+            spinner.wait_for(lambda: 'STALE' in [lv for lv, m in _statuses(
+                probe, 'pnac_ros/controller') if m.startswith('no learner')], 10, 'STALE')
+            assert 'WARN' in levels or 'WARN' in [lv for lv, m in _statuses(
+                probe, 'pnac_ros/controller') if m.startswith('no learner')]
+        finally:
+            spinner.close()
+
+
+@pytest.mark.timeout(180)
+def test_hostile_publishers_never_reach_the_plant(ros_domain):
+    region, _ = load_safe_region('arm_safe_region.yaml')
+    overrides = {'simulator': {'episodes': 30, 'wait_for_nodes': ['controller', 'learner',
+                                                                  'probe']},
+                 'controller': {'max_gains_rate': 20.0}, 'learner': {}}
+    with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
+        nodes = graph_nodes(context, overrides)
+        probe, controller, learner, sim = nodes
+        foe = Node('foe', context=context)
+        gains = foe.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
+        command = foe.create_publisher(Float64MultiArray, 'pnac/command', qos.COMMAND)
+        step = foe.create_publisher(JointState, 'pnac/step', qos.STEP)
+        spinner = Spinner(context, nodes + [foe])
+        try:
+            spinner.wait_for(lambda: len(probe.applied) >= 2, 30, 'the run to start')
+            spinner.wait_for(lambda: gains.get_subscription_count() >= 2 and
+                             command.get_subscription_count() >= 2 and
+                             step.get_subscription_count() >= 3, 20, 'the foe matched')
+            outside = region.interior_point() + 100.0 * np.abs(region.A).sum(axis=0)
+            for values in (outside, [1.0, 2.0], [float('nan')] * region.n,
+                           [float('inf')] * region.n):
+                gains.publish(messages.array_message(values, 'gains episode=99'))
+                time.sleep(0.05)
+            for _ in range(60):                 # a flood of safe-looking gains, 60 in 0.3 s
+                gains.publish(messages.array_message(region.interior_point(), 'gains'))
+                time.sleep(0.005)
+            for values in ([1.0], [float('nan')] * 6, [5.0] * 7):
+                command.publish(messages.array_message(values, 'command episode=0 step=1'))
+            bad = JointState(name=['x'], position=[1.0, 2.0])
+            step.publish(bad)
+            spinner.wait_for(lambda: learner.rejected >= 1 and controller.bad_steps >= 1 and
+                             controller.rejected >= 34 and sim.stray >= 3, 60,
+                             'every hostile message to be counted')
+            spinner.wait_for(lambda: sim.exit_code is not None, 120, 'the run to end')
+        finally:
+            spinner.close()
+    assert sim.exit_code == 0
+    assert controller.exit_code is None and learner.exit_code is None     # alive
+    applied = [np.array(v) for _, v in probe.applied]
+    assert applied and all(v.shape == (region.n,) and region.contains(v) for v in applied)
+    assert controller.rejected >= 4 + 30                # the four bad ones and the flood
+    assert sim.episode == 30
+
+
+@pytest.mark.timeout(60)
+def test_a_bad_parameter_file_stops_bringup_before_anything_is_written(ros_env, tmp_path):
+    out = tmp_path / 'run'
+    out.mkdir()
+    (out / 'summary.json').write_text('{"precious": true}')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text((CONFIG / 'ubot.yaml').read_text().replace('gamma: 0.98', 'gamma: high'))
+    run = Bringup(['--params', str(bad), '--out', str(out)], ros_env)
+    assert run.wait(50) == 1
+    assert any(re.search(r'bad.yaml: learner.ros__parameters: gamma: expected float', x)
+               for x in run.lines), run.lines
+    assert (out / 'summary.json').read_text() == '{"precious": true}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['bad.yaml', 'ros_logs', 'run']
+
+
+@pytest.mark.timeout(60)
+def test_an_exception_in_a_callback_is_reported_and_the_node_goes_on(ros_domain):
+    from pnac_ros.nodes.diagnostics import Reporter
+    from pnac_ros.nodes.runner import GraphNode
+
+    class Fragile(GraphNode):
+        def __init__(self, **kwargs):
+            super().__init__('fragile', **kwargs)
+            self.seen = 0
+            self.create_subscription(Float64MultiArray, 'pnac/gains', self.on_gains,
+                                     qos.LATCHED)
+            self.reporter = Reporter(self, lambda: ('OK', 'fine', {}), 0.1)
+
+        def on_gains(self, msg):
+            self.seen += 1
+            if len(msg.data) != 2:
+                raise ZeroDivisionError('a bug in a callback')
+
+    with GraphContext(ros_domain) as context:
+        fragile, probe = Fragile(context=context), Probe(context=context)
+        foe = Node('foe', context=context)
+        pub = foe.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
+        spinner = Spinner(context, [fragile, probe, foe])
+        try:
+            spinner.wait_for(lambda: pub.get_subscription_count() >= 2, 20, 'matching')
+            pub.publish(messages.array_message([1.0], 'bad'))
+            spinner.wait_for(lambda: fragile.callback_errors == 1, 10, 'the exception')
+            spinner.wait_for(lambda: any(n == 'pnac_ros/fragile' and lv == 'ERROR' and
+                                         'ZeroDivisionError' in m
+                                         for n, lv, m, _ in probe.diagnostics), 10, 'ERROR')
+            pub.publish(messages.array_message([1.0, 2.0], 'good'))
+            spinner.wait_for(lambda: fragile.seen == 2, 10, 'the next message')
+        finally:
+            spinner.close()
+    assert fragile.exit_code is None and fragile.callback_errors == 1
