@@ -16,9 +16,9 @@ ones. A state with a non-finite value is answered with ``safe_command`` instead 
 policy draw; when no valid state arrived for ``state_timeout`` seconds (wall clock) in the
 middle of an episode, the node publishes ``safe_command`` (tag ``command safe=1``) every
 control period until valid states return; both are reported at ERROR. Between episodes
-(after a final state, before the next step 0) no command is due and none is sent. While no /pnac/gains publisher is matched (the
-learner is down) the last safe gains stay and the status is WARN, STALE after
-``learner_timeout`` seconds.
+(after a final state, before the next step 0) no command is due and none is sent. While
+no /pnac/gains publisher is matched (the learner is down) the last safe gains stay and the
+status is WARN, STALE after ``learner_timeout`` seconds.
 """
 
 from collections import deque
