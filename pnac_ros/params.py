@@ -11,8 +11,7 @@ from dataclasses import dataclass
 import math
 
 from pnac_ros.core import AgentConfig, NORMALISATIONS, VARIANTS, W_AFTER_UPDATE
-from pnac_ros.regions import config_path, ConfigError
-import yaml
+from pnac_ros.regions import ConfigError, load_yaml
 
 __all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS']
 
@@ -141,11 +140,7 @@ def load_parameters(name, nodes=('learner', 'controller'), overrides=None):
     errors (a typo must not silently fall back to a default). ``overrides`` (e.g. from
     the command line) win over the file.
     """
-    path = config_path(name)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: not valid YAML: {exc}') from None
+    path, data = load_yaml(name)
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: expected node sections with ros__parameters')
     merged = {}

@@ -19,7 +19,7 @@ import numpy as np
 from pnac_ros.core import SafeRegionBuilder, SafeRegionError
 import yaml
 
-__all__ = ['config_path', 'load_safe_region', 'ConfigError']
+__all__ = ['config_path', 'load_safe_region', 'load_yaml', 'parse_safe_region', 'ConfigError']
 
 
 class ConfigError(ValueError):
@@ -139,13 +139,18 @@ def parse_safe_region(data, source):
     return region, theta0
 
 
-def load_safe_region(name):
-    """Load a safe-region YAML file (a path or a name in config/): (region, initial gains)."""
+def load_yaml(name):
+    """Return (path, parsed YAML) of a configuration file; ConfigError naming the file."""
     path = config_path(name)
     try:
-        data = yaml.safe_load(path.read_text())
+        return path, yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ConfigError(f'{path}: not valid YAML: {exc}') from None
     except OSError as exc:
         raise ConfigError(f'{path}: cannot be read: {exc}') from None
+
+
+def load_safe_region(name):
+    """Load a safe-region YAML file (a path or a name in config/): (region, initial gains)."""
+    path, data = load_yaml(name)
     return parse_safe_region(data, path)

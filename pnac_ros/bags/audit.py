@@ -25,17 +25,12 @@ def _stamp(ns):
 
 
 def _region_from_config(path):
-    import yaml
     from pnac_ros.nodes.controller import load_region
     from pnac_ros.params import load_parameters
-    from pnac_ros.regions import config_path, load_safe_region
-    found = config_path(path)
-    try:
-        data = yaml.safe_load(found.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f'{found}: not valid YAML: {exc}') from None
+    from pnac_ros.regions import load_yaml, parse_safe_region
+    found, data = load_yaml(path)
     if isinstance(data, dict) and 'safe_region' in data:
-        return load_safe_region(found)[0], f'--config {found}'
+        return parse_safe_region(data, found)[0], f'--config {found}'
     _, region, _ = load_region(load_parameters(found))
     return region, f'--config {found} (safe_region_file {region.source})'
 
