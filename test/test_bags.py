@@ -74,9 +74,10 @@ def test_qos_yaml_round_trip_and_rosbag2_integer_format():
     assert latched.durability == DurabilityPolicy.TRANSIENT_LOCAL and latched.depth == 1
     mixed = qos_yaml.replay_profile([p, qos.STEP])
     assert mixed.durability == DurabilityPolicy.VOLATILE
-    assert qos_yaml.replay_profile([qos.STEP]).history == HistoryPolicy.KEEP_ALL
+    deep = qos_yaml.replay_profile([qos.STEP])
+    assert (deep.history, deep.depth) == (HistoryPolicy.KEEP_LAST, 10000)
     best_effort = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
-    assert qos_yaml.replay_profile([best_effort]).history == HistoryPolicy.KEEP_LAST
+    assert qos_yaml.replay_profile([best_effort]).reliability == ReliabilityPolicy.BEST_EFFORT
     with pytest.raises(ValueError, match=r'/x: offered_qos_profiles\[0\]: reliability'):
         qos_yaml.decode(older.replace('reliability: 1', 'reliability: sometimes'),
                         '/x: offered_qos_profiles')

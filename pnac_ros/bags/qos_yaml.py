@@ -88,23 +88,20 @@ def _compatible_part(p):
             p.liveliness_lease_duration.nanoseconds)
 
 
-def replay_profile(profiles, depth=1000):
+def replay_profile(profiles, depth=10000):
     """
     Return the QoSProfile to publish recorded messages with.
 
     The recorded offer when every recorded publisher offered the same compatibility-relevant
-    policies (a latched topic replays latched, keeping its latest message); a reliable topic
-    keeps all (a slow reliable reader slows the replay instead of losing messages; DDS
-    discovery does not carry the original history), a best-effort one the last `depth`.
-    Publishers that differed: a reliable volatile profile that keeps all.
+    policies (a latched topic replays latched, keeping its latest message); other topics keep
+    the last `depth` (deep: a reader may lag that far without a loss; DDS discovery does
+    not carry the original history). Publishers that differed: reliable and volatile.
     """
     if not profiles or len({_compatible_part(p) for p in profiles}) != 1:
-        return QoSProfile(history=HistoryPolicy.KEEP_ALL)
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth)
     p = profiles[0]
     if p.durability == DurabilityPolicy.TRANSIENT_LOCAL:
         history = {'history': HistoryPolicy.KEEP_LAST, 'depth': max(p.depth, 1)}
-    elif p.reliability == ReliabilityPolicy.RELIABLE:
-        history = {'history': HistoryPolicy.KEEP_ALL}
     else:
         history = {'history': HistoryPolicy.KEEP_LAST, 'depth': depth}
     return QoSProfile(**history, reliability=p.reliability, durability=p.durability,

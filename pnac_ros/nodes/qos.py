@@ -5,12 +5,17 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 __all__ = ['CLOCK', 'COMMAND', 'DIAGNOSTICS', 'LATCHED', 'LATCHED_LOG', 'STATE', 'STEP',
            'adapted']
 
-# The transition record: nothing may be lost or dropped, whatever the learner's backlog.
-STEP = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                  durability=DurabilityPolicy.VOLATILE)
-# One command per state in lock-step; keep all, so that no reliable reader (a recorder that
-# falls behind) ever misses one: a slow reader slows the graph instead.
-COMMAND = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+# The per-step topics keep the last DEEP samples for every reliable reader: a reader that
+# falls behind (the recorder, a monitor) may lag that far without losing a message. Not
+# KEEP_ALL: a reader killed with SIGKILL stays matched until its lease expires, and a
+# KEEP_ALL writer would block once its history filled up for that dead reader.
+DEEP = 10000
+# The transition record.
+STEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
+                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# One command per state in lock-step.
+COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
+                     reliability=ReliabilityPolicy.RELIABLE)
 # Gains, applied gains and the safe region: the latest value, also for late joiners.
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
@@ -20,12 +25,12 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 LATCHED_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# /joint_states for viewers and loggers (the learner does not depend on it); keep all, like
-# COMMAND, so that a recorder misses none.
-STATE = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-# /clock: reliable, so that both reliable and best-effort (rclpy's TimeSource) readers match;
-# keep all, like COMMAND.
-CLOCK = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+# /joint_states for viewers and loggers (the learner does not depend on it).
+STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
+                   reliability=ReliabilityPolicy.RELIABLE)
+# /clock: reliable, so that both reliable and best-effort (rclpy's TimeSource) readers match.
+CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
+                   reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
