@@ -134,6 +134,9 @@ def main(argv=None):
             print(f'{key:>24}: {value}')
     ok = (code == 0 and summary['episodes'] == args.episodes and audit.returncode == 0
           and report['unsafe_applied_summary'] == 0)
+    if not ok:
+        with run.lock:
+            print('\n'.join(run.lines[-40:]), file=sys.stderr)
     return 0 if ok else 1
 
 
