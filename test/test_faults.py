@@ -43,6 +43,8 @@ def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_
     assert learned == next_episode >= 7          # at most the episode in progress is lost
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['status'] == 'completed' and summary['episodes'] == 30
+    with np.load(out / 'learner_checkpoint.npz') as final:
+        assert 30 - int(final['episode']) <= 1      # one kill: at most one episode lost
     assert summary['all_applied_inside_region'] and summary['all_published_inside_region']
     assert main(['audit', str(out / 'run.mcap'), '--json']) == 0     # the record agrees
     audit = json.loads(capsys.readouterr().out)

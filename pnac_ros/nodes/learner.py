@@ -51,13 +51,14 @@ class LearnerNode(GraphNode):
                 "in-process loop only when every update falls on an episode's last step)")
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta0 = load_region(p)
-        self.agent = self.stream = self.sigma = self.future = None
+        self.agent = self.stream = self.sigma = self.future = self.heard = None
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.steps = self.published = self.refused = self.dropped = self.rejected = 0
         self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.gains_pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
-        self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP)
+        self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
+                                                 qos.STEP)
         self.sigma_client = self.create_client(GetParameters,
                                                f'{p["controller_node"]}/get_parameters')
         self.deadline = time.monotonic() + p['start_timeout']
@@ -105,8 +106,25 @@ class LearnerNode(GraphNode):
             self.get_logger().info(f'resumed from {path}: {self.agent.episode} episodes '
                                    f'learned, gains {self.agent.theta.tolist()}, next '
                                    f'episode {episode}')
-            return self._publish_gains(messages.tag('gains', episode=episode, resumed=1))
+            # The resumed gains let a waiting simulator start its next episode: only once
+            # this node hears /pnac/step, so that it learns from that episode's first step.
+            self.resume_label = messages.tag('gains', episode=episode, resumed=1)
+            self.timer = self.create_timer(0.02, self._publish_resumed,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+            return None
         self._publish_gains(messages.tag('gains', episode=0))
+
+    def _publish_resumed(self):
+        now = time.monotonic()
+        if self.step_sub.get_publisher_count() == 0:
+            self.heard = None
+            if now < self.deadline:
+                return
+        self.heard = self.heard or now
+        if now - self.heard < 0.2 and now < self.deadline:     # let the writer match us too
+            return
+        self.timer.cancel()
+        self._publish_gains(self.resume_label)
 
     def _fail(self, message):
         self.get_logger().error(message)
