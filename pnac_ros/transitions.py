@@ -34,6 +34,11 @@ class TransitionLearner:
         self.skipping = False           # joined mid-episode: wait for the next step 0
         self.skipped_steps = 0
 
+    def abort(self):
+        """Drop the episode in progress (the agent learns nothing more from it)."""
+        self.agent.abort_episode()
+        self.cur = self.held = None
+
     def feed(self, rec):
         """
         Learn from one StepRecord; return the tag of gains to publish now, or None.

@@ -91,7 +91,8 @@ def add_arguments(parser):
 def _contents(args):
     from pnac_ros.bags.reader import read_bag
     from pnac_ros.cli import CommandError
-    contents = read_bag(args.bag, partial=args.partial)
+    topics = None if not args.topics else set(args.topics) | {'/clock'}
+    contents = read_bag(args.bag, topics=topics, partial=args.partial)
     unknown = [t for t in args.topics or () if t not in contents.channels]
     if unknown:
         raise CommandError(f'{args.bag}: no topic {unknown[0]} in the bag (it has '

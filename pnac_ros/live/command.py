@@ -11,7 +11,6 @@ no pnac topic was found.
 
 import json
 import sys
-import time
 
 __all__ = ['add_arguments', 'render', 'run_command']
 
@@ -76,17 +75,12 @@ def _region(path):
         raise CommandError(str(exc)) from None
 
 
-def _spin_for(executor, seconds, until=lambda: False):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end and not until():
-        executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
-
-
 def run_command(args):
     """Run the live view (or one snapshot with --once)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from pnac_ros.live.view import GraphView
+    from pnac_ros.nodes.runner import drain
     region = _region(args.config)
     rclpy.init(args=[])
     view = GraphView(window=args.window, region=region)
@@ -94,17 +88,17 @@ def run_command(args):
     executor.add_node(view)
     try:
         if args.once:
-            _spin_for(executor, args.timeout, lambda: view.watching('/pnac/step'))
+            drain(executor, args.timeout, lambda: view.watching('/pnac/step'))
             if not view.watching('/pnac/'):
                 print(f'pnac monitor: no pnac topic found within {args.timeout:g} s (is a '
                       'graph running on this ROS_DOMAIN_ID?)', file=sys.stderr)
                 return 1
-            _spin_for(executor, args.window)
+            drain(executor, args.window)
             snap = view.snapshot()
             print(json.dumps(snap) if args.json else render(snap))
             return 0
         while rclpy.ok():
-            _spin_for(executor, args.period)
+            drain(executor, args.period)
             snap = view.snapshot()
             if args.json:
                 print(json.dumps(snap), flush=True)

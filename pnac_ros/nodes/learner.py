@@ -164,8 +164,7 @@ class LearnerNode(GraphNode):
             self._learn(rec)
         except (ValueError, RuntimeError, FloatingPointError, np.linalg.LinAlgError) as exc:
             # A broken stream or a numerical fault: drop the episode, keep the last gains.
-            self.agent.abort_episode()
-            self.stream.cur = self.stream.held = None
+            self.stream.abort()
             self.aborted += 1
             self._problem(f'episode {rec.episode} dropped at step {rec.step}: {exc}; '
                           'the published gains stay')
@@ -196,13 +195,13 @@ class LearnerNode(GraphNode):
 
     def _publish_gains(self, label):
         theta = self.agent.theta
+        if not publishable(self.region, self.p['algorithm'], theta):
+            self.refused += 1
+            self.message = f'refused to publish gains outside the safe region: {theta}'
+            self.get_logger().error(self.message)
+            self.reporter.report()
+            return
         if not self.region.contains(theta):
-            if not publishable(self.region, self.p['algorithm'], theta):
-                self.refused += 1
-                self.message = f'refused to publish gains outside the safe region: {theta}'
-                self.get_logger().error(self.message)
-                self.reporter.report()
-                return
             self.get_logger().warning(f'nac: gains outside the safe region {theta.tolist()}')
         self.gains_pub.publish(messages.array_message(theta, label))
         self.published += 1

@@ -33,7 +33,7 @@ class MonitorNode(GraphNode):
         self.ep_return, self.start, self.end = 0.0, None, None
         self.gains, self.applied = [], []           # (tag fields, values) in arrival order
         self.gains_by_episode, self.applied_by_episode = {}, {}
-        self.controller_status, self.published_region, self._errors = {}, None, set()
+        self.published_region, self._errors = None, set()
         self.statuses = {}          # the latest values of every /diagnostics status, by name
         self.step_sub = None        # created once the initial gains are in (see _ready)
         self.create_subscription(Float64MultiArray, 'pnac/gains', self._on_gains,
@@ -94,13 +94,16 @@ class MonitorNode(GraphNode):
     def _on_diagnostics(self, msg):
         for status in msg.status:
             self.statuses[status.name] = status_values(status)
-            if status.name == 'pnac_ros/controller':
-                self.controller_status = self.statuses[status.name]
             if level_name(status.level) == 'ERROR' and self.on_error is not None:
                 key = (status.name, status.message)
                 if key not in self._errors:
                     self._errors.add(key)
                     self.on_error(status.name, status.message)
+
+    @property
+    def controller_status(self):
+        """Return the controller's latest /diagnostics values ({} before the first)."""
+        return self.statuses.get('pnac_ros/controller', {})
 
     def complete(self, episodes=None):
         """Return True once the gains after `episodes` episodes were published and applied."""

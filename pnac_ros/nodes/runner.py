@@ -77,9 +77,8 @@ class GraphNode(Node):
     def on_callback_error(self, message):
         """Report a callback exception (default: ERROR on /diagnostics, if a reporter)."""
         reporter = getattr(self, 'reporter', None)
-        if reporter is not None:
-            reporter.report('ERROR', f'exception in a callback: {message}',
-                            {'callback exceptions': self.callback_errors})
+        if reporter is not None:        # its report turns ERROR for a new callback error
+            reporter.report()
 
     def finish(self, code):
         """Record the exit code (the first one counts) and complete ``done``."""
@@ -96,10 +95,10 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
-def drain(executor, seconds):
-    """Handle callbacks for `seconds` more (wall clock)."""
+def drain(executor, seconds, until=None):
+    """Handle callbacks for `seconds` more (wall clock), or until `until()` is true."""
     end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    while time.monotonic() < end and not (until and until()):
         executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
 
 
