@@ -89,14 +89,20 @@ def _append(record, result, seconds):
     record['learner_seconds'].append(seconds)
 
 
-def evaluate(theta, trial, episodes):
-    """Return the returns of `episodes` episodes at fixed gains `theta` (evaluation seeds)."""
-    run = Trial(_params('nac'), EVAL_TRIAL_OFFSET + trial)
+def _fixed(trial, episodes, theta=None):
+    """Run `episodes` episodes at fixed gains (default: initial); return results, theta."""
+    run = Trial(_params('nac'), trial)
     try:
-        run.agent = FixedGains(theta)
-        return [float(run.episode(k)[0]) for k in range(episodes)]
+        run.agent = FixedGains(run.agent.theta if theta is None else theta)
+        return [run.episode(k) for k in range(episodes)], run.agent.theta
     finally:
         run.close()
+
+
+def evaluate(theta, trial, episodes):
+    """Return the returns of `episodes` episodes at fixed gains `theta` (evaluation seeds)."""
+    results, _ = _fixed(EVAL_TRIAL_OFFSET + trial, episodes, theta)
+    return [float(result[0]) for result in results]
 
 
 def run_ours(algorithm, trial, episodes):
@@ -117,15 +123,11 @@ def run_ours(algorithm, trial, episodes):
 
 def run_initial(trial, episodes):
     """Run `episodes` episodes at the initial gains, no learning: the untuned baseline."""
-    run = Trial(_params('nac'), trial)
+    results, theta = _fixed(trial, episodes)
     record = _record('initial', trial)
-    try:
-        run.agent = FixedGains(run.agent.theta)
-        for k in range(episodes):
-            _append(record, run.episode(k), 0.0)
-        record['final_gains'] = run.agent.theta.tolist()
-    finally:
-        run.close()
+    for result in results:
+        _append(record, result, 0.0)
+    record['final_gains'] = theta.tolist()
     return record
 
 
