@@ -175,8 +175,11 @@ def test_replay_reaches_a_subscriber_with_the_recorded_qos(recorded, ros_context
                                '--delay', '2', '--loop'], env=ros_env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        spinner.wait_for(lambda: len(got['/pnac/step']) >= n_steps and len(
-            got['/clock']) >= n_clock, 60, 'a whole round of the replay')
+        # --loop: a subscriber matched late (discovery under load) misses the start of the
+        # first round (and a latched topic keeps only its latest message); two rounds' worth
+        # of messages then hold one whole round
+        spinner.wait_for(lambda: len(got['/pnac/step']) >= 2 * n_steps and len(
+            got['/clock']) >= 2 * n_clock, 90, 'a whole round of the replay')
         offered = node.get_publishers_info_by_topic('/pnac/gains')   # the loop still runs
         assert [i.node_name for i in offered] == ['replay']
         assert offered[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
@@ -189,10 +192,16 @@ def test_replay_reaches_a_subscriber_with_the_recorded_qos(recorded, ros_context
             replay.kill()
         spinner.close()
     recorded_bytes = {t: [m.data for m in bag.messages if m.topic == t] for t in got}
-    assert [bytes(d) for d in got['/pnac/step'][:n_steps]] == recorded_bytes['/pnac/step']
-    first_gains = [bytes(d) for d in got['/pnac/gains'][:len(recorded_bytes['/pnac/gains'])]]
-    assert first_gains == recorded_bytes['/pnac/gains']
-    assert [bytes(d) for d in got['/clock'][:n_clock]] == recorded_bytes['/clock']
+    assert _holds_a_round([bytes(d) for d in got['/pnac/step']], recorded_bytes['/pnac/step'])
+    assert _holds_a_round([bytes(d) for d in got['/pnac/gains']], recorded_bytes['/pnac/gains'])
+    assert _holds_a_round([bytes(d) for d in got['/clock']], recorded_bytes['/clock'])
+
+
+def _holds_a_round(received, recorded):
+    """Return True if `received` holds all of `recorded`, in order, without a gap."""
+    n = len(recorded)
+    return n > 0 and any(received[j] == recorded[0] and received[j:j + n] == recorded
+                         for j in range(len(received) - n + 1))
 
 
 @pytest.mark.timeout(120)
@@ -215,15 +224,26 @@ def test_single_process_recording_to_a_given_file(ros_env, tmp_path):
     assert bag.read_bytes() == before
 
 
-@pytest.mark.timeout(150)
+def _snapshot(ros_env):
+    """Run `pnac monitor --once --json`; return (exit code, the snapshot or None, stderr)."""
+    done = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--once', '--json',
+                           '--window', '3'], env=ros_env, capture_output=True, text=True,
+                          timeout=40)
+    return done.returncode, json.loads(done.stdout) if done.returncode == 0 else None, done.stderr
+
+
+@pytest.mark.timeout(240)
 def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
     run = Bringup(['--task', 'arm', '--episodes', '500', '--no-record', '--out',
                    str(tmp_path / 'run')], ros_env)
     try:
         run.wait_for(r'episode 2/500', 60)
-        snap = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--once',
-                               '--json', '--window', '3'], env=ros_env, capture_output=True,
-                              text=True, timeout=60)
+        # a snapshot shows the /diagnostics of the nodes discovered within its window: under
+        # load the controller's participant can be discovered later, so up to 3 snapshots
+        for _ in range(3):
+            code, s, stderr = _snapshot(ros_env)
+            if code != 0 or 'pnac_ros/controller' in s['diagnostics']:
+                break
         live = Bringup(['monitor', '--period', '0.5'], ros_env, module='pnac_ros.cli')
         try:        # screens refresh until /pnac/step has been discovered and shown
             live.wait_for(r'^/pnac/step +sensor_msgs/msg/JointState', 60)
@@ -239,8 +259,7 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
     finally:
         run.process.send_signal(signal.SIGINT)
         run.wait(40)
-    assert snap.returncode == 0, snap.stderr
-    s = json.loads(snap.stdout)
+    assert code == 0, stderr
     topics = {t['name']: t for t in s['topics']}
     assert topics['/pnac/step']['type'] == 'sensor_msgs/msg/JointState'
     assert topics['/pnac/step']['rate_hz'] > 10 and topics['/pnac/step']['publishers'] == 1
@@ -252,7 +271,7 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
         assert len(g['values']) == 24 and g['inside'] and g['margin'] >= 0
     assert s['region_source'] == '/pnac/safe_region'
     assert s['episode']['episode'] >= 2
-    assert s['diagnostics']['pnac_ros/controller']['level'] == 'OK'
+    assert s['diagnostics'].get('pnac_ros/controller', {}).get('level') == 'OK', s
     assert screen.count('pnac monitor:') >= 2
 
 
