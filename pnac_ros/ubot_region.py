@@ -13,6 +13,7 @@
    episodes give the return landscape (a coarse grid search for the return-optimal gains).
 """
 
+from concurrent.futures import ProcessPoolExecutor
 import json
 import multiprocessing
 from pathlib import Path
@@ -85,11 +86,22 @@ def _episode(job):
     return total, bool(info['fell']), peak
 
 
+def _pool(workers):
+    """
+    Return a pool of `workers` spawned processes for the simulation episodes.
+
+    Spawned, not forked: a forked worker inherits the caller's threads and signal handlers
+    (with rclpy's SIGTERM handler inherited, a worker outlived the pool's terminate() and
+    hung it); a worker that dies raises BrokenProcessPool instead of leaving map() waiting.
+    """
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('spawn'))
+
+
 def _simulate(points, seeds, sigma, workers, params):
     jobs = [(float(kp), float(kd), s, sigma, params) for kp, kd in points for s in seeds]
     if workers > 1:
-        with multiprocessing.get_context('fork').Pool(workers, _ENV.clear) as pool:
-            res = pool.map(_episode, jobs, chunksize=4)
+        with _pool(workers) as pool:
+            res = list(pool.map(_episode, jobs, chunksize=4))
     else:
         res = [_episode(j) for j in jobs]
         while _ENV:

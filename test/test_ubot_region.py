@@ -1,6 +1,8 @@
 """The uBot safe region: linear model, certificate, shipped YAML and its simulation check."""
 
 import argparse
+from pathlib import Path
+import signal
 
 import numpy as np
 from pnac_ros import ubot_region
@@ -109,6 +111,26 @@ def test_quick_derivation_reproduces_the_region_and_checks_it(quick):
     assert np.allclose(rows(region.A, region.b), rows(shipped.A, shipped.b), atol=1e-12)
     assert np.array_equal(theta0, theta_shipped)
     assert '0 falls' in path.read_text()
+
+
+def _catches(status, signum):
+    """Return True if a /proc/<pid>/status text says that the process catches `signum`."""
+    mask = next(line.split()[1] for line in status.splitlines() if line.startswith('SigCgt:'))
+    return bool(int(mask, 16) >> (signum - 1) & 1)
+
+
+def test_simulation_workers_do_not_inherit_the_callers_signal_handlers():
+    """A worker that caught SIGTERM (rclpy's handler) would outlive the pool's shutdown."""
+    from rclpy.signals import install_signal_handlers, uninstall_signal_handlers
+    status = Path('/proc/self/status')
+    install_signal_handlers()
+    try:
+        assert _catches(status.read_text(), signal.SIGTERM)     # the caller does
+        with ubot_region._pool(1) as pool:
+            worker = pool.submit(Path.read_text, status).result(timeout=60)
+    finally:
+        uninstall_signal_handlers()
+    assert not _catches(worker, signal.SIGTERM)
 
 
 def test_simulation_check_figures():
