@@ -107,6 +107,7 @@ def run_command(args):
     from rclpy.node import Node
     from pnac_ros.bags.reader import BagError
     from pnac_ros.cli import CommandError
+    from pnac_ros.nodes.runner import shutdown
     try:
         contents = _contents(args)
     except (BagError, ValueError) as exc:
@@ -135,4 +136,4 @@ def run_command(args):
         return 130
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
+        shutdown()

@@ -80,7 +80,7 @@ def run_command(args):
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from pnac_ros.live.view import GraphView
-    from pnac_ros.nodes.runner import drain
+    from pnac_ros.nodes.runner import drain, shutdown
     region = _region(args.config)
     rclpy.init(args=[])
     view = GraphView(window=args.window, region=region)
@@ -115,4 +115,4 @@ def run_command(args):
     finally:
         executor.shutdown()
         view.destroy_node()
-        rclpy.try_shutdown()
+        shutdown()

@@ -20,10 +20,10 @@ from pnac_ros.regions import ConfigError
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
+from rclpy.signals import SignalHandlerOptions, uninstall_signal_handlers
 from rclpy.task import Future
 
-__all__ = ['GraphNode', 'drain', 'make_executor', 'run_node', 'spin_nodes']
+__all__ = ['GraphNode', 'drain', 'make_executor', 'run_node', 'shutdown', 'spin_nodes']
 
 EXIT_CONFIG = 2         # a bad parameter or configuration file
 
@@ -100,6 +100,18 @@ def drain(executor, seconds, until=None):
     end = time.monotonic() + seconds
     while time.monotonic() < end and not (until and until()):
         executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
+
+
+def shutdown():
+    """
+    Shut rclpy's default context down (if up) and remove rclpy's signal handlers.
+
+    rclpy.try_shutdown() leaves the SIGINT/SIGTERM handlers of rclpy.init() installed: a
+    command run in-process (tests, scripts) would leave the caller catching SIGTERM, and
+    processes it forks after that (a multiprocessing pool) ignoring their terminate().
+    """
+    rclpy.try_shutdown()
+    uninstall_signal_handlers()
 
 
 def spin_nodes(executor, nodes, context=None, until=None, period=0.5):
