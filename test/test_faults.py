@@ -49,12 +49,16 @@ def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_
     assert main(['audit', str(out / 'run.mcap'), '--json']) == 0     # the record agrees
     audit = json.loads(capsys.readouterr().out)
     assert audit['safe'] and audit['checked'] >= 30
-    # the resumed gains are those the killed learner had published after that episode
+    # the resumed gains are in the bag, and equal those the killed learner published after
+    # that episode, if it did: it saves the checkpoint first, so a kill between the save and
+    # the delivery of those gains leaves none of them in the bag
     logged = run.wait_for(r'resumed from .*learned, gains (\[[^]]*\]), next episode', 1)
-    bag = read_bag(out / 'run.mcap')
-    before = [list(decode(m).data) for m in bag.messages if m.topic == '/pnac/gains' and
-              decode(m).layout.dim[0].label == f'gains episode={next_episode}']
-    assert json.loads(logged.group(1)) == before[0]
+    resumed_gains = json.loads(logged.group(1))
+    published = [(decode(m).layout.dim[0].label, list(decode(m).data))
+                 for m in read_bag(out / 'run.mcap').messages if m.topic == '/pnac/gains']
+    label = f'gains episode={next_episode}'
+    assert (f'{label} resumed=1', resumed_gains) in published
+    assert [g for tag, g in published if tag == label] in ([], [resumed_gains])
 
 
 def _step_message(task, episode, step, obs, action=None, final=False):
