@@ -11,12 +11,10 @@ from processes import Bringup
 import pytest
 
 
-def _snapshot(ros_env):
-    """Run `pnac monitor --once --json`; return (exit code, the snapshot or None, stderr)."""
-    done = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--once', '--json',
-                           '--window', '3'], env=ros_env, capture_output=True, text=True,
-                          timeout=40)
-    return done.returncode, json.loads(done.stdout) if done.returncode == 0 else None, done.stderr
+def _once(ros_env, *args, timeout=60):
+    """Run `pnac monitor --once ARGS` as a process of its own; return its CompletedProcess."""
+    return subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--once', *args],
+                          env=ros_env, capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.mark.timeout(240)
@@ -28,8 +26,9 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
         # a snapshot shows the /diagnostics of the nodes discovered within its window: under
         # load the controller's participant can be discovered later, so up to 3 snapshots
         for _ in range(3):
-            code, s, stderr = _snapshot(ros_env)
-            if code != 0 or 'pnac_ros/controller' in s['diagnostics']:
+            snap = _once(ros_env, '--json', '--window', '3', timeout=40)
+            if snap.returncode != 0 or 'pnac_ros/controller' in json.loads(
+                    snap.stdout)['diagnostics']:
                 break
         live = Bringup(['monitor', '--period', '0.5'], ros_env, module='pnac_ros.cli')
         try:        # screens refresh until /pnac/step has been discovered and shown
@@ -46,7 +45,8 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
     finally:
         run.process.send_signal(signal.SIGINT)
         run.wait(40)
-    assert code == 0, stderr
+    assert snap.returncode == 0, snap.stderr
+    s = json.loads(snap.stdout)
     topics = {t['name']: t for t in s['topics']}
     assert topics['/pnac/step']['type'] == 'sensor_msgs/msg/JointState'
     assert topics['/pnac/step']['rate_hz'] > 10 and topics['/pnac/step']['publishers'] == 1
@@ -100,7 +100,5 @@ def test_monitor_treats_an_rclpy_error_after_shutdown_as_the_interrupt(ros_env, 
 
 
 def test_monitor_without_a_graph_says_so(ros_env):
-    snap = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'monitor', '--once',
-                           '--timeout', '1'], env=ros_env, capture_output=True, text=True,
-                          timeout=60)
+    snap = _once(ros_env, '--timeout', '1')
     assert snap.returncode == 1 and 'no pnac topic found within 1 s' in snap.stderr
