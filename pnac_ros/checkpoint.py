@@ -1,7 +1,7 @@
 """
-Learner checkpoints: the whole NACSarsaAgent state, saved atomically, checked on load.
+Learner checkpoints: the whole NACAgent state, saved atomically, checked on load.
 
-A checkpoint is one ``.npz`` file: ``NACSarsaAgent.state_dict()`` (theta, critic weights
+A checkpoint is one ``.npz`` file: ``NACAgent.state_dict()`` (theta, critic weights
 and trace, Fisher estimate, schedule positions, episode and step counts, history) plus
 ``meta.*`` entries naming the run it belongs to (task, algorithm, seed, trial, the safe
 region's A and b, the agent configuration) and ``next_episode`` (the simulator's index of

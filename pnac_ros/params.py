@@ -10,7 +10,7 @@ so a run in-process and a run through the ROS graph use identical settings.
 from dataclasses import dataclass
 import math
 
-from pnac_ros.core import AgentConfig, NORMALISATIONS, VARIANTS, W_AFTER_UPDATE
+from pnac_ros.core import AgentConfig, CRITICS, NORMALISATIONS, VARIANTS, W_AFTER_UPDATE
 from pnac_ros.regions import ConfigError, load_yaml
 
 __all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS']
@@ -55,8 +55,14 @@ PARAMETERS = {
     'safe_region_file': Parameter('', 'safe-region YAML (a path or a name in config/); '
                                   'empty: the task default'),
     'sigma': Parameter(1.0, 'exploration standard deviation of each action', 1e-9),
-    'gamma': Parameter(0.99, 'reward discount', 0.0, 1.0),
-    'lambda': Parameter(1.0, 'eligibility-trace decay of the Sarsa critic', 0.0, 1.0),
+    'critic': Parameter('sarsa', 'natural-gradient critic: sarsa (NAC-Sarsa), enac (episodic '
+                        'NAC), lstd (NAC-LSTD-Q), npg (per-step natural policy gradient)',
+                        choices=CRITICS),
+    'gamma': Parameter(0.99, 'discount: sarsa gamma^t weighting (unbiased), enac of the '
+                       'summed score and return, lstd of the TD target, npg only inside the '
+                       'reward-to-go', 0.0, 1.0),
+    'lambda': Parameter(1.0, 'eligibility-trace decay of the sarsa and lstd critics', 0.0,
+                        1.0),
     'unbiased': Parameter(True, 'unbiased discounted NAC-Sarsa (gamma^t weighting)'),
     'critic_alpha': Parameter(0.01, 'critic step size alpha_0', 1e-12, 10.0),
     'critic_alpha_tau': Parameter(0.0, 'critic step decay: alpha_0 / (1 + k / tau); 0 = none',
@@ -65,7 +71,17 @@ PARAMETERS = {
     'actor_alpha_tau': Parameter(0.0, 'actor step decay over policy updates; 0 = none', 0.0),
     'normalise': Parameter('none', 'normalisation of w before the step',
                            choices=NORMALISATIONS),
-    'update_every': Parameter(0, 'policy update every N steps; 0 = at each episode end', 0),
+    'update_every': Parameter(0, 'policy update every N steps (sarsa only); 0 = at episode '
+                              'ends, every update_episodes episodes', 0),
+    'update_episodes': Parameter(1, 'episodes per policy update (with update_every 0)', 1),
+    'window': Parameter(0, 'enac: episodes in the regression window; 0 = n + 1', 0),
+    'forgetting': Parameter(1.0, 'enac: weight factor per episode of age; lstd: factor on '
+                            'its statistics after each actor step', 0.0, 1.0),
+    'ridge': Parameter(1e-6, 'relative ridge of the least-squares solves (enac, lstd, npg)',
+                       0.0, 1e6),
+    'settle_angle': Parameter(0.0, 'degrees: step only when successive w agree to within '
+                              'this angle; 0 = always step', 0.0, 180.0),
+    'trust_region': Parameter(0.0, 'largest G-length of an actor step; 0 = no cap', 0.0),
     'warmup_episodes': Parameter(0, 'episodes of critic learning before the first update', 0),
     'w_after_update': Parameter('keep', 'what happens to w after an actor step',
                                 choices=W_AFTER_UPDATE),
@@ -121,7 +137,10 @@ def _schedule(alpha, tau):
 def agent_config(p):
     """Build the core AgentConfig from a validated parameter dict."""
     return AgentConfig(
-        gamma=p['gamma'], lam=p['lambda'], unbiased=p['unbiased'], variant=p['algorithm'],
+        critic=p['critic'], gamma=p['gamma'], lam=p['lambda'], unbiased=p['unbiased'],
+        variant=p['algorithm'], update_episodes=p['update_episodes'], window=p['window'],
+        forgetting=p['forgetting'], ridge=p['ridge'], settle_angle=p['settle_angle'],
+        trust_region=p['trust_region'],
         critic_alpha=_schedule(p['critic_alpha'], p['critic_alpha_tau']),
         actor_alpha=_schedule(p['actor_alpha'], p['actor_alpha_tau']),
         normalise=p['normalise'],

@@ -1,5 +1,5 @@
 """
-The transition stream of /pnac/step turned into NACSarsaAgent calls.
+The transition stream of /pnac/step turned into NACAgent calls.
 
 Message t of an episode carries a_{t-1}, r_{t-1} and s_t, so transition t-1 -> t is
 complete (it needs a_t) when message t + 1 arrives; at a terminated message the last

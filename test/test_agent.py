@@ -9,7 +9,7 @@ learning progress is measured exactly rather than from noisy returns.
 import io
 
 import numpy as np
-from pnac_ros.core.agent import AgentConfig, NACSarsaAgent
+from pnac_ros.core.agent import AgentConfig, NACAgent
 from pnac_ros.core.policy import GaussianLinearPolicy
 from pnac_ros.core.schedules import DecayingSchedule
 import pytest
@@ -32,7 +32,7 @@ def make_agent(variant='pnac', **overrides):
     cfg = {'gamma': GAMMA, 'lam': 0.9, 'critic_alpha': 0.003, 'actor_alpha': 0.02,
            'variant': variant, 'normalise': 'fisher', 'fisher_mu': 0.01, 'warmup_episodes': 10}
     cfg.update(overrides)
-    return NACSarsaAgent(POLICY, [0.0], 2, AgentConfig(**cfg), A=BOX_A, b=BOX_B)
+    return NACAgent(POLICY, [0.0], 2, AgentConfig(**cfg), A=BOX_A, b=BOX_B)
 
 
 def run(agent, rng, n_episodes, stop_after_steps=None):
@@ -146,13 +146,13 @@ def test_update_every_k_steps_and_warmup():
 
 def test_bad_use_raises():
     with pytest.raises(ValueError, match='outside the safe region'):
-        NACSarsaAgent(POLICY, [1.0], 2, AgentConfig(variant='pnac'), A=BOX_A, b=BOX_B)
+        NACAgent(POLICY, [1.0], 2, AgentConfig(variant='pnac'), A=BOX_A, b=BOX_B)
     with pytest.raises(ValueError, match='variant'):
-        NACSarsaAgent(POLICY, [0.0], 2, AgentConfig(variant='trpo'), A=BOX_A, b=BOX_B)
+        NACAgent(POLICY, [0.0], 2, AgentConfig(variant='trpo'), A=BOX_A, b=BOX_B)
     with pytest.raises(ValueError, match='update_every'):
-        NACSarsaAgent(POLICY, [0.0], 2, AgentConfig(update_every=0), A=BOX_A, b=BOX_B)
+        NACAgent(POLICY, [0.0], 2, AgentConfig(update_every=0), A=BOX_A, b=BOX_B)
     with pytest.raises(ValueError, match='theta0'):
-        NACSarsaAgent(POLICY, [0.0, 1.0], 2, AgentConfig(), A=BOX_A, b=BOX_B)
+        NACAgent(POLICY, [0.0, 1.0], 2, AgentConfig(), A=BOX_A, b=BOX_B)
     agent = make_agent()
     with pytest.raises(RuntimeError):
         agent.observe([0, 1], [0], [0], 0.0, [0, 1], [0], [0], False)

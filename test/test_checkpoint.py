@@ -2,7 +2,7 @@
 
 import numpy as np
 from pnac_ros import checkpoint
-from pnac_ros.core import GaussianLinearPolicy, NACSarsaAgent
+from pnac_ros.core import GaussianLinearPolicy, NACAgent
 from pnac_ros.nodes.controller import load_region
 from pnac_ros.params import agent_config, load_parameters
 from pnac_ros.regions import ConfigError
@@ -13,8 +13,8 @@ def _agent(**overrides):
     p = load_parameters('ubot.yaml', overrides=overrides)
     spec, region, theta0 = load_region(p)
     policy = GaussianLinearPolicy(spec.n_actions, spec.n_features, p['sigma'])
-    return p, region, NACSarsaAgent(policy, theta0, spec.n_baseline, agent_config(p),
-                                    region.A, region.b)
+    return p, region, NACAgent(policy, theta0, spec.n_baseline, agent_config(p),
+                               region.A, region.b)
 
 
 def _train(agent, episodes, seed=3):

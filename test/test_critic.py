@@ -137,7 +137,7 @@ def policy_table(theta):
     return pi, psi                                                        # S x A x d
 
 
-def exact_quantities(theta):
+def exact_quantities(theta, gamma=GAMMA):
     """J, grad J, G_gamma, d_t and the exact fixed points of both critics, by enumeration."""
     pi, psi = policy_table(theta)
     d = np.zeros((H, S))
@@ -147,13 +147,13 @@ def exact_quantities(theta):
     Q = [None] * H
     V = np.zeros(S)
     for t in reversed(range(H)):
-        Q[t] = R + (GAMMA * P @ V if t < H - 1 else 0.0)                  # time-dependent Q
+        Q[t] = R + (gamma * P @ V if t < H - 1 else 0.0)                  # time-dependent Q
         V = (pi * Q[t]).sum(axis=1)
     J = V[0]
     g_t = [np.einsum('s,sa,sad,sa->d', d[t], pi, psi, Q[t]) for t in range(H)]
     F_t = [np.einsum('s,sa,sad,sae->de', d[t], pi, psi, psi) for t in range(H)]
-    grad = sum(GAMMA ** t * g_t[t] for t in range(H))
-    G_gamma = sum(GAMMA ** t * F_t[t] for t in range(H))
+    grad = sum(gamma ** t * g_t[t] for t in range(H))
+    G_gamma = sum(gamma ** t * F_t[t] for t in range(H))
     w_natural = np.linalg.solve(G_gamma, grad)
     w_biased_fixed_point = np.linalg.solve(sum(F_t), sum(g_t))
     return J, grad, G_gamma, d, w_natural, w_biased_fixed_point

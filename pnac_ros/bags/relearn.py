@@ -20,7 +20,7 @@ __all__ = ['add_arguments', 'relearn_bag', 'run_command']
 def _learner(contents):
     from pnac_ros.bags.metadata import (parameters_from_metadata, region_from_metadata, RUN,
                                         SAFE_REGION)
-    from pnac_ros.core import GaussianLinearPolicy, NACSarsaAgent
+    from pnac_ros.core import GaussianLinearPolicy, NACAgent
     from pnac_ros.params import agent_config
     from pnac_ros.tasks import get_task
     where = str(contents.path)
@@ -34,8 +34,7 @@ def _learner(contents):
         raise ValueError(f'{where}: metadata {SAFE_REGION} has no initial_gains')
     spec = get_task(p['task'])
     policy = GaussianLinearPolicy(spec.n_actions, spec.n_features, p['sigma'])
-    agent = NACSarsaAgent(policy, theta0, spec.n_baseline, agent_config(p), region.A,
-                          region.b)
+    agent = NACAgent(policy, theta0, spec.n_baseline, agent_config(p), region.A, region.b)
     return p, region, spec, agent
 
 

@@ -1,8 +1,11 @@
 """The paper's mathematics, free of ROS and of any simulator (numpy, scipy, osqp only)."""
 
 from pnac_ros.core.actor import Actor, ActorStep, NORMALISATIONS, VARIANTS
-from pnac_ros.core.agent import AgentConfig, NACSarsaAgent, STATUSES
+from pnac_ros.core.agent import NACAgent, STATUSES
+from pnac_ros.core.agent_config import AgentConfig
 from pnac_ros.core.critic import SarsaCritic, W_AFTER_UPDATE
+from pnac_ros.core.critics import CRITICS, Estimate, make_critic
+from pnac_ros.core.episode import Episode, EpisodeBuffer
 from pnac_ros.core.fisher import FisherEstimate
 from pnac_ros.core.interior import chebyshev_centre, InfeasibleRegionError
 from pnac_ros.core.policy import GaussianLinearPolicy
@@ -13,8 +16,9 @@ from pnac_ros.core.schedules import as_schedule, ConstantSchedule, DecayingSched
 
 __all__ = [
     'Actor', 'ActorStep', 'AgentConfig', 'as_schedule', 'chebyshev_centre', 'check_metric',
-    'ConstantSchedule', 'DecayingSchedule', 'FisherEstimate', 'GaussianLinearPolicy',
-    'InfeasibleRegionError', 'NACSarsaAgent', 'NORMALISATIONS', 'project',
+    'ConstantSchedule', 'CRITICS', 'DecayingSchedule', 'Episode', 'EpisodeBuffer',
+    'Estimate', 'FisherEstimate', 'GaussianLinearPolicy', 'InfeasibleRegionError',
+    'make_critic', 'NACAgent', 'NORMALISATIONS', 'project',
     'ProjectionCertificate', 'ProjectionError', 'Projector', 'SafeRegion', 'SafeRegionBuilder',
     'SafeRegionError', 'Schedule', 'SarsaCritic', 'STATUSES', 'VARIANTS', 'W_AFTER_UPDATE',
 ]

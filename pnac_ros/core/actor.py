@@ -10,7 +10,10 @@ Direction d_k (the optional normalisation of w, same for every variant):
     'none'    d = w
     'l2'      d = w / |w|_2                        (as in common NAC-Sarsa code)
     'fisher'  d = w / sqrt(w^T G w)                (step of G-length alpha: KL ~ alpha^2 / 2)
-and d = 0 when w = 0.  For the projected variants a y already inside Theta is kept without
+and d = 0 when w = 0.  A trust region (``trust_region`` delta > 0) then caps the G-length of
+the step: s = alpha d, scaled by delta / sqrt(s^T G s) when that length exceeds delta (the
+natural-gradient step is full length while small, never longer than delta; KL ~ delta^2 / 2
+at most).  For the projected variants a y already inside Theta is kept without
 a solver call (Pi(y) = y).  Otherwise the projection's answer is checked here again,
 A @ theta <= b row by row in floating point; if the projection raises or the check fails,
 theta_k (assumed safe) is kept and the step result says so.  An unverified point is never
@@ -38,8 +41,9 @@ class ActorStep:
     Result of one actor step (paper eq. 6).
 
     ``status`` is 'unconstrained' (nac), 'inside' (y already in Theta), 'projected',
-    'projection_failed', 'verification_failed' or 'step_not_finite' (y overflowed; theta_k
-    is kept in the last three).
+    'projection_failed', 'verification_failed' or 'step_not_finite' (y overflowed), or,
+    from the agent, 'no_estimate' (the critic has no w yet) or 'not_settled' (w still
+    turning); theta_k is kept in all but the first three.
     ``feasible`` is A theta_{k+1} <= b, or None when no region is set.
     """
 
@@ -53,8 +57,9 @@ class ActorStep:
 
     @property
     def kept(self):
-        """Return True when theta_k was kept: the projection failed or y is not finite."""
-        return self.status in ('projection_failed', 'verification_failed', 'step_not_finite')
+        """Return True when theta_k was kept: no step, a failed projection or y not finite."""
+        return self.status in ('projection_failed', 'verification_failed', 'step_not_finite',
+                               'no_estimate', 'not_settled')
 
 
 class Actor:
@@ -66,7 +71,7 @@ class Actor:
     'nac' (then only used to report ``feasible``).
     """
 
-    def __init__(self, n, variant, alpha, A=None, b=None, normalise='none'):
+    def __init__(self, n, variant, alpha, A=None, b=None, normalise='none', trust_region=0.0):
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
         self.n = int(n)
@@ -75,6 +80,9 @@ class Actor:
         if normalise not in NORMALISATIONS:
             raise ValueError(f'normalise must be one of {NORMALISATIONS}, got {normalise!r}')
         self.variant, self.normalise = variant, normalise
+        self.trust_region = float(trust_region)
+        if not (math.isfinite(self.trust_region) and self.trust_region >= 0.0):
+            raise ValueError(f'trust_region must be finite and >= 0, got {trust_region!r}')
         self.alpha = as_schedule(alpha, 'alpha')
         self.A = self.b = None
         if (A is None) != (b is None):
@@ -127,7 +135,12 @@ class Actor:
         k, alpha = self.k, float(self.alpha(self.k))
         self.k += 1
         with np.errstate(over='ignore', invalid='ignore'):
-            y = theta + alpha * self.direction(w, G)
+            s = alpha * self.direction(w, G)
+            if self.trust_region > 0.0:
+                length = math.sqrt(max(float(s @ G @ s), 0.0))
+                if length > self.trust_region:
+                    s = s * (self.trust_region / length)
+            y = theta + s
         if not np.all(np.isfinite(y)):      # keep the current (safe) gains
             return ActorStep(theta.copy(), y, k, alpha, 'step_not_finite',
                              self.is_feasible(theta) if self.A is not None else None,

@@ -30,7 +30,24 @@ from pnac_ros.core.checks import all_finite
 
 from pnac_ros.core.schedules import as_schedule
 
-__all__ = ['FisherEstimate']
+__all__ = ['FisherEstimate', 'spd_floor']
+
+
+def spd_floor(G, min_eig=1e-8, max_cond=1e10):
+    """
+    Shift G by a multiple of I so that lambda_min >= max(min_eig, lambda_max / max_cond).
+
+    Returns (G, shifted, lambda_min, lambda_max) of the returned G (exactly symmetric).
+    """
+    lam = np.linalg.eigvalsh(G)
+    floor = max(min_eig, lam[-1] / max_cond)
+    if lam[0] >= floor:
+        return G, False, float(lam[0]), float(lam[-1])
+    # Shift to lambda_min = 2 floor: the extra floor absorbs eigvalsh round-off (about
+    # 1e-15 lambda_max, far below floor >= 1e-10 lambda_max for the default max_cond).
+    shift = 2.0 * floor - lam[0]
+    G = G + shift * np.eye(len(G))
+    return 0.5 * (G + G.T), True, float(lam[0] + shift), float(lam[-1] + shift)
 
 
 class FisherEstimate:
@@ -159,20 +176,8 @@ class FisherEstimate:
         return x
 
     def _floor(self, G):
-        """
-        Shift G by a multiple of I so that lambda_min >= max(min_eig, lambda_max/max_cond).
-
-        Returns (G, shifted, lambda_min, lambda_max) of the returned G.
-        """
-        lam = np.linalg.eigvalsh(G)
-        floor = max(self.min_eig, lam[-1] / self.max_cond)
-        if lam[0] >= floor:
-            return G, False, float(lam[0]), float(lam[-1])
-        # Shift to lambda_min = 2 floor: the extra floor absorbs eigvalsh round-off (about
-        # 1e-15 lambda_max, far below floor >= 1e-10 lambda_max for the default max_cond).
-        shift = 2.0 * floor - lam[0]
-        G = G + shift * np.eye(self.n)
-        return 0.5 * (G + G.T), True, float(lam[0] + shift), float(lam[-1] + shift)
+        """Apply ``spd_floor`` with this estimate's min_eig and max_cond."""
+        return spd_floor(G, self.min_eig, self.max_cond)
 
     def state_dict(self):
         """Return G, S, the mu-schedule position and the regularisation counters."""

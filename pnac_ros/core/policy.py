@@ -88,6 +88,18 @@ class GaussianLinearPolicy:
         u = (a - self.mean(theta, e)) * self._inv_var
         return np.outer(u, e).ravel()
 
+    def scores(self, theta, E, A):
+        """
+        Return the scores psi_t of a whole episode at once: row t is score(theta, E[t], A[t]).
+
+        ``E`` is (T, n_features), ``A`` (T, n_actions); one vectorised pass (notes sec. 3).
+        """
+        K = _finite_vector('theta', theta, self.n_params)
+        K = K.reshape(self.n_actions, self.n_features)
+        E, A = np.asarray(E, dtype=float), np.asarray(A, dtype=float)
+        U = (A - E @ K.T) * self._inv_var                       # (T, n_actions)
+        return (U[:, :, None] * E[:, None, :]).reshape(len(E), self.n_params)
+
     def fisher_closed_form(self, E_eeT):
         """
         Return E[psi psi^T] = kron(diag(sigma^-2), E[e e^T]) for a given E[e e^T].

@@ -1,5 +1,5 @@
 """
-One training trial in-process: simulator, PD policy and PNAC-Sarsa agent in one loop.
+One training trial in-process: simulator, PD policy and the PNAC agent in one loop.
 
 The loop is exactly the lock-step protocol of the ROS graph: observe the state, sample the
 action from the current gains, step the simulator, hand the transition to the agent; at the
@@ -9,7 +9,7 @@ end of an episode the agent may update the gains (projected for pnac and pnac-e)
 import time
 
 import numpy as np
-from pnac_ros.core import GaussianLinearPolicy, NACSarsaAgent
+from pnac_ros.core import GaussianLinearPolicy, NACAgent
 from pnac_ros.params import agent_config
 from pnac_ros.regions import load_safe_region
 from pnac_ros.seeding import action_rng, episode_seed
@@ -34,8 +34,8 @@ class Trial:
                              f'match task {self.spec.name} gains {list(self.spec.gain_names)}')
         self.policy = GaussianLinearPolicy(self.spec.n_actions, self.spec.n_features,
                                            params['sigma'])
-        self.agent = NACSarsaAgent(self.policy, theta0, self.spec.n_baseline,
-                                   agent_config(params), self.region.A, self.region.b)
+        self.agent = NACAgent(self.policy, theta0, self.spec.n_baseline,
+                              agent_config(params), self.region.A, self.region.b)
         self.env = self.spec.make_env()
         self.rng = action_rng(params['seed'], trial)
 

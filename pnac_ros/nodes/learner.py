@@ -1,5 +1,5 @@
 """
-The learner node: PNAC-Sarsa (NACSarsaAgent) driven by the /pnac/step stream alone.
+The learner node: projected natural actor-critic (NACAgent) driven by the /pnac/step stream alone.
 
 The stream becomes agent calls in pnac_ros.transitions.TransitionLearner (exactly the
 calls of pnac_ros.experiment.trial, in the same order; `pnac relearn` repeats them from a
@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 from pnac_ros import checkpoint
-from pnac_ros.core import as_schedule, GaussianLinearPolicy, NACSarsaAgent
+from pnac_ros.core import as_schedule, GaussianLinearPolicy, NACAgent
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import load_region
 from pnac_ros.nodes.diagnostics import Reporter
@@ -37,7 +37,7 @@ _STEP_SIZES = ('actor_alpha', 'actor_alpha_tau', 'critic_alpha', 'critic_alpha_t
 
 
 class LearnerNode(GraphNode):
-    """Learn the PD gains with PNAC-Sarsa from /pnac/step; publish them on /pnac/gains."""
+    """Learn the PD gains with PNAC from /pnac/step; publish them on /pnac/gains."""
 
     ROLE = 'learner'
 
@@ -89,8 +89,8 @@ class LearnerNode(GraphNode):
         try:
             policy = GaussianLinearPolicy(self.spec.n_actions, self.spec.n_features,
                                           self.sigma)
-            self.agent = NACSarsaAgent(policy, self.theta0, self.spec.n_baseline,
-                                       agent_config(self.p), self.region.A, self.region.b)
+            self.agent = NACAgent(policy, self.theta0, self.spec.n_baseline,
+                                  agent_config(self.p), self.region.A, self.region.b)
             self.stream = TransitionLearner(self.agent, self.spec, self._begin_episode)
         except ValueError as exc:
             return self._fail(f'cannot build the agent: {exc}')
@@ -143,11 +143,12 @@ class LearnerNode(GraphNode):
             self._apply_step_sizes()
 
     def _apply_step_sizes(self):
-        p, actor, critic = self.p, self.agent.actor, self.agent.critic
-        actor.alpha = as_schedule(agent_config(p).actor_alpha, 'alpha')
-        critic.alpha = as_schedule(agent_config(p).critic_alpha, 'alpha')
+        config = agent_config(self.p)
+        actor, critic = (as_schedule(config.actor_alpha, 'alpha'),
+                         as_schedule(config.critic_alpha, 'alpha'))
+        self.agent.set_step_sizes(actor, critic)
         self.step_sizes_changed = False
-        self.get_logger().info(f'step sizes now actor {actor.alpha}, critic {critic.alpha}')
+        self.get_logger().info(f'step sizes now actor {actor}, critic {critic}')
 
     # -- the transition stream -------------------------------------------------------------
     def _on_step(self, msg):
@@ -215,7 +216,7 @@ class LearnerNode(GraphNode):
         if self.agent is None:
             return ('ERROR' if self.exit_code else 'STALE'), self.message, values
         theta = self.agent.theta
-        values['fisher regularised'] = self.agent.fisher.n_regularised
+        values['fisher regularised'] = self.agent.critic.n_regularised
         values.update(episode=self.agent.episode, gains=theta.tolist(),
                       margin=float(np.min(self.region.margins(theta))),
                       **{'return': self.agent.returns[-1] if self.agent.returns else

@@ -24,10 +24,11 @@ __all__ = ['NODE_PARAMETERS', 'RUNTIME', 'check', 'declare_parameters', 'describ
            'use_sim_time_by_default']
 
 _COMMON = ('task', 'seed', 'trial', 'safe_region_file', 'diagnostics_period')
-_LEARNING = ('algorithm', 'gamma', 'lambda', 'unbiased', 'critic_alpha', 'critic_alpha_tau',
-             'actor_alpha', 'actor_alpha_tau', 'normalise', 'update_every', 'warmup_episodes',
-             'w_after_update', 'w_decay', 'fisher_beta', 'fisher_mu', 'fisher_mu_tau',
-             'fisher_closed_form')
+_LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha',
+             'critic_alpha_tau', 'actor_alpha', 'actor_alpha_tau', 'normalise', 'trust_region',
+             'update_every', 'update_episodes', 'warmup_episodes', 'window', 'forgetting',
+             'ridge', 'settle_angle', 'w_after_update', 'w_decay', 'fisher_beta', 'fisher_mu',
+             'fisher_mu_tau', 'fisher_closed_form')
 NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',
                             'start_timeout', 'step_timeout'),

@@ -1,0 +1,76 @@
+"""The agent's hyper-parameters (names as in the paper and the critics' sources)."""
+
+from dataclasses import dataclass
+import math
+
+from pnac_ros.core.critics import CRITICS
+
+__all__ = ['AgentConfig', 'check_config']
+
+
+@dataclass
+class AgentConfig:
+    """
+    Hyper-parameters (schedules as numbers or dicts; see pnac_ros.params for meanings).
+
+    ``critic`` picks the natural-gradient estimator (pnac_ros.core.critics); ``gamma`` is
+    its discount (sarsa: gamma^t weighting when ``unbiased``; enac: of Psi and R; lstd: of
+    the TD target; npg: only inside the reward-to-go). ``update_every`` is 'episode' or a
+    step count (sarsa only); with 'episode' the actor steps after every
+    ``update_episodes`` episodes; ``warmup_episodes`` episodes pass before the first
+    step; ``window``, ``forgetting`` and ``ridge`` shape the least-squares critics
+    (window 0: n + 1 episodes); ``settle_angle`` (degrees, 0 = off) lets the actor step
+    only when successive w agree to within it; ``trust_region`` (0 = off) caps the
+    G-length of a step; ``fisher_discounted`` None means "same as ``unbiased``";
+    ``history_len`` bounds the stored update and return history.
+    """
+
+    critic: str = 'sarsa'
+    gamma: float = 0.99
+    lam: float = 1.0
+    critic_alpha: object = 0.01
+    actor_alpha: object = 0.01
+    variant: str = 'pnac'
+    unbiased: bool = True
+    normalise: str = 'none'
+    update_every: object = 'episode'
+    update_episodes: int = 1
+    warmup_episodes: int = 0
+    w_after_update: str = 'keep'
+    w_decay: float = 0.5
+    window: int = 0
+    forgetting: float = 1.0
+    ridge: float = 1e-6
+    settle_angle: float = 0.0
+    trust_region: float = 0.0
+    fisher_beta: float = 1.0
+    fisher_mu: object = 0.01
+    fisher_discounted: object = None
+    fisher_closed_form: bool = False
+    fisher_reset_on_update: bool = False
+    history_len: int = 100000
+
+
+def _integer(value, low):
+    return not isinstance(value, bool) and isinstance(value, int) and value >= low
+
+
+def check_config(c):
+    """Raise ValueError naming the first field of ``c`` that is out of range."""
+    if c.critic not in CRITICS:
+        raise ValueError(f'critic must be one of {CRITICS}, got {c.critic!r}')
+    ue = c.update_every
+    if ue != 'episode' and not _integer(ue, 1):
+        raise ValueError(f"update_every must be 'episode' or an int >= 1, got {ue!r}")
+    for name, low in (('update_episodes', 1), ('warmup_episodes', 0), ('window', 0),
+                      ('history_len', 1)):
+        if not _integer(getattr(c, name), low):
+            raise ValueError(f'{name} must be an integer >= {low}, got {getattr(c, name)!r}')
+    for name, low, high in (('gamma', 0.0, 1.0), ('lam', 0.0, 1.0), ('forgetting', 0.0, 1.0),
+                            ('ridge', 0.0, math.inf), ('settle_angle', 0.0, 180.0),
+                            ('trust_region', 0.0, math.inf)):
+        value = getattr(c, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not low <= value <= high or not math.isfinite(value):
+            raise ValueError(f'{name} must be a finite number in [{low}, {high}], '
+                             f'got {value!r}')

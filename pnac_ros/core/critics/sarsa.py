@@ -1,0 +1,72 @@
+"""
+``sarsa``: NAC-Sarsa (paper sec. 9) behind the Critic interface.
+
+The Sarsa(lambda) critic of pnac_ros.core.critic with the running Fisher estimate of
+pnac_ros.core.fisher.
+
+Kept to reproduce the paper: the unbiased gamma^t form climbs the discounted return from the
+episode's start state (G_gamma^-1 grad J_gamma), the biased form the unweighted one.
+"""
+
+import numpy as np
+from pnac_ros.core.critic import SarsaCritic
+from pnac_ros.core.critics.base import Critic, Estimate
+from pnac_ros.core.fisher import FisherEstimate
+
+__all__ = ['SarsaNAC']
+
+
+class SarsaNAC(Critic):
+    """NAC-Sarsa: TD critic on [phi; psi] plus the section-9 Fisher estimate."""
+
+    name = 'sarsa'
+    incremental = True
+
+    def __init__(self, n_phi, n, config, policy):
+        self.td = SarsaCritic(n_phi, n, config.gamma, config.lam, config.critic_alpha,
+                              config.unbiased, config.w_after_update, config.w_decay)
+        disc = config.unbiased if config.fisher_discounted is None else \
+            config.fisher_discounted
+        self.fisher = FisherEstimate(n, config.fisher_beta, config.fisher_mu,
+                                     config.gamma if disc else None,
+                                     policy if config.fisher_closed_form else None,
+                                     config.fisher_reset_on_update)
+
+    def begin_episode(self):
+        """Zero the trace, restart the episode clock."""
+        self.td.begin_episode()
+
+    def step(self, phi, psi, r, phi_next, psi_next, done, t, e):
+        """One Sarsa(lambda) step and one Fisher update at episode time t."""
+        self.td.step(phi, psi, r, phi_next, psi_next, done)
+        self.fisher.update(psi=psi, t=t, e=e)
+
+    def estimate(self):
+        """Return (w, G): the TD critic's w and the running Fisher estimate."""
+        return Estimate(self.td.w, np.array(self.fisher.G))
+
+    def on_policy_update(self):
+        """Apply w_after_update and the Fisher's reset_on_update."""
+        self.td.on_policy_update()
+        self.fisher.on_policy_update()
+
+    def set_alpha(self, alpha):
+        """Set the TD step-size schedule."""
+        self.td.alpha = alpha
+
+    @property
+    def n_regularised(self):
+        """Return the Fisher estimate's floor count."""
+        return self.fisher.n_regularised
+
+    def state_dict(self):
+        """Return the TD critic's and the Fisher estimate's states."""
+        out = {f'td.{k}': v for k, v in self.td.state_dict().items()}
+        out.update({f'fisher.{k}': v for k, v in self.fisher.state_dict().items()})
+        return out
+
+    def load_state_dict(self, state):
+        """Restore both parts."""
+        self.td.load_state_dict({k[3:]: v for k, v in state.items() if k.startswith('td.')})
+        self.fisher.load_state_dict({k[7:]: v for k, v in state.items()
+                                     if k.startswith('fisher.')})

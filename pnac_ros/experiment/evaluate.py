@@ -1,0 +1,81 @@
+"""
+Gains judged at fixed values on held-out seeds: the figure a tuner is judged by.
+
+Evaluation episode j resets the simulator with ``evaluation_seed(seed, j)`` and draws its
+exploration noise from ``evaluation_rng(seed, j)``: seeds no training episode uses (training
+draws from pnac_ros.seeding's streams 0 and 1, evaluation from 2 and 3), and the same for
+every trial and every set of gains compared (common random numbers: two gains differ only
+in the gains, as long as their episodes last equally long). ``noise=False`` applies the
+mean action K e (the deployed controller); ``noise=True`` samples a ~ N(K e, sigma^2) as in
+training.
+"""
+
+import numpy as np
+from pnac_ros.core import GaussianLinearPolicy
+from pnac_ros.tasks import get_task
+
+__all__ = ['evaluate_gains', 'evaluation_rng', 'evaluation_seed', 'improvement']
+
+
+def evaluation_seed(seed, episode):
+    """Return the simulator seed of evaluation episode `episode` (an int < 2**31)."""
+    ss = np.random.SeedSequence([int(seed), 2, int(episode)])
+    return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def evaluation_rng(seed, episode):
+    """Return the exploration-noise generator of evaluation episode `episode`."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), 3, int(episode)]))
+
+
+def _episode(env, spec, policy, theta, reset_seed, rng):
+    obs, _ = env.reset(seed=reset_seed)
+    total, fell = 0.0, False
+    while True:
+        e = spec.features(obs)
+        a = policy.sample(theta, e, rng) if rng is not None else policy.mean(theta, e)
+        obs, r, terminated, truncated, info = env.step(a)
+        total += r
+        if terminated or truncated:
+            return total, bool(terminated and info.get('fell', False))
+
+
+def evaluate_gains(params, gains, episodes, noise=True):
+    """
+    Return, for each gains vector in `gains`, its returns and falls on `episodes` episodes.
+
+    Result: a list of {'returns': [...], 'falls': int, 'mean': float} in the order given.
+    """
+    spec = get_task(params['task'])
+    policy = GaussianLinearPolicy(spec.n_actions, spec.n_features, params['sigma'])
+    thetas = [np.asarray(g, dtype=float) for g in gains]
+    out = [{'returns': [], 'falls': 0} for _ in thetas]
+    env = spec.make_env()
+    try:
+        for j in range(episodes):
+            seed = evaluation_seed(params['seed'], j)
+            for theta, res in zip(thetas, out):
+                rng = evaluation_rng(params['seed'], j) if noise else None
+                ret, fell = _episode(env, spec, policy, theta, seed, rng)
+                res['returns'].append(float(ret))
+                res['falls'] += int(fell)
+    finally:
+        env.close()
+    for res in out:
+        res['mean'] = float(np.mean(res['returns'])) if res['returns'] else float('nan')
+    return out
+
+
+def improvement(initial, final, reference=None):
+    """
+    Return the improvement of `final` over `initial` (mean returns, higher is better).
+
+    'relative': (final - initial) / |initial|; 'fraction': (final - initial) /
+    (reference - initial), the share of the improvement available up to the reference
+    optimum (None without a reference, or when the reference is no better than initial).
+    """
+    out = {'relative': (final - initial) / abs(initial) if initial else float('nan'),
+           'fraction': None}
+    if reference is not None and reference > initial:
+        out['fraction'] = (final - initial) / (reference - initial)
+    return out
