@@ -10,6 +10,12 @@ The file format (every key is checked; errors name the file and the key)::
         - {l1_pair: [kp, kd], limit: 70.0}               # |kp| + |kd| <= limit
         - {row: {kp: 1.0, kd: 4.0}, upper: 80.0}         # kp + 4 kd <= 80
       initial_gains: {kp: 20.0, kd: 3.0}                 # must lie inside the region
+      reference:                                         # optional: the best known gains
+        gains: {kp: 50.0, kd: 4.0}                       # inside the region
+        note: how they were found                        # for the reader
+
+The reference optimum is only read by the experiment's evaluation (``load_reference``):
+the fraction of the available improvement that the tuned gains reach.
 """
 
 import math
@@ -19,7 +25,8 @@ import numpy as np
 from pnac_ros.core import SafeRegionBuilder, SafeRegionError
 import yaml
 
-__all__ = ['config_path', 'load_safe_region', 'load_yaml', 'parse_safe_region', 'ConfigError']
+__all__ = ['config_path', 'load_reference', 'load_safe_region', 'load_yaml', 'parse_safe_region',
+           'ConfigError']
 
 
 class ConfigError(ValueError):
@@ -108,7 +115,8 @@ def parse_safe_region(data, source):
     spec = data['safe_region']
     if not isinstance(spec, dict):
         raise ConfigError(f'{source}: safe_region: expected a mapping')
-    unknown = sorted(set(spec) - {'gains', 'constraints', 'initial_gains', 'description'})
+    unknown = sorted(set(spec) - {'gains', 'constraints', 'initial_gains', 'description',
+                                  'reference'})
     if unknown:
         raise ConfigError(f'{source}: safe_region.{unknown[0]}: unknown key')
     names = spec.get('gains')
@@ -126,17 +134,27 @@ def parse_safe_region(data, source):
         region = builder.build(source=str(source))
     except SafeRegionError as exc:
         raise ConfigError(str(exc) if str(source) in str(exc) else f'{source}: {exc}') from None
+    reference = spec.get('reference')
+    if reference is not None:
+        where = f'{source}: safe_region.reference'
+        if not isinstance(reference, dict) or sorted(set(reference) - {'note'}) != ['gains']:
+            raise ConfigError(f'{where}: expected a mapping with gains (and a note)')
+        _named_gains(reference['gains'], names, region, f'{where}.gains')
     initial = spec.get('initial_gains')
     if initial is None:
         return region, None
-    where = f'{source}: safe_region.initial_gains'
-    if not isinstance(initial, dict) or sorted(initial) != sorted(names):
+    return region, _named_gains(initial, names, region, f'{source}: safe_region.initial_gains')
+
+
+def _named_gains(values, names, region, where):
+    """Return the gains vector of a {name: value} mapping that must lie inside `region`."""
+    if not isinstance(values, dict) or sorted(values) != sorted(names):
         raise ConfigError(f'{where}: expected a value for every gain {names}')
-    theta0 = np.array([_number(initial[g], f'{where}.{g}') for g in names])
-    if not region.contains(theta0):
-        rows = ', '.join(region.row_labels[i] for i in region.violated_rows(theta0))
+    theta = np.array([_number(values[g], f'{where}.{g}') for g in names])
+    if not region.contains(theta):
+        rows = ', '.join(region.row_labels[i] for i in region.violated_rows(theta))
         raise ConfigError(f'{where}: outside the safe region (violates {rows})')
-    return region, theta0
+    return theta
 
 
 def load_yaml(name):
@@ -154,3 +172,15 @@ def load_safe_region(name):
     """Load a safe-region YAML file (a path or a name in config/): (region, initial gains)."""
     path, data = load_yaml(name)
     return parse_safe_region(data, path)
+
+
+def load_reference(name):
+    """Return (reference gains or None, its note) of a safe-region YAML file, validated."""
+    path, data = load_yaml(name)
+    region, _ = parse_safe_region(data, path)
+    reference = data['safe_region'].get('reference')
+    if reference is None:
+        return None, ''
+    gains = _named_gains(reference['gains'], region.gain_names, region,
+                         f'{path}: safe_region.reference.gains')
+    return gains, str(reference.get('note', ''))

@@ -95,12 +95,15 @@ def test_same_inputs_give_identical_theta_sequence():
         np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize('update_every', ['episode', 5])
-def test_state_dict_round_trip_gives_identical_continuation(update_every):
+@pytest.mark.parametrize('update_every, critic', [('episode', 'sarsa'), (5, 'sarsa'),
+                                                  ('episode', 'enac'), ('episode', 'lstd'),
+                                                  ('episode', 'npg')])
+def test_state_dict_round_trip_gives_identical_continuation(update_every, critic):
     schedules = {'update_every': update_every, 'warmup_episodes': 2,   # positions matter
                  'critic_alpha': DecayingSchedule(0.003, 500.0),
                  'actor_alpha': DecayingSchedule(0.05, 5.0),
-                 'fisher_mu': DecayingSchedule(0.5, 10.0)}
+                 'fisher_mu': DecayingSchedule(0.5, 10.0), 'critic': critic,
+                 'forgetting': 0.7, 'window': 5, 'update_episodes': 2}
     agent = make_agent('pnac', **schedules)
     rng = np.random.default_rng(9)
     run(agent, rng, 12)
@@ -131,6 +134,7 @@ def test_state_dict_round_trip_gives_identical_continuation(update_every):
     np.testing.assert_array_equal(agent.G, clone.G)
     assert agent.returns == clone.returns
     assert agent.history['status'] == clone.history['status']
+    assert {'inside', 'projected'} & set(agent.history['status'])     # theta really moved
 
 
 def test_update_every_k_steps_and_warmup():

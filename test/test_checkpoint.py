@@ -39,18 +39,27 @@ def _same(a, b):
         assert np.array_equal(np.asarray(sa[k]), np.asarray(sb[k])), k
 
 
-def test_round_trip_restores_the_whole_agent_and_the_continuation(tmp_path):
-    p, region, agent = _agent()
-    _train(agent, 3)
+CRITIC_SETTINGS = {'sarsa': {'critic': 'sarsa'}, 'enac': {'critic': 'enac', 'window': 4},
+                   'lstd': {'critic': 'lstd', 'forgetting': 0.5},
+                   'npg': {'critic': 'npg', 'update_episodes': 2}}
+
+
+@pytest.mark.parametrize('critic', sorted(CRITIC_SETTINGS))
+def test_round_trip_restores_the_whole_agent_and_the_continuation(tmp_path, critic):
+    settings = dict(CRITIC_SETTINGS[critic], warmup_episodes=0)
+    p, region, agent = _agent(**settings)
+    theta0 = agent.theta
+    _train(agent, 5)
     path = tmp_path / 'ckpt.npz'
-    checkpoint.save(path, agent, p, region, next_episode=3)
-    _, _, fresh = _agent()
-    assert checkpoint.load(path, fresh, p, region) == 3
+    checkpoint.save(path, agent, p, region, next_episode=5)
+    _, _, fresh = _agent(**settings)
+    assert checkpoint.load(path, fresh, p, region) == 5
     _same(agent, fresh)
-    assert fresh.theta.tolist() != region.interior_point().tolist()
-    _train(agent, 2, seed=9)                    # both continue identically
-    _train(fresh, 2, seed=9)
+    assert fresh.theta.tolist() != theta0.tolist()      # trained: not the initial gains
+    _train(agent, 3, seed=9)                    # both continue identically
+    _train(fresh, 3, seed=9)
     _same(agent, fresh)
+    assert agent.history['theta'][-1].tolist() == fresh.history['theta'][-1].tolist()
 
 
 def test_a_checkpoint_of_another_run_is_refused(tmp_path):

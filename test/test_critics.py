@@ -1,8 +1,9 @@
 """
-The critic family against exact answers: each w converges to the natural gradient of the
-objective it claims (test/lq_plant.py: a linear plant under the Gaussian PD policy whose
-return, gradient and Fisher are exact), eNAC and LSTD also on the finite MDP of
-test_critic.py, and every critic learns on the plant.
+The critic family against exact answers, and every critic learning on the plant.
+
+Each w converges to the natural gradient of the objective it claims (test/lq_plant.py: a
+linear plant under the Gaussian PD policy whose return, gradient and Fisher are exact);
+eNAC and LSTD also on the finite MDP of test_critic.py.
 """
 
 import lq_plant as P

@@ -52,6 +52,16 @@ def test_overrides_win_and_none_is_ignored(tmp_path):
     ('sigma: 0.5', 'sigma: -1.0', 'sigma: must be >='),
     ('sigma: 0.5', 'sigma: .inf', 'sigma: must be finite'),
     ('update_every: 0', 'update_every: true', 'update_every: expected int'),
+    ('update_every: 0', 'critic: sac',
+     r"critic: must be one of \['sarsa', 'enac', 'lstd', 'npg'\]"),
+    ('update_every: 0', 'critic: 3', 'critic: expected str'),
+    ('update_every: 0', 'update_episodes: 0', 'update_episodes: must be >= 1'),
+    ('update_every: 0', 'window: -1', 'window: must be >= 0'),
+    ('update_every: 0', 'forgetting: 1.5', 'forgetting: must be <= 1.0'),
+    ('update_every: 0', 'ridge: -0.1', 'ridge: must be >= 0.0'),
+    ('update_every: 0', 'settle_angle: 200.0', 'settle_angle: must be <= 180.0'),
+    ('update_every: 0', 'trust_region: .nan', 'trust_region: must be finite'),
+    ('update_every: 0', 'gamma: 1.01', 'gamma: must be <= 1.0'),
     ('learner:\n  ros__parameters:', 'learner:\n  parameters:', 'expected a ros__parameters'),
 ])
 def test_bad_files_name_file_and_key(tmp_path, old, new, match):
@@ -67,3 +77,18 @@ def test_shipped_parameter_files_load():
         p = load_parameters(name)
         agent_config(p)
         assert p['task'] == name.split('.')[0]
+
+
+@pytest.mark.parametrize('change, match', [
+    ({'critic': 'ppo'}, 'critic must be one of'),
+    ({'critic': 'npg', 'update_every': 100}, 'needs an incremental critic'),
+    ({'critic': 'enac', 'window': 2}, r'window must be >= n \+ 1 = 3'),
+    ({'update_episodes': 0}, 'update_episodes must be an integer >= 1'),
+    ({'forgetting': -0.5}, r'forgetting must be a finite number in \[0.0, 1.0\]'),
+    ({'settle_angle': float('nan')}, 'settle_angle must be a finite number'),
+    ({'trust_region': -1.0}, 'trust_region must be a finite number'),
+])
+def test_the_agent_rejects_bad_critic_settings_naming_the_field(change, match):
+    from pnac_ros.core import AgentConfig, GaussianLinearPolicy, NACAgent
+    with pytest.raises(ValueError, match=match):
+        NACAgent(GaussianLinearPolicy(1, 2, 1.0), [0.0, 0.0], 3, AgentConfig(**change))

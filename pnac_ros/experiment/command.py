@@ -17,6 +17,17 @@ def _algorithms(text):
     return names
 
 
+def _counts(text):
+    import argparse
+    try:
+        counts = [int(k) for k in text.split(',') if k.strip()]
+    except ValueError:
+        counts = []
+    if not counts or any(k < 1 for k in counts):
+        raise argparse.ArgumentTypeError(f'expected episode counts >= 1 like 30,60; got {text!r}')
+    return counts
+
+
 def add_arguments(parser):
     """Options of `pnac experiment`."""
     from pnac_ros.cli import add_out_dir_arguments, positive_int
@@ -33,6 +44,11 @@ def add_arguments(parser):
                         help='trials in parallel processes (default 1)')
     parser.add_argument('--params', default=None, metavar='FILE',
                         help='ROS parameter YAML (default config/TASK.yaml)')
+    parser.add_argument('--evaluate', type=positive_int, default=None, metavar='N',
+                        help='evaluate the initial, final (and reference) gains on N '
+                             'held-out episodes, with and without the exploration noise')
+    parser.add_argument('--evaluate-at', type=_counts, default=[], metavar='K[,K...]',
+                        help='with --evaluate: also the gains after K episodes')
     parser.add_argument('--json', action='store_true',
                         help='print only the JSON summary to stdout')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -53,6 +69,24 @@ def format_table(summary):
     return '\n'.join(lines)
 
 
+def format_evaluation(evaluation, base):
+    """Format the evaluation summary: median returns and fractions per algorithm."""
+    lines = [f'evaluation on {base["episodes"]} held-out episodes (median over trials); '
+             f'initial {base["noise"]["initial"]:.4f} with noise, '
+             f'{base["noise_free"]["initial"]:.4f} noise-free' +
+             (f'; reference {base["noise"]["reference"]:.4f} / '
+              f'{base["noise_free"]["reference"]:.4f}' if base['reference_gains'] else '')]
+    for alg, modes in evaluation.items():
+        for mode, keys in modes.items():
+            for key, s in keys.items():
+                frac = '' if s['median_fraction'] is None else \
+                    f', fraction of the available improvement {s["median_fraction"]:.3f}'
+                lines.append(f'  {alg:<7} {mode:<10} after {key:>5}: return '
+                             f'{s["median_return"]:.4f}, relative improvement '
+                             f'{s["median_relative"]:+.3f}{frac}')
+    return '\n'.join(lines)
+
+
 def run_command(args):
     """Run the experiment and write results.json, summary.json and the figures."""
     import json
@@ -60,22 +94,27 @@ def run_command(args):
     from pnac_ros.cli import (CommandError, open_out_dir, quiet_stdout,
                               write_json_and_report, write_new_file)
     from pnac_ros.experiment import plots
+    from pnac_ros.experiment.assessment import baseline, summarise_evaluation
     from pnac_ros.experiment.run import run_experiment, summarise
     from pnac_ros.params import load_parameters
-    from pnac_ros.regions import ConfigError, load_safe_region
+    from pnac_ros.regions import ConfigError, load_reference, load_safe_region
     from pnac_ros.tasks import get_task
     try:
         params = load_parameters(args.params or f'{args.task}.yaml',
                                  overrides={'seed': args.seed, 'task': args.task})
         episodes = args.episodes or params['episodes']
-        region, _ = load_safe_region(params['safe_region_file']     # fail early if bad
-                                     or get_task(args.task).safe_region_file)
+        region_file = params['safe_region_file'] or get_task(args.task).safe_region_file
+        region, theta0 = load_safe_region(region_file)     # fail early if bad
+        reference, _ = load_reference(region_file)
     except (ConfigError, ValueError) as exc:
         raise CommandError(str(exc)) from None
+    evaluate = {'episodes': args.evaluate, 'at': args.evaluate_at} if args.evaluate else None
     with quiet_stdout():
         records = run_experiment(params, args.algorithms, args.trials, episodes,
-                                 args.workers, progress=not args.no_progress)
+                                 args.workers, progress=not args.no_progress,
+                                 evaluate=evaluate)
         summary = summarise(records)
+        base = baseline(params, theta0, reference, args.evaluate) if evaluate else None
         out = open_out_dir(args)
         dump = json.dumps({'task': args.task, 'parameters': params, 'records': records})
         write_new_file(out / 'results.json', lambda f: f.write(dump.encode()))
@@ -84,10 +123,16 @@ def run_command(args):
         write_new_file(out / 'final_returns.png',
                        lambda f: plots.plot_final_returns(summary, f, title))
         if region.n == 2:
-            write_new_file(out / 'gain_trace.png',
-                           lambda f: plots.plot_gain_trace(records, region, f))
+            write_new_file(out / 'gain_trace.png', lambda f: plots.plot_gain_trace(
+                records, region, f, reference=reference))
     result = {'task': args.task, 'trials': args.trials, 'episodes': episodes,
-              'seed': params['seed'], 'out': str(out), 'algorithms': summary}
-    write_json_and_report(out / 'summary.json', result, args.json, format_table(summary),
+              'seed': params['seed'], 'critic': params['critic'], 'out': str(out),
+              'algorithms': summary}
+    text = format_table(summary)
+    if evaluate:
+        result['baseline'] = base
+        result['evaluation'] = summarise_evaluation(records, base)
+        text += '\n' + format_evaluation(result['evaluation'], base)
+    write_json_and_report(out / 'summary.json', result, args.json, text,
                           f'wrote {out}/summary.json, results.json and figures')
     return 0

@@ -30,7 +30,7 @@ def evaluation_rng(seed, episode):
 
 def _episode(env, spec, policy, theta, reset_seed, rng):
     obs, _ = env.reset(seed=reset_seed)
-    total, fell = 0.0, False
+    total = 0.0
     while True:
         e = spec.features(obs)
         a = policy.sample(theta, e, rng) if rng is not None else policy.mean(theta, e)

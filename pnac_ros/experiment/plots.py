@@ -5,7 +5,18 @@ import numpy as np
 __all__ = ['plot_returns', 'plot_gain_trace', 'plot_final_returns', 'polygon']
 
 COLOURS = {'pnac': 'tab:blue', 'nac': 'tab:orange', 'pnac-e': 'tab:green'}
-LABELS = {'pnac': 'PNAC-Sarsa', 'nac': 'NAC-Sarsa', 'pnac-e': 'PNAC-E'}
+NAMES = {'pnac': 'PNAC', 'nac': 'NAC', 'pnac-e': 'PNAC-E'}
+CRITICS = {'sarsa': 'Sarsa', 'enac': 'eNAC', 'lstd': 'LSTD', 'npg': 'NPG'}
+
+
+def label(algorithm, critic=None):
+    """Return the legend name of an algorithm with its critic, e.g. 'PNAC (NPG)'."""
+    name = NAMES.get(algorithm, algorithm)
+    return f'{name} ({CRITICS.get(critic, critic)})' if critic else name
+
+
+def _label(records, alg):
+    return label(alg, next((r.get('critic') for r in records if r['algorithm'] == alg), None))
 
 
 def _pyplot():
@@ -33,8 +44,8 @@ def plot_returns(records, handle, title):
         returns = np.array([r['returns'] for r in records if r['algorithm'] == alg])
         mean, std = returns.mean(axis=0), returns.std(axis=0)
         x = np.arange(1, len(mean) + 1)
-        ax.plot(x, mean, color=COLOURS.get(alg), label=f'{LABELS.get(alg, alg)} '
-                f'({len(returns)} trials)')
+        ax.plot(x, mean, color=COLOURS.get(alg), label=f'{_label(records, alg)}, '
+                f'{len(returns)} trials')
         ax.fill_between(x, mean - std, mean + std, color=COLOURS.get(alg), alpha=0.2)
     ax.set_xlabel('episode')
     ax.set_ylabel('return')
@@ -45,30 +56,44 @@ def plot_returns(records, handle, title):
     plt.close(fig)
 
 
-def plot_gain_trace(records, region, handle, trial=0):
-    """One trial's gains after each episode over the safe polygon; falls in red (Fig. 3)."""
+def plot_gain_trace(records, region, handle, trial=0, reference=None):
+    """
+    One trial's gains after each episode over the safe polygon; falls in red (Fig. 3).
+
+    Also marked: the initial gains (square), the final gains of every trial (crosses,
+    one colour per algorithm) and the reference optimum (star), when one is known.
+    """
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6, 5))
+    fig, ax = plt.subplots(figsize=(6.5, 5.2))
     poly = polygon(region)
     ax.fill(poly[:, 0], poly[:, 1], color='tab:green', alpha=0.15, label='safe region')
     ax.plot(*np.vstack([poly, poly[:1]]).T, color='tab:green', lw=1.5)
-    for r in records:
-        if r['trial'] != trial:
-            continue
-        g = np.array(r['gains'] + [r['final_gains']])
-        colour = COLOURS.get(r['algorithm'])
-        ax.plot(g[:, 0], g[:, 1], '-', color=colour, lw=0.8, alpha=0.8)
-        ax.plot(g[:-1, 0], g[:-1, 1], 'o', ms=3, color=colour,
-                label=LABELS.get(r['algorithm'], r['algorithm']))
-        fell = np.array(r['fell'])
-        if fell.any():
-            ax.plot(g[:-1][fell, 0], g[:-1][fell, 1], 'o', ms=9, mfc='none', mec='red',
-                    mew=1.5, label=f'{LABELS.get(r["algorithm"])}: fell')
+    for alg in dict.fromkeys(r['algorithm'] for r in records):
+        colour, name = COLOURS.get(alg), _label(records, alg)
+        finals = np.array([r['final_gains'] for r in records if r['algorithm'] == alg])
+        for r in records:
+            if r['algorithm'] != alg or r['trial'] != trial:
+                continue
+            g = np.array(r['gains'] + [r['final_gains']])
+            ax.plot(g[:, 0], g[:, 1], '-', color=colour, lw=0.8, alpha=0.8)
+            ax.plot(g[:-1, 0], g[:-1, 1], 'o', ms=3, color=colour,
+                    label=f'{name}, trial {trial}')
+            fell = np.array(r['fell'])
+            if fell.any():
+                ax.plot(g[:-1][fell, 0], g[:-1][fell, 1], 'o', ms=9, mfc='none', mec='red',
+                        mew=1.5, label=f'{name}: fell')
+        ax.plot(finals[:, 0], finals[:, 1], 'x', ms=7, mew=1.5, color=colour,
+                label=f'{name}: end of each of {len(finals)} trials')
+    start = records[0]['gains'][0]
+    ax.plot(start[0], start[1], 's', ms=9, mfc='white', mec='black', mew=1.5, label='start')
+    if reference is not None:
+        ax.plot(reference[0], reference[1], '*', ms=16, mfc='gold', mec='black',
+                label='reference optimum')
     names = records[0]['gain_names']
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     ax.set_title(f'gain trace of trial {trial}')
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(handle, format='png', dpi=110)
     plt.close(fig)
@@ -87,7 +112,7 @@ def plot_final_returns(summary, handle, title):
     for a in algs:
         n_bad = summary[a]['final_gains_safe'].count(False)
         note = f'\n{n_bad}/{summary[a]["trials"]} final gains unsafe' if n_bad else ''
-        labels.append(LABELS.get(a, a) + note)
+        labels.append(label(a, summary[a].get('critic')) + note)
     ax.bar(labels, means, yerr=stds, color=colours, capsize=6)
     ax.set_ylabel('mean return, last quarter of training')
     ax.set_title(title)

@@ -11,23 +11,27 @@ from pnac_ros.experiment.trial import run_trial
 __all__ = ['run_experiment', 'summarise']
 
 
-def _job(params, trial, episodes, ticks):
-    return run_trial(params, trial, episodes, progress=ticks.put if ticks else None)
+def _job(params, trial, episodes, ticks, evaluate):
+    return run_trial(params, trial, episodes, progress=ticks.put if ticks else None,
+                     evaluate=evaluate)
 
 
-def run_experiment(base_params, algorithms, trials, episodes, workers=1, progress=True):
+def run_experiment(base_params, algorithms, trials, episodes, workers=1, progress=True,
+                   evaluate=None):
     """
     Run every (algorithm, trial) pair; return the trial records in a fixed order.
 
     All algorithms share the parameters and the seeds: trial i of each algorithm sees the
     same disturbances, targets and noise stream, so they differ only in the projection.
+    ``evaluate`` is passed to run_trial (each trial evaluates its own gains).
     """
     jobs = [(dict(base_params, algorithm=alg), t) for alg in algorithms for t in range(trials)]
     total = len(jobs) * episodes
     bar = _bar(total, progress)
     if workers <= 1:
         try:
-            records = [run_trial(p, t, episodes, progress=bar.update) for p, t in jobs]
+            records = [run_trial(p, t, episodes, progress=bar.update, evaluate=evaluate)
+                       for p, t in jobs]
         finally:
             bar.close()
         return records
@@ -38,7 +42,7 @@ def run_experiment(base_params, algorithms, trials, episodes, workers=1, progres
         pump = threading.Thread(target=_pump, args=(ticks, bar, stop), daemon=True)
         pump.start()
         try:
-            futures = {pool.submit(_job, p, t, episodes, ticks): i
+            futures = {pool.submit(_job, p, t, episodes, ticks, evaluate): i
                        for i, (p, t) in enumerate(jobs)}
             records = [None] * len(jobs)
             for future in as_completed(futures):
@@ -76,7 +80,7 @@ def summarise(records):
         falls = [int(sum(r['fell'])) for r in rs]
         unsafe = [int(sum(r['outside'])) for r in rs]
         out[alg] = {
-            'trials': len(rs), 'episodes': int(returns.shape[1]),
+            'trials': len(rs), 'episodes': int(returns.shape[1]), 'critic': rs[0].get('critic'),
             'falls': int(sum(falls)), 'trials_with_falls': int(sum(f > 0 for f in falls)),
             'unsafe_episodes': int(sum(unsafe)),
             'trials_leaving_region': int(sum(u > 0 for u in unsafe)),

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 from pnac_ros.core import GaussianLinearPolicy, NACAgent
+from pnac_ros.experiment.evaluate import evaluate_gains
 from pnac_ros.params import agent_config
 from pnac_ros.regions import load_safe_region
 from pnac_ros.seeding import action_rng, episode_seed
@@ -73,10 +74,18 @@ class Trial:
         self.env.close()
 
 
-def run_trial(params, trial, episodes, progress=None):
-    """Train for `episodes` episodes; return a JSON-ready record of the trial."""
+def run_trial(params, trial, episodes, progress=None, evaluate=None):
+    """
+    Train for `episodes` episodes; return a JSON-ready record of the trial.
+
+    ``evaluate`` ({'episodes': N, 'at': [k, ...]}) adds ``record['evaluation']``: the mean
+    evaluation return (held-out seeds, pnac_ros.experiment.evaluate) of the gains after
+    each k < episodes episodes and of the final gains, with the training noise ('noise')
+    and without ('noise_free'), keyed by str(k) and 'final'.
+    """
     run = Trial(params, trial)
-    record = {'algorithm': params['algorithm'], 'trial': trial, 'seed': params['seed'],
+    record = {'algorithm': params['algorithm'], 'critic': params['critic'], 'trial': trial,
+              'seed': params['seed'],
               'returns': [], 'fell': [], 'outside': [], 'gains': []}
     steps, start = 0, time.perf_counter()
     try:
@@ -99,4 +108,19 @@ def run_trial(params, trial, episodes, progress=None):
                   gain_names=list(run.region.gain_names),
                   statuses=list(run.agent.history['status']))
     record['final_margin'] = float(np.min(run.region.margins(final)))
+    if evaluate:
+        record['evaluation'] = evaluate_record(params, record, evaluate)
     return record
+
+
+def evaluate_record(params, record, evaluate):
+    """Evaluate a trial record's gains after each k in evaluate['at'] episodes and final."""
+    n = len(record['returns'])
+    keys = [str(k) for k in evaluate['at'] if 0 < k < n] + ['final']
+    gains = [record['gains'][int(k)] for k in keys[:-1]] + [record['final_gains']]
+    out = {}
+    for mode, noise in (('noise', True), ('noise_free', False)):
+        res = evaluate_gains(params, gains, evaluate['episodes'], noise=noise)
+        out[mode] = {k: r['mean'] for k, r in zip(keys, res)}
+        out[mode + '_falls'] = {k: r['falls'] for k, r in zip(keys, res)}
+    return out
