@@ -24,3 +24,11 @@ safe_region:
     - {row: {kp: 0.0175, kd: -1}, upper: -0.956, label: 'kd >= 0.0175 kp +0.956 (damping)'}
     - {row: {kp: -0.24, kd: 1}, upper: -1.692, label: 'kd <= 0.24 kp -1.692 (sluggish)'}
   initial_gains: {kp: 35, kd: 6}
+  reference:
+    gains: {kp: 98.75, kd: 3.983}
+    note: >-
+      The best gains inside the region with the training exploration noise (sigma 1 N m):
+      python bench/reference_optimum.py (search seed 1000; 636 points of a 29 x 29 grid
+      over the box, 20 evaluation episodes each: best kp 100, kd 4.16, -1.0938; then a 9
+      x 9 grid over one coarse cell around it, 100 episodes each: kp 98.75, kd 3.983,
+      -1.0981, its five runners-up within 0.0002). The return surface is flat near it.

@@ -17,6 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 import json
 import multiprocessing
 from pathlib import Path
+import textwrap
 
 import numpy as np
 
@@ -28,6 +29,7 @@ R_DESIGN = 0.96        # the polygon's vertices lie on this radius: 0.01 of marg
 LEAN_FRACTION = 1 / 3  # steady lean at the largest arm offset <= 1/3 of the fall angle
 INITIAL_GAINS = (35.0, 6.0)   # soft, well damped: inside, far from the optimum
 BANDS = (0.05, 0.1, 0.2, 0.4)   # outside points: the polygon scaled by 1 + band
+SHIPPED = 'ubot_safe_region.yaml'   # its reference optimum is kept when writing
 _ENV = {}
 
 
@@ -218,8 +220,14 @@ def _figures(d):
     return lines
 
 
-def yaml_text(d, command='pnac safe-region ubot --write config/ubot_safe_region.yaml'):
-    """Return the region as safe-region YAML, its figures in a header comment."""
+def yaml_text(d, command='pnac safe-region ubot --write config/ubot_safe_region.yaml',
+              reference=None):
+    """
+    Return the region as safe-region YAML, its figures in a header comment.
+
+    ``reference`` (gains, note): the reference optimum to carry (bench/reference_optimum.py
+    finds it; the derivation does not), written only if the polygon contains it.
+    """
     head = ['uBot balancing: safe PD gains on body pitch (kp N m/rad, kd N m s/rad).',
             f'Produced by `{command}`', '(pnac_ros/ubot_region.py, pnac_ros/sims/ubot_linear.py).']
     out = [f'# {x}' for x in head + _figures(d)] + [
@@ -233,6 +241,11 @@ def yaml_text(d, command='pnac safe-region ubot --write config/ubot_safe_region.
         out.append(f"    - {{row: {{{terms}}}, upper: {c:g}, label: '{row['label']}'}}")
     kp0, kd0 = d['initial_gains']
     out.append(f'  initial_gains: {{kp: {kp0:g}, kd: {kd0:g}}}')
+    if reference is not None and reference[0] is not None and all(
+            float(np.dot(row['a'], reference[0])) <= row['b'] for row in d['rows']):
+        (kp, kd), note = reference
+        out += ['  reference:', f'    gains: {{kp: {kp:g}, kd: {kd:g}}}', '    note: >-']
+        out += [f'      {line}' for line in textwrap.wrap(note, 84)]
     return '\n'.join(out) + '\n'
 
 
@@ -269,7 +282,8 @@ def run(args):
                   f'   {row["label"]}')
         print('\n'.join(_figures(d)))
     if args.write:
-        Path(args.write).write_text(yaml_text(d))
+        from pnac_ros.regions import load_reference
+        Path(args.write).write_text(yaml_text(d, reference=load_reference(SHIPPED)))
         print(f'wrote {args.write}')
     return 0 if d['certificate']['certified'] and d['inside']['falls'] == 0 else 1
 

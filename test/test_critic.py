@@ -213,3 +213,16 @@ def test_unbiased_critic_converges_to_exact_natural_gradient_and_biased_does_not
     assert err_biased > 0.3 and err_biased > 5 * err_unbiased, (err_biased, err_unbiased)
     # The biased critic is not merely noisy: it settles near its own (wrong) fixed point.
     assert np.linalg.norm(w_biased - w_b) < 0.5 * np.linalg.norm(w_nat - w_b)
+
+
+def test_a_diverging_step_is_refused_and_leaves_the_weights_finite():
+    import warnings
+    cr = SarsaCritic(1, 1, 0.9, 1.0, 1.0)
+    cr.begin_episode()
+    cr.step([1e200], [1e200], 1.0, [1e200], [1e200])       # finite but astronomically large
+    before = cr.c.copy()
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')                      # no RuntimeWarning escapes
+        with pytest.raises(FloatingPointError, match='diverge'):
+            cr.step([1e200], [1e200], 1.0, [1e200], [1e200])
+    assert np.array_equal(cr.c, before) and np.all(np.isfinite(cr.c))

@@ -65,3 +65,43 @@ def test_arm_experiment_json_projected_variants_are_safe(tmp_path, capsys):
         assert s['unsafe_episodes'] == 0 and s['final_gains_safe'] == [True]
         assert 'falls' in s and len(s['final_gains'][0]) == 24
     assert (out / 'final_returns.png').is_file() and not (out / 'gain_trace.png').exists()
+
+
+@pytest.mark.timeout(240)
+def test_evaluation_on_held_out_seeds_reports_initial_final_and_reference(tmp_path, capsys):
+    import numpy as np
+    from pnac_ros.experiment.evaluate import evaluate_gains
+    from pnac_ros.regions import load_reference, load_safe_region
+    out = tmp_path / 'exp'
+    rc = main(['experiment', 'ubot', '--algorithms', 'pnac', '--trials', '2', '--episodes',
+               '4', '--evaluate', '3', '--evaluate-at', '2', '--seed', '5', '--workers', '2',
+               '--out', str(out), '--json', '--no-progress'])
+    assert rc == 0
+    result = json.loads(capsys.readouterr().out)
+    base, ev = result['baseline'], result['evaluation']['pnac']
+    params = load_parameters('ubot.yaml', overrides={'seed': 5})
+    _, theta0 = load_safe_region('ubot_safe_region.yaml')
+    reference, _ = load_reference('ubot_safe_region.yaml')
+    assert base['reference_gains'] == reference.tolist()
+    for mode, noise in (('noise', True), ('noise_free', False)):
+        direct = evaluate_gains(params, [theta0, reference], 3, noise=noise)
+        assert base[mode]['initial'] == direct[0]['mean']           # the same seeds again
+        assert base[mode]['reference'] == direct[1]['mean']
+        records = json.loads((out / 'results.json').read_text())['records']
+        finals = [r['final_gains'] for r in records]
+        assert ev[mode]['final']['returns'] == [
+            r['mean'] for r in evaluate_gains(params, finals, 3, noise=noise)]
+        after2 = [r['gains'][2] for r in records]
+        assert ev[mode]['2']['returns'] == [
+            r['mean'] for r in evaluate_gains(params, after2, 3, noise=noise)]
+        J0, Jref = base[mode]['initial'], base[mode]['reference']
+        for value, fraction in zip(ev[mode]['final']['returns'], ev[mode]['final']['fraction']):
+            assert fraction == pytest.approx((value - J0) / (Jref - J0))
+        assert ev[mode]['final']['median_fraction'] == pytest.approx(
+            float(np.median(ev[mode]['final']['fraction'])))
+    # Held out: no evaluation episode replays a training episode's seed.
+    from pnac_ros.experiment.evaluate import evaluation_seed
+    from pnac_ros.seeding import episode_seed
+    training = {episode_seed(5, t, k) for t in range(2) for k in range(4)}
+    assert not training & {evaluation_seed(5, j) for j in range(3)}
+    assert (out / 'gain_trace.png').stat().st_size > 1000

@@ -6,7 +6,7 @@ import signal
 
 import numpy as np
 from pnac_ros import ubot_region
-from pnac_ros.regions import load_safe_region
+from pnac_ros.regions import load_reference, load_safe_region
 from pnac_ros.sims import ubot_linear as lin
 from pnac_ros.sims.ubot import UBOT, UBotBalanceEnv
 import pybullet as p
@@ -111,6 +111,10 @@ def test_quick_derivation_reproduces_the_region_and_checks_it(quick):
     assert np.allclose(rows(region.A, region.b), rows(shipped.A, shipped.b), atol=1e-12)
     assert np.array_equal(theta0, theta_shipped)
     assert '0 falls' in path.read_text()
+    reference, note = load_reference(path)          # the shipped reference is carried over
+    shipped_reference, shipped_note = load_reference(SHIPPED)
+    assert reference is not None and np.array_equal(reference, shipped_reference)
+    assert note == shipped_note and 'bench/reference_optimum.py' in note
 
 
 def _catches(status, signum):

@@ -122,16 +122,18 @@ class SarsaCritic:
         r = float(r)
         if not math.isfinite(r):
             raise ValueError(f'r must be finite, got {r!r}')
-        q_next = 0.0
-        if not done:
-            q_next = float(self.c @ self._x('phi_next', phi_next, 'psi_next', psi_next))
-        delta = r + self.gamma * q_next - float(self.c @ x)
-        rho = self.rho if self.unbiased else 1.0
-        self.trace *= self.gamma * self.lam
-        self.trace += rho * x
-        self.c += self.alpha(self.k) * delta * self.trace
-        if not all_finite(self.c):
-            raise FloatingPointError('critic weights diverged (non-finite); lower alpha')
+        with np.errstate(over='ignore', invalid='ignore'):
+            q_next = 0.0
+            if not done:
+                q_next = float(self.c @ self._x('phi_next', phi_next, 'psi_next', psi_next))
+            delta = r + self.gamma * q_next - float(self.c @ x)
+            rho = self.rho if self.unbiased else 1.0
+            trace = self.gamma * self.lam * self.trace + rho * x
+            c = self.c + self.alpha(self.k) * delta * trace
+        if not (math.isfinite(delta) and all_finite(c)):
+            # Nothing is changed: the weights stay finite, the step is refused.
+            raise FloatingPointError('critic weights would diverge (non-finite); lower alpha')
+        self.trace, self.c = trace, c
         self.k += 1
         self.t += 1
         self.rho *= self.gamma
