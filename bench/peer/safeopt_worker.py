@@ -7,7 +7,12 @@ runs the episodes itself and sends each result here. One request per line, one a
 line:
   {"init": {"bounds": [[lo, hi], ...], "points": N, "x0": [...], "y0": Y, "fmin": F,
             "beta": B, "variance": V, "lengthscales": [...], "noise_var": S2,
-            "mean": M, "threshold": T}}          -> {"seconds": s}
+            "mean": M, "threshold": T, "inside": [...], "swarm": S, "seed": R}}
+                                                 -> {"seconds": s, "grid_points": G}
+     (SafeOpt on the N x N grid of the box; with "inside" (A and b, rows [a | b]) only the
+     grid points with A x <= b; with "swarm" > 0 SafeOptSwarm with that many particles
+     per swarm over the box, no grid (G is then null); "seed" seeds numpy's global
+     generator, which the swarm's particles draw from)
   {"next": {}}                                   -> {"x": [...], "seconds": s}
   {"observe": {"x": [...], "y": Y}}              -> {"seconds": s}
   {"maximum": {}}                                -> {"x": [...], "mean": m}
@@ -35,22 +40,31 @@ import safeopt  # noqa: E402
 
 
 class Worker:
-    """One SafeOpt optimiser over a grid of the box `bounds`."""
+    """One SafeOpt optimiser: over a grid of the box `bounds`, or SafeOptSwarm over the box."""
 
     def __init__(self):
         self.opt = None
 
     def init(self, bounds, points, x0, y0, fmin, beta, variance, lengthscales, noise_var,
-             mean, threshold=0.0):
+             mean, threshold=0.0, inside=None, swarm=0, seed=None):
         """Build the GP (Matern 3/2, fixed hyperparameters) from the initial safe point."""
+        if seed is not None:
+            np.random.seed(seed)
         kernel = GPy.kern.Matern32(input_dim=len(bounds), variance=variance,
                                    lengthscale=lengthscales, ARD=True)
         mean_function = GPy.mappings.Constant(len(bounds), 1, value=mean)
         gp = GPy.models.GPRegression(np.atleast_2d(x0), np.atleast_2d(y0), kernel,
                                      noise_var=noise_var, mean_function=mean_function)
+        if swarm:
+            self.opt = safeopt.SafeOptSwarm(gp, fmin=[fmin], bounds=bounds, beta=beta,
+                                            threshold=threshold, swarm_size=int(swarm))
+            return {'grid_points': None}
         grid = safeopt.linearly_spaced_combinations(bounds, points)
+        if inside is not None:
+            M = np.asarray(inside, dtype=float)
+            grid = grid[np.all(grid @ M[:, :-1].T <= M[:, -1], axis=1)]
         self.opt = safeopt.SafeOpt(gp, grid, fmin=fmin, beta=beta, threshold=threshold)
-        return {}
+        return {'grid_points': len(grid)}
 
     def suggest(self):
         """Return the next gains to evaluate (SafeOpt's expander/maximiser choice)."""
@@ -62,7 +76,17 @@ class Worker:
         return {}
 
     def maximum(self):
-        """Return the safe point with the best lower confidence bound and its mean."""
+        """
+        Return the safe point with the best lower confidence bound and its mean.
+
+        SafeOpt: get_maximum() over the grid's safe set. SafeOptSwarm, whose get_maximum()
+        is the best noisy observation: its greedy swarm's best point (the best lower bound
+        it can find inside its safe set), as SafeOpt's own choice of point to deploy.
+        """
+        if isinstance(self.opt, safeopt.SafeOptSwarm):
+            x, _ = self.opt.get_new_query_point('greedy')
+            mean, _ = self.opt.gps[0].predict(np.atleast_2d(x))
+            return {'x': np.asarray(x).ravel().tolist(), 'mean': float(np.ravel(mean)[0])}
         found = self.opt.get_maximum()
         if found is None:
             raise LookupError('there are no safe points')
