@@ -1,13 +1,14 @@
 """
-One peer-comparison trial per method on the uBot task, all through the same episode loop.
+One peer-comparison trial per method on a task (ubot or arm), all through one episode loop.
 
-Every method runs pnac_ros.experiment.trial.Trial.episode: the same simulator, the same PD
-controller with the same exploration noise (sigma from config/ubot.yaml, drawn per step
-from the same per-trial generator, hence the same noise for as long as the episodes have
-the same lengths, i.e. until one method's episode ends in a fall) and the same episode
-seeds; they differ only in who chooses the gains. PNAC and NAC are our agents; SafeOpt
-chooses the gains of each whole episode (bench/peer/safeopt_worker.py in its own
-environment) and sees only the episode's return.
+Every method runs pnac_ros.experiment.trial.Trial.episode with the task's parameter file
+(config/<task>.yaml): the same simulator, the same PD controller with the same exploration
+noise (sigma from that file, drawn per step from the same per-trial generator, hence the
+same noise for as long as the episodes have the same lengths, i.e. until one method's
+episode ends in a fall) and the same episode seeds; they differ only in who chooses the
+gains. PNAC and NAC are our agents; SafeOpt chooses the gains of each block of
+settings['block'] whole episodes (1 on the uBot; bench/peer/safeopt_worker.py in its own
+environment) and sees only the block's mean return.
 """
 
 import json
@@ -20,7 +21,9 @@ import numpy as np
 from pnac_ros.experiment.trial import Trial
 from pnac_ros.params import load_parameters
 
-EVAL_TRIAL_OFFSET = 10000       # evaluation episodes use trial index 10000 + trial
+# the initial gains' measurement: a trial index no trial uses (20000, where the measurement
+# has always been: the uBot's SafeOpt settings are unchanged)
+MEASURE_TRIAL = 20000
 
 
 class FixedGains:
@@ -71,8 +74,9 @@ class TimedAgent:
         return self._timed(self.agent.end_episode)
 
 
-def _params(algorithm):
-    return load_parameters('ubot.yaml', overrides={'algorithm': algorithm})
+def params(task, algorithm='nac'):
+    """Return the validated parameters of config/<task>.yaml with `algorithm`."""
+    return load_parameters(f'{task}.yaml', overrides={'algorithm': algorithm})
 
 
 def _record(method, trial):
@@ -89,25 +93,31 @@ def _append(record, result, seconds):
     record['learner_seconds'].append(seconds)
 
 
-def _fixed(trial, episodes, theta=None):
-    """Run `episodes` episodes at fixed gains (default: initial); return results, theta."""
-    run = Trial(_params('nac'), trial)
+def _fixed(task, trial, episodes):
+    """Run `episodes` episodes at the initial gains; return their results and the gains."""
+    run = Trial(params(task), trial)
     try:
-        run.agent = FixedGains(run.agent.theta if theta is None else theta)
+        run.agent = FixedGains(run.agent.theta)
         return [run.episode(k) for k in range(episodes)], run.agent.theta
     finally:
         run.close()
 
 
-def evaluate(theta, trial, episodes):
-    """Return the returns of `episodes` episodes at fixed gains `theta` (evaluation seeds)."""
-    results, _ = _fixed(EVAL_TRIAL_OFFSET + trial, episodes, theta)
+def measure_initial(task, episodes):
+    """
+    Return the returns of `episodes` training episodes at the initial gains.
+
+    The training episodes (seeds and noise) of trial index MEASURE_TRIAL, which no trial
+    uses: the measurement behind SafeOpt's settings, apart from every trial's episodes and
+    from the held-out evaluation seeds.
+    """
+    results, _ = _fixed(task, MEASURE_TRIAL, episodes)
     return [float(result[0]) for result in results]
 
 
-def run_ours(algorithm, trial, episodes):
+def run_ours(task, algorithm, trial, episodes):
     """Train `algorithm` (pnac or nac) for `episodes` episodes; return its record."""
-    run = Trial(_params(algorithm), trial)
+    run = Trial(params(task, algorithm), trial)
     record = _record(algorithm, trial)
     try:
         timed = run.agent = TimedAgent(run.agent)
@@ -121,9 +131,9 @@ def run_ours(algorithm, trial, episodes):
     return record
 
 
-def run_initial(trial, episodes):
+def run_initial(task, trial, episodes):
     """Run `episodes` episodes at the initial gains, no learning: the untuned baseline."""
-    results, theta = _fixed(trial, episodes)
+    results, theta = _fixed(task, trial, episodes)
     record = _record('initial', trial)
     for result in results:
         _append(record, result, 0.0)
@@ -159,27 +169,49 @@ def _no_safe_point(answer, op):
     """Return True for SafeOpt's 'no safe points' answer; raise on any other error."""
     if 'error' not in answer:
         return False
-    if 'no safe points' in answer['error']:
+    # SafeOpt: 'There are no safe points to evaluate.'; SafeOptSwarm: 'The safe set is empty.'
+    if 'no safe points' in answer['error'] or 'safe set is empty' in answer['error']:
         return True
     raise RuntimeError(f'safeopt worker, {op}: {answer["error"]}')
 
 
-def run_safeopt(trial, episodes, python, settings, worker=None):
+def _block(run, gains, first, block, episodes):
+    """Run episodes first .. first + block - 1 (< episodes) at `gains`; return results."""
+    run.agent = FixedGains(gains)
+    return [run.episode(k) for k in range(first, min(first + block, episodes))]
+
+
+def _told(results, floor):
+    """Return what SafeOpt is told of a block: its mean return, clipped at `floor`."""
+    return max(float(np.mean([result[0] for result in results])), floor)
+
+
+def _append_block(record, results, learner, pipe):
+    """Record a block's episodes, SafeOpt's time and the pipe's spread evenly over them."""
+    for result in results:
+        record['pipe_seconds'].append(pipe / len(results))
+        _append(record, result, learner / len(results))
+
+
+def run_safeopt(task, trial, episodes, python, settings, worker=None):
     """
     Tune the gains with SafeOpt for `episodes` episodes; return its record.
 
-    Episode 0 runs the initial safe gains (as for our agents) and seeds SafeOpt's GP; each
-    further episode runs the gains SafeOpt asks for and reports the return, clipped from
-    below at settings['floor'] (a fall's -340 would otherwise dominate a GP scaled for
-    returns of -1 .. -3; the record keeps the true return). learner_seconds is SafeOpt's
-    own time (GP update and acquisition); pipe_seconds the rest of the round trips (JSON
-    and the pipe). Should SafeOpt's safe set become empty (its GP no longer trusts even the
-    initial gains), the episode runs the initial gains and counts as a fallback; so do the
-    final gains.
+    SafeOpt chooses the gains of each block of settings['block'] episodes (default 1, the
+    uBot's; the last block may be shorter) and is told the block's mean return, clipped
+    from below at settings['floor'] (a fall's -340 would otherwise dominate a GP scaled
+    for returns of -1 .. -3; the record keeps every episode's true return). Block 0 runs
+    the initial safe gains (as for our agents) and seeds SafeOpt's GP; each further block
+    runs the gains SafeOpt asks for. learner_seconds is SafeOpt's own time (GP update and
+    acquisition), pipe_seconds the rest of the round trips (JSON and the pipe), each
+    spread evenly over its block's episodes. Should SafeOpt's safe set become empty (its
+    GP no longer trusts even the initial gains), the block runs the initial gains and
+    counts as a fallback; so do the final gains. The worker's random generator (the
+    swarm's particles) is seeded with the trial index.
     """
     settings = dict(settings)
-    floor = settings.pop('floor')
-    run = Trial(_params('nac'), trial)
+    floor, block = settings.pop('floor'), settings.pop('block', 1)
+    run = Trial(params(task), trial)
     record = _record('safeopt', trial)
     record['pipe_seconds'], record['fallbacks'] = [], 0
     client = SafeOptClient(python, worker)
@@ -189,27 +221,25 @@ def run_safeopt(trial, episodes, python, settings, worker=None):
         answer = client.ask(op, **args)
         return answer, time.perf_counter() - start - answer.get('seconds', 0.0)
     try:
-        x = run.agent.theta
-        run.agent = FixedGains(x)
-        result = run.episode(0)
-        told, pipe = request('init', x0=x.tolist(), y0=max(result[0], floor), **settings)
+        x = run.agent.theta.tolist()
+        results = _block(run, x, 0, block, episodes)
+        told, pipe = request('init', x0=x, y0=_told(results, floor), seed=trial, **settings)
         _no_safe_point(told, 'init')
-        record['pipe_seconds'].append(pipe)
-        _append(record, result, told['seconds'])
-        for k in range(1, episodes):
+        record['grid_points'] = told.get('grid_points')
+        _append_block(record, results, told['seconds'], pipe)
+        for first in range(block, episodes, block):
             answer, pipe_next = request('next')
             if _no_safe_point(answer, 'next'):
-                answer['x'] = x.tolist()
+                answer['x'] = x
                 record['fallbacks'] += 1
-            run.agent = FixedGains(answer['x'])
-            result = run.episode(k)
-            told, pipe = request('observe', x=answer['x'], y=max(result[0], floor))
+            results = _block(run, answer['x'], first, block, episodes)
+            told, pipe = request('observe', x=answer['x'], y=_told(results, floor))
             _no_safe_point(told, 'observe')
-            record['pipe_seconds'].append(pipe_next + pipe)
-            _append(record, result, answer['seconds'] + told['seconds'])
+            _append_block(record, results, answer['seconds'] + told['seconds'],
+                          pipe_next + pipe)
         answer, _ = request('maximum')
         if _no_safe_point(answer, 'maximum'):
-            answer['x'] = x.tolist()
+            answer['x'] = x
             record['fallbacks'] += 1
         record['final_gains'] = answer['x']
     finally:
