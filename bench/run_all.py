@@ -13,7 +13,8 @@ benchmark's run on this machine:
   real time    simulated seconds / wall seconds in lock-step through the graph, per task
   bag          our bag writer's us/message / the raw mcap writer's
   peer         SafeOpt's learner time per episode / PNAC's (uBot, same run)
-bench/soak.py is a soak (hours), not part of `make bench`.
+bench/soak.py is a soak (hours), not part of `make bench`; nor is the arm's peer
+comparison, python bench/bench_peer.py --task arm (estimated 6-8 minutes on 2 cores).
 The results (rows and every benchmark's full JSON, with the commit, version and machine) go
 to --out (bench/results.json for a full run, bench/results.partial.json for --quick or
 --only; the peer comparison's records and plot beside it, in <name>_peer/), rewritten
@@ -193,7 +194,8 @@ def main(argv=None):
     if 'peer' in result['benchmarks']:
         peer = result['benchmarks']['peer']
         print('\npeer comparison (uBot, bench/bench_peer.py):')
-        print(peer_report.table(peer['best'], peer['rows']))
+        print(peer_report.table(peer['best'], peer['rows'],
+                                peer.get('window', peer_report.WINDOW)))
     seconds = result['seconds']
     print(f'{sum(seconds.values()):.0f} s in all ('
           + ', '.join(f'{n} {s:.0f} s' for n, s in seconds.items()) + f'); wrote {out}')
