@@ -2,6 +2,10 @@
 # `pnac experiment ubot` reads the same file (the /** section, then learner and
 # controller), so in-process and ROS runs use identical settings. Every algorithm
 # (pnac, nac, pnac-e) uses these same values: they differ only in the projection.
+# The learner's settings were chosen by `python bench/sweep_learning.py
+# bench/sweeps/ubot_critics.json` and `... bench/sweeps/ubot_npg.json` (training seed 100,
+# 8 trials x 100 episodes each, held-out evaluation; see README, Learning). The paper's
+# NAC-Sarsa setting is config/ubot_paper.yaml.
 /**:
   ros__parameters:
     task: ubot
@@ -14,17 +18,13 @@ controller:
 learner:
   ros__parameters:
     algorithm: pnac
-    gamma: 0.98             # discount per 10 ms control step (horizon ~0.5 s)
-    lambda: 1.0
-    unbiased: true          # unbiased discounted NAC-Sarsa (paper section 9)
-    critic_alpha: 0.001
-    critic_alpha_tau: 0.0
-    actor_alpha: 0.3        # G-length of the first actor step (normalise: fisher)
-    actor_alpha_tau: 20.0   # alpha_k = 0.3 / (1 + k / 20)
+    critic: npg             # natural policy gradient, per-step (GPOMDP) estimator
+    gamma: 0.97             # discount inside the reward-to-go only (a variance cut)
+    update_every: 0
+    update_episodes: 1      # one policy update per 20 s episode
+    warmup_episodes: 0
+    ridge: 0.000001         # relative ridge of the baseline and natural-gradient solves
+    actor_alpha: 0.15       # G-length of the first actor step (normalise: fisher)
+    actor_alpha_tau: 30.0   # alpha_k = 0.15 / (1 + k / 30)
     normalise: fisher
-    update_every: 0         # one policy update per episode
-    warmup_episodes: 1
-    w_after_update: keep
-    fisher_beta: 1.0
-    fisher_mu: 0.01
     fisher_closed_form: false

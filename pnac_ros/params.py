@@ -55,7 +55,7 @@ PARAMETERS = {
     'safe_region_file': Parameter('', 'safe-region YAML (a path or a name in config/); '
                                   'empty: the task default'),
     'sigma': Parameter(1.0, 'exploration standard deviation of each action', 1e-9),
-    'critic': Parameter('sarsa', 'natural-gradient critic: sarsa (NAC-Sarsa), enac (episodic '
+    'critic': Parameter('npg', 'natural-gradient critic: sarsa (NAC-Sarsa), enac (episodic '
                         'NAC), lstd (NAC-LSTD-Q), npg (per-step natural policy gradient)',
                         choices=CRITICS),
     'gamma': Parameter(0.99, 'discount: sarsa gamma^t weighting (unbiased), enac of the '

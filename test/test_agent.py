@@ -29,7 +29,8 @@ def exact_return(K):
 
 
 def make_agent(variant='pnac', **overrides):
-    cfg = {'gamma': GAMMA, 'lam': 0.9, 'critic_alpha': 0.003, 'actor_alpha': 0.02,
+    cfg = {'critic': 'sarsa', 'gamma': GAMMA, 'lam': 0.9, 'critic_alpha': 0.003,
+           'actor_alpha': 0.02,
            'variant': variant, 'normalise': 'fisher', 'fisher_mu': 0.01, 'warmup_episodes': 10}
     cfg.update(overrides)
     return NACAgent(POLICY, [0.0], 2, AgentConfig(**cfg), A=BOX_A, b=BOX_B)
@@ -154,7 +155,8 @@ def test_bad_use_raises():
     with pytest.raises(ValueError, match='variant'):
         NACAgent(POLICY, [0.0], 2, AgentConfig(variant='trpo'), A=BOX_A, b=BOX_B)
     with pytest.raises(ValueError, match='update_every'):
-        NACAgent(POLICY, [0.0], 2, AgentConfig(update_every=0), A=BOX_A, b=BOX_B)
+        NACAgent(POLICY, [0.0], 2, AgentConfig(critic='sarsa', update_every=0), A=BOX_A,
+                 b=BOX_B)
     with pytest.raises(ValueError, match='theta0'):
         NACAgent(POLICY, [0.0, 1.0], 2, AgentConfig(), A=BOX_A, b=BOX_B)
     agent = make_agent()

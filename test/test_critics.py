@@ -168,3 +168,19 @@ def test_every_critic_improves_the_exact_return_on_the_plant(name):
         assert region.contains(agent.theta)
         fractions.append((P.exact_return(agent.theta) - J0) / (best - J0))
     assert np.median(fractions) >= 0.7, (name, fractions)
+
+
+def test_settle_angle_lets_the_actor_step_only_once_successive_w_agree():
+    region = SafeRegionBuilder(['kp', 'kd']).bounds('kp', -6, 0).bounds('kd', -3, 0).build()
+
+    def statuses(angle):
+        config = AgentConfig(critic='lstd', gamma=1.0, forgetting=1.0, settle_angle=angle,
+                             normalise='fisher')
+        agent = NACAgent(P.POLICY, P.THETA, P.N_PHI, config, region.A, region.b)
+        P.drive(agent, np.random.default_rng(3), 8)
+        return agent.history['status']
+
+    loose, never = statuses(180.0), statuses(1e-9)
+    assert loose[0] == 'not_settled'                    # no earlier w to compare with
+    assert all(s in ('inside', 'projected') for s in loose[1:])
+    assert never == ['not_settled'] * 8                 # w never repeats to 1e-9 degrees

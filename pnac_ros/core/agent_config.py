@@ -25,7 +25,7 @@ class AgentConfig:
     ``history_len`` bounds the stored update and return history.
     """
 
-    critic: str = 'sarsa'
+    critic: str = 'npg'
     gamma: float = 0.99
     lam: float = 1.0
     critic_alpha: object = 0.01
