@@ -25,3 +25,18 @@ def test_improvement_figures():
     assert got == {'relative': pytest.approx(0.25), 'fraction': pytest.approx(0.5)}
     assert improvement(-2.0, -2.5)['fraction'] is None
     assert improvement(-2.0, -1.0, reference=-3.0)['fraction'] is None   # no better ref
+
+
+def test_paired_differences_of_final_returns_with_a_t_interval():
+    from pnac_ros.experiment.assessment import paired_differences
+
+    def ev(values):
+        return {mode: {'final': {'returns': values}} for mode in ('noise', 'noise_free')}
+    evaluation = {'pnac': ev([-1.0, -1.0, -1.0]), 'pnac-e': ev([-2.0, -3.0, -4.0])}
+    got = paired_differences(evaluation, 'pnac', 'pnac-e')['noise']
+    half = 4.302652729911275 / 3 ** 0.5          # t(0.975, 2 dof) * sd 1 / sqrt(3)
+    assert got['mean'] == pytest.approx(2.0) and got['trials'] == 3
+    assert got['ci95'] == pytest.approx([2.0 - half, 2.0 + half])
+    assert got['first_better'] == 3
+    assert paired_differences(evaluation, 'pnac', 'nac') is None
+    assert paired_differences({'a': ev([1.0]), 'b': ev([0.0])}, 'a', 'b') is None

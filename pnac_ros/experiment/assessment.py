@@ -8,12 +8,15 @@ known) are the same for every trial, so they are evaluated once. Per algorithm a
 gains after each evaluated episode count ('30', ..., 'final'): the per-trial returns, their
 median, the relative improvement over the initial gains, and the fraction of the improvement
 available up to the reference, (J - J_initial) / (J_reference - J_initial), with its median.
+Between two algorithms, trial i of each sees the same seeds, so their final returns pair up:
+``paired`` gives the mean difference over trials with its 95 % confidence interval
+(Student's t on the paired differences).
 """
 
 import numpy as np
 from pnac_ros.experiment.evaluate import evaluate_gains, improvement
 
-__all__ = ['baseline', 'summarise_evaluation']
+__all__ = ['baseline', 'paired_differences', 'summarise_evaluation']
 
 MODES = ('noise', 'noise_free')
 
@@ -57,4 +60,27 @@ def summarise_evaluation(records, base):
                     'fraction': [g['fraction'] for g in gains],
                     'median_fraction': _median([g['fraction'] for g in gains]),
                     'falls': int(sum(r['evaluation'][mode + '_falls'][key] for r in rs))}
+    return out
+
+
+def paired_differences(evaluation, first, second, key='final'):
+    """
+    Return, per mode, the mean of J_first - J_second over paired trials and its 95 % CI.
+
+    None when either algorithm is missing or fewer than two trials pair up.
+    """
+    from scipy import stats
+    if first not in evaluation or second not in evaluation:
+        return None
+    out = {}
+    for mode in MODES:
+        a = evaluation[first][mode][key]['returns']
+        b = evaluation[second][mode][key]['returns']
+        d = np.array(a[:len(b)]) - np.array(b[:len(a)])
+        if len(d) < 2:
+            return None
+        half = float(stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d)))
+        out[mode] = {'mean': float(d.mean()), 'ci95': [float(d.mean()) - half,
+                                                       float(d.mean()) + half],
+                     'trials': len(d), 'first_better': int(np.sum(d > 0))}
     return out

@@ -94,7 +94,8 @@ def run_command(args):
     from pnac_ros.cli import (CommandError, open_out_dir, quiet_stdout,
                               write_json_and_report, write_new_file)
     from pnac_ros.experiment import plots
-    from pnac_ros.experiment.assessment import baseline, summarise_evaluation
+    from pnac_ros.experiment.assessment import (baseline, paired_differences,
+                                                summarise_evaluation)
     from pnac_ros.experiment.run import run_experiment, summarise
     from pnac_ros.params import load_parameters
     from pnac_ros.regions import ConfigError, load_reference, load_safe_region
@@ -133,6 +134,13 @@ def run_command(args):
         result['baseline'] = base
         result['evaluation'] = summarise_evaluation(records, base)
         text += '\n' + format_evaluation(result['evaluation'], base)
+        pair = paired_differences(result['evaluation'], 'pnac', 'pnac-e')
+        if pair is not None:
+            result['pnac_minus_pnac_e'] = pair
+            for mode, d in pair.items():
+                text += (f'\n  pnac - pnac-e, final, {mode}: {d["mean"]:+.4f} (95 % CI '
+                         f'{d["ci95"][0]:+.4f} .. {d["ci95"][1]:+.4f}; pnac better in '
+                         f'{d["first_better"]} of {d["trials"]} trials)')
     write_json_and_report(out / 'summary.json', result, args.json, text,
                           f'wrote {out}/summary.json, results.json and figures')
     return 0
