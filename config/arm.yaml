@@ -2,6 +2,10 @@
 # `pnac experiment arm` reads the same file (the /** section, then learner and
 # controller), so in-process and ROS runs use identical settings. Every algorithm
 # (pnac, nac, pnac-e) uses these same values: they differ only in the projection.
+# The learner's settings were chosen by `python bench/sweep_learning.py
+# bench/sweeps/arm_critics.json` (then arm_npg.json, arm_npg_step.json; training seed 100,
+# 8 trials x 1000 reaches each, 100 held-out evaluation reaches; see README, Learning).
+# The paper's NAC-Sarsa setting is config/arm_paper.yaml.
 /**:
   ros__parameters:
     task: arm
@@ -14,17 +18,13 @@ controller:
 learner:
   ros__parameters:
     algorithm: pnac
-    gamma: 0.98             # discount per 10 ms control step (horizon ~0.5 s)
-    lambda: 1.0
-    unbiased: true          # unbiased discounted NAC-Sarsa (paper section 9)
-    critic_alpha: 0.00003     # psi ~ e / sigma^2 is large: 1e-3 and up diverge
-    critic_alpha_tau: 0.0
-    actor_alpha: 0.1        # G-length of each actor step (normalise: fisher)
-    actor_alpha_tau: 0.0
+    critic: npg             # natural policy gradient, per-step (GPOMDP) estimator
+    gamma: 0.95             # discount inside the reward-to-go only (a variance cut)
+    update_every: 0
+    update_episodes: 5      # one policy update per 5 reaches (1000 steps)
+    warmup_episodes: 0
+    ridge: 0.000001         # relative ridge of the baseline and natural-gradient solves
+    actor_alpha: 0.2        # G-length of the first actor step (normalise: fisher)
+    actor_alpha_tau: 100.0  # alpha_k = 0.2 / (1 + k / 100)
     normalise: fisher
-    update_every: 2000      # one policy update every 10 reaches (2000 steps)
-    warmup_episodes: 1
-    w_after_update: keep
-    fisher_beta: 1.0
-    fisher_mu: 0.01
     fisher_closed_form: false

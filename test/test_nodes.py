@@ -69,9 +69,8 @@ def test_other_algorithms_equal_run_trial(ros_domain, algorithm):
 
 
 @pytest.mark.timeout(120)
-def test_arm_lockstep_equals_run_trial_with_updates_every_ten_reaches(ros_domain):
-    # 200-step reaches and an update every 2000 steps: every update falls on a reach's end.
-    settings = {'update_every': 2000}
+def test_arm_lockstep_equals_run_trial_with_updates_every_five_reaches(ros_domain):
+    settings = {'update_every': 0, 'update_episodes': 5}
     probe, sim = run_graph(ros_domain, 'arm', 11, learner=settings)
     record, expected = reference('arm', 11, **settings)
     assert record['statuses'], 'the reference made no update: the test would prove little'
