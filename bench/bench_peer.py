@@ -20,9 +20,9 @@ on a 100 x 100 grid of a box:
   safeopt-wide    kp 0 .. 200, kd 0 .. 16: a plausible box with no region behind it.
 --task arm (default: 10 seeds x 1000 reaches, 100 evaluation reaches): the 24 gains of
 config/arm_safe_region.yaml; 200-step reaches, no falls ("outside": gains outside our
-region). A single reach's return is very noisy and PNAC updates once per 10 reaches
-(config/arm.yaml: update_every 2000 steps; update_episodes when update_every is 0; 10 if
-neither gives a whole number of reaches), so a block is that many reaches, B:
+region). A single reach's return is very noisy and PNAC updates once per B reaches
+(config/arm.yaml: update_episodes 5; with a step count update_every instead, that many
+steps' worth of reaches; 10 if that is not a whole number), so a block is B reaches:
   safeopt-swarm   SafeOptSwarm (no grid in 24 dimensions) over the box around our region
                   (|kp| <= 1, |kd| <= 1 for the shoulder-error l1 pairs, 0.6 for the elbow
                   error ones, the boxes of the monoarticular elbow muscles); swarm_size 20,
