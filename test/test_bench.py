@@ -54,3 +54,44 @@ def test_run_all_rejects_an_unknown_benchmark(tmp_path):
                           text=True, cwd=ROOT, timeout=60)
     assert done.returncode == 2 and 'nosuch' in done.stderr
     assert not (tmp_path / 'r.json').exists()
+
+
+@pytest.mark.timeout(240)
+def test_the_learning_sweep_ranks_settings_from_their_evaluation(tmp_path):
+    spec = tmp_path / 'tiny.json'
+    spec.write_text(json.dumps({
+        'task': 'ubot', 'episodes': 3, 'at': '2',
+        'base': {'critic': 'npg', 'warmup_episodes': 0, 'actor_alpha_tau': 0.0},
+        'grid': [{'actor_alpha': [1e-9, 0.2]}]}))
+    out = tmp_path / 'sweep.json'
+    done = subprocess.run([sys.executable, str(ROOT / 'bench' / 'sweep_learning.py'),
+                           str(spec), '--trials', '2', '--eval-episodes', '2', '--out', str(out)],
+                          capture_output=True, text=True, cwd=ROOT, timeout=200)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(out.read_text())
+    rows = {r['settings']['actor_alpha']: r for r in result['rows']}
+    assert set(rows) == {1e-9, 0.2}
+    frozen = rows[1e-9]['evaluation']['noise']
+    assert frozen['final']['median_relative'] == pytest.approx(0.0, abs=1e-6)   # no movement
+    assert set(frozen) == {'2', 'final'} and frozen['final']['median_fraction'] is not None
+    scores = [r['score'] for r in result['rows']]
+    assert scores == sorted(scores, reverse=True)              # ranked best first
+    assert 'ubot: 2 settings x 2 trials x 3 episodes' in done.stdout
+
+
+@pytest.mark.timeout(240)
+def test_the_reference_search_finds_the_best_grid_point_inside_the_region(tmp_path):
+    out = tmp_path / 'ref.json'
+    done = subprocess.run([sys.executable, str(ROOT / 'bench' / 'reference_optimum.py'),
+                           '--coarse', '4', '--episodes', '1', '--fine', '2',
+                           '--fine-episodes', '1', '--out', str(out)], capture_output=True,
+                          text=True, cwd=ROOT, timeout=200)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(out.read_text())
+    from pnac_ros.regions import load_safe_region
+    region, _ = load_safe_region('ubot_safe_region.yaml')
+    for stage in ('coarse', 'fine'):
+        best = result[stage]
+        assert region.contains(best['best'])
+        assert all(best['best_return'] >= value for _, value in best['runners_up'])
+    assert 'reference:\n  gains: {kp: ' in done.stdout

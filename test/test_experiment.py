@@ -22,6 +22,7 @@ def test_ubot_experiment_json_pnac_is_safe(tmp_path, capsys):
         assert key in pnac and key in result['algorithms']['nac']
     assert pnac['falls'] == 0 and pnac['unsafe_episodes'] == 0
     assert pnac['final_gains_safe'] == [True, True]
+    assert all(g != [35.0, 6.0] for g in pnac['final_gains'])     # it learned something
     assert pnac['steps_per_second'] > 0
     for name in ('results.json', 'summary.json', 'returns.png', 'gain_trace.png',
                  'final_returns.png'):
@@ -57,13 +58,19 @@ def test_bad_parameter_file_is_a_clear_error(tmp_path, capsys):
 def test_arm_experiment_json_projected_variants_are_safe(tmp_path, capsys):
     out = tmp_path / 'arm'
     rc = main(['experiment', 'arm', '--algorithms', 'nac,pnac,pnac-e', '--trials', '1',
-               '--episodes', '8', '--seed', '2', '--out', str(out), '--json', '--no-progress'])
+               '--episodes', '15', '--seed', '2', '--out', str(out), '--json', '--no-progress'])
     assert rc == 0
     result = json.loads(capsys.readouterr().out)
+    records = {r['algorithm']: r for r in
+               json.loads((out / 'results.json').read_text())['records']}
     for alg in ('pnac', 'pnac-e'):
         s = result['algorithms'][alg]
         assert s['unsafe_episodes'] == 0 and s['final_gains_safe'] == [True]
         assert 'falls' in s and len(s['final_gains'][0]) == 24
+        moved = [x for x in records[alg]['statuses'] if x in ('inside', 'projected')]
+        assert len(moved) == 3                  # 15 reaches, one step per 5: not trivial
+        assert records[alg]['final_gains'] != records[alg]['gains'][0]
+    assert 'projected' in records['pnac']['statuses']       # the projection was needed
     assert (out / 'final_returns.png').is_file() and not (out / 'gain_trace.png').exists()
 
 

@@ -36,19 +36,35 @@ def polygon(region):
     return pts[order]
 
 
+def _smooth(x, window):
+    """Return the trailing moving mean of x over `window` episodes (1: x itself)."""
+    if window <= 1:
+        return x
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    return (c[window:] - c[:-window]) / window
+
+
 def plot_returns(records, handle, title):
-    """Mean return over trials per episode with a one-std band (paper Figure 3, middle)."""
+    """
+    Mean return over trials per episode with a one-std band (paper Figure 3, middle).
+
+    Long runs (over 200 episodes) show trailing means over 1/50 of the run, so that the
+    trend is visible through the noise of single episodes.
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    window = 1
     for alg in dict.fromkeys(r['algorithm'] for r in records):
         returns = np.array([r['returns'] for r in records if r['algorithm'] == alg])
-        mean, std = returns.mean(axis=0), returns.std(axis=0)
-        x = np.arange(1, len(mean) + 1)
+        window = returns.shape[1] // 50 if returns.shape[1] > 200 else 1
+        smooth = np.array([_smooth(r, window) for r in returns])
+        mean, std = smooth.mean(axis=0), smooth.std(axis=0)
+        x = np.arange(window, returns.shape[1] + 1)
         ax.plot(x, mean, color=COLOURS.get(alg), label=f'{_label(records, alg)}, '
                 f'{len(returns)} trials')
         ax.fill_between(x, mean - std, mean + std, color=COLOURS.get(alg), alpha=0.2)
     ax.set_xlabel('episode')
-    ax.set_ylabel('return')
+    ax.set_ylabel('return' if window == 1 else f'return, mean of the last {window} episodes')
     ax.set_title(title)
     ax.legend()
     fig.tight_layout()
