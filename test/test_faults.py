@@ -176,7 +176,9 @@ def test_a_bad_parameter_file_stops_bringup_before_anything_is_written(ros_env, 
     out.mkdir()
     (out / 'summary.json').write_text('{"precious": true}')
     bad = tmp_path / 'bad.yaml'
-    bad.write_text((CONFIG / 'ubot.yaml').read_text().replace('gamma: 0.98', 'gamma: high'))
+    text, replaced = re.subn(r'gamma: [0-9.]+', 'gamma: high', (CONFIG / 'ubot.yaml').read_text())
+    assert replaced == 1                    # the shipped file has the line this test breaks
+    bad.write_text(text)
     run = Bringup(['--params', str(bad), '--out', str(out)], ros_env)
     assert run.wait(50) == 1
     assert any(re.search(r'bad.yaml: learner.ros__parameters: gamma: expected float', x)
