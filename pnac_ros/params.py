@@ -101,6 +101,8 @@ PARAMETERS = {
     'wait_for_nodes': Parameter(['controller', 'learner'], 'simulator: nodes whose '
                                 '/pnac/step subscriptions must be matched before it starts'),
     'controller_node': Parameter('controller', 'learner: node whose sigma parameter it uses'),
+    'gains_readers': Parameter(['controller'], 'learner: nodes whose /pnac/gains '
+                               'subscriptions must be matched before its first gains go out'),
     'clock_period': Parameter(0.0, 'simulator: sim seconds between /clock messages; 0 = '
                               'every control step', 0.0, 3600.0),
     'start_timeout': Parameter(30.0, 'seconds to wait for the other nodes at startup', 0.1,

@@ -45,7 +45,8 @@ def node_overrides(s):
                          bag=str(s.get('bag') or ''), params_file=str(s['params_file'])),
         'controller': dict(common, gate=s['gate'], use_sim_time=True),
         'learner': dict(common, **timeouts, algorithm=s['algorithm'], use_sim_time=True,
-                        checkpoint_file=str(s.get('checkpoint') or '')),
+                        checkpoint_file=str(s.get('checkpoint') or ''),
+                        gains_readers=[n for n in waiting if n != 'learner']),
         'simulator': dict(common, **timeouts, episodes=s['episodes_requested'],
                           real_time=s['mode'] == 'real-time',
                           wait_for_nodes=waiting)}

@@ -28,12 +28,14 @@ from pnac_ros.transitions import publishable, TransitionLearner
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 __all__ = ['LearnerNode', 'main']
 
 _STEP_SIZES = ('actor_alpha', 'actor_alpha_tau', 'critic_alpha', 'critic_alpha_tau')
+ACK_TIMEOUT = Duration(seconds=2.0)   # for the previous gains, before the next go out
 
 
 class LearnerNode(GraphNode):
@@ -54,6 +56,7 @@ class LearnerNode(GraphNode):
         self.agent = self.stream = self.sigma = self.future = self.heard = None
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.steps = self.published = self.refused = self.dropped = self.rejected = 0
+        self.unacknowledged = 0
         self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.gains_pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
@@ -98,7 +101,8 @@ class LearnerNode(GraphNode):
         self.get_logger().info(f'{self.p["algorithm"]} on {self.p["task"]}, sigma '
                                f'{self.sigma:g} (from {self.p["controller_node"]})')
         path = self.p['checkpoint_file']
-        if path and Path(path).is_file():
+        resumed = bool(path and Path(path).is_file())
+        if resumed:
             try:
                 episode = checkpoint.load(path, self.agent, self.p, self.region)
             except ConfigError as exc:
@@ -106,25 +110,37 @@ class LearnerNode(GraphNode):
             self.get_logger().info(f'resumed from {path}: {self.agent.episode} episodes '
                                    f'learned, gains {self.agent.theta.tolist()}, next '
                                    f'episode {episode}')
-            # The resumed gains let a waiting simulator start its next episode: only once
-            # this node hears /pnac/step, so that it learns from that episode's first step.
-            self.resume_label = messages.tag('gains', episode=episode, resumed=1)
-            self.timer = self.create_timer(0.02, self._publish_resumed,
-                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-            return None
-        self._publish_gains(messages.tag('gains', episode=0))
+            label = messages.tag('gains', episode=episode, resumed=1)
+        else:
+            label = messages.tag('gains', episode=0)
+        # The first gains go out once every node of gains_readers reads /pnac/gains (the
+        # writer keeps one sample, and a reader still joining when the next gains replace
+        # it would never see these) and, after a resume, once this node hears /pnac/step,
+        # so that it learns from the episode these gains start.
+        self.first_label, self.resumed = label, resumed
+        self.timer = self.create_timer(0.02, self._publish_first,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+        return None
 
-    def _publish_resumed(self):
+    def _waiting_for(self):
+        missing = self.missing_readers(self.gains_pub, self.p['gains_readers'])
+        if self.resumed and self.step_sub.get_publisher_count() == 0:
+            missing.append('a matched /pnac/step publisher (the simulator)')
+        return missing
+
+    def _publish_first(self):
         now = time.monotonic()
-        if self.step_sub.get_publisher_count() == 0:
+        missing = self._waiting_for()
+        if missing:
             self.heard = None
             if now < self.deadline:
                 return
+            self.get_logger().warning(f'start_timeout: first gains without {"; ".join(missing)}')
         self.heard = self.heard or now
-        if now - self.heard < 0.2 and now < self.deadline:     # let the writer match us too
-            return
+        if self.resumed and now - self.heard < 0.2 and now < self.deadline:
+            return                          # let the simulator's step writer match us too
         self.timer.cancel()
-        self._publish_gains(self.resume_label)
+        self._publish_gains(self.first_label)
 
     def _fail(self, message):
         self.get_logger().error(message)
@@ -204,6 +220,13 @@ class LearnerNode(GraphNode):
             return
         if not self.region.contains(theta):
             self.get_logger().warning(f'nac: gains outside the safe region {theta.tolist()}')
+        # The gains writer keeps one sample: a reader that has not acknowledged the previous
+        # gains yet (a recorder still matching a respawned learner, a busy one) would lose
+        # them to these. Wait for that, bounded; a reader that never answers is reported.
+        if self.published and not self.gains_pub.wait_for_all_acked(ACK_TIMEOUT):
+            self.unacknowledged += 1
+            self._problem(f'the previous gains were not acknowledged by every reader of '
+                          f'/pnac/gains within {ACK_TIMEOUT.nanoseconds / 1e9:g} s')
         self.gains_pub.publish(messages.array_message(theta, label))
         self.published += 1
 
@@ -212,6 +235,7 @@ class LearnerNode(GraphNode):
                   'gains published': self.published, 'gains refused': self.refused,
                   'dropped messages': self.dropped, 'algorithm': self.p['algorithm'],
                   'rejected step messages': self.rejected, 'dropped episodes': self.aborted,
+                  'gains not acknowledged in time': self.unacknowledged,
                   'last problem': self.last_problem or '-'}
         if self.agent is None:
             return ('ERROR' if self.exit_code else 'STALE'), self.message, values

@@ -34,7 +34,8 @@ NODE_PARAMETERS = {
                             'start_timeout', 'step_timeout'),
     'controller': _COMMON + ('sigma', 'gate', 'state_timeout', 'safe_command',
                              'learner_timeout', 'max_gains_rate'),
-    'learner': _COMMON + _LEARNING + ('controller_node', 'start_timeout', 'checkpoint_file'),
+    'learner': _COMMON + _LEARNING + ('controller_node', 'gains_readers', 'start_timeout',
+                                      'checkpoint_file'),
     'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.

@@ -80,6 +80,20 @@ class GraphNode(Node):
         if reporter is not None:        # its report turns ERROR for a new callback error
             reporter.report()
 
+    def missing_readers(self, publisher, names):
+        """
+        Return what keeps the named nodes from reading `publisher`, [] when nothing does.
+
+        Each node must have a subscription on the topic in the graph, and the publisher
+        must be matched with at least as many subscriptions as there are names.
+        """
+        topic = publisher.topic_name
+        have = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+        missing = [f'{n} subscribed to {topic}' for n in names if n not in have]
+        if not missing and publisher.get_subscription_count() < len(names):
+            missing.append(f'{len(names)} matched subscriptions on {topic}')
+        return missing
+
     def finish(self, code):
         """Record the exit code (the first one counts) and complete ``done``."""
         if self.exit_code is None:

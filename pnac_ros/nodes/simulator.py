@@ -73,13 +73,7 @@ class SimulatorNode(GraphNode):
 
     # -- startup and timeouts ------------------------------------------------------------
     def _missing(self):
-        topic = self.resolve_topic_name('pnac/step')
-        have = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
-        missing = [f'{n} subscribed to {topic}' for n in self.p['wait_for_nodes']
-                   if n not in have]
-        if not missing and self.step_pub.get_subscription_count() < len(
-                self.p['wait_for_nodes']):
-            missing.append(f'{len(self.p["wait_for_nodes"])} matched subscriptions on {topic}')
+        missing = self.missing_readers(self.step_pub, self.p['wait_for_nodes'])
         if self.command_sub.get_publisher_count() < 1:
             missing.append('a matched /pnac/command publisher (the controller)')
         if self.applied_episode < 0:
