@@ -119,3 +119,30 @@ def test_startup_waits_are_bounded_with_a_clear_error(ros_domain, cls, waits_for
             spinner.close()
     assert node.exit_code == 1
     assert 'timed out after 0.5 s' in node.message and waits_for in node.message
+
+
+@pytest.mark.timeout(60)
+def test_the_first_gains_wait_until_every_named_reader_is_matched(ros_domain):
+    from pnac_ros.nodes import qos
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray
+    readers = {'learner': {'gains_readers': ['controller', 'probe', 'late']}}
+    with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
+        probe, controller, learner, simulator = graph_nodes(context, readers)
+        simulator.destroy_node()                    # not needed: nothing is stepped here
+        spinner = Spinner(context, [probe, controller, learner])
+        late = None
+        try:
+            spinner.wait_for(lambda: learner.agent is not None and learner._waiting_for() == [
+                'late subscribed to /pnac/gains'], 20.0, 'the learner to wait for late')
+            assert learner.published == 0 and probe.gains == []
+            node = Node('late', context=context)
+            node.create_subscription(Float64MultiArray, 'pnac/gains', lambda msg: None,
+                                     qos.LATCHED)
+            late = Spinner(context, [node])
+            spinner.wait_for(lambda: probe.gains, 20.0, 'the first gains')
+        finally:
+            spinner.close()
+            if late is not None:
+                late.close()
+    assert probe.gains[0][0] == {'episode': 0} and learner.published == 1
