@@ -27,9 +27,28 @@ def _samples():
     diag = DiagnosticArray(status=[DiagnosticStatus(level=DiagnosticStatus.WARN, name='x',
                                                     values=[KeyValue(key='k', value='v')])])
     diag.header.stamp = Time(sec=3, nanosec=7)
-    return [JointState(name=['a', 'b'], position=[1.5, -2.0], velocity=[0.25]),
-            messages.array_message([35.0, 6.0], 'gains episode=3'), diag,
+    joints = JointState(name=['a', 'b'], position=[1.5, -2.0], velocity=[0.25])
+    joints.header.stamp, joints.header.frame_id = Time(sec=4, nanosec=9), 'base'
+    diag.header.frame_id = 'diag'
+    return [joints, messages.array_message([35.0, 6.0], 'gains episode=3'), diag,
             Clock(clock=Time(sec=12, nanosec=5))]
+
+
+def _assert_same(decoded, msg, where='msg'):
+    """Assert that `decoded` holds every field of the rclpy message `msg`, recursively."""
+    if hasattr(msg, 'get_fields_and_field_types'):
+        fields = list(msg.get_fields_and_field_types())
+        assert fields, where
+        for field in fields:
+            _assert_same(getattr(decoded, field), getattr(msg, field), f'{where}.{field}')
+    elif isinstance(msg, bytes):            # a byte field (DiagnosticStatus.level)
+        assert decoded == msg[0] if len(msg) == 1 else bytes(decoded) == msg, where
+    elif isinstance(msg, str) or not hasattr(msg, '__len__'):
+        assert decoded == msg and type(decoded) is type(msg), (where, decoded, msg)
+    else:                                   # a sequence or array
+        assert len(decoded) == len(msg), where
+        for i, (got, want) in enumerate(zip(decoded, msg)):
+            _assert_same(got, want, f'{where}[{i}]')
 
 
 @pytest.mark.parametrize('msg', _samples(), ids=lambda m: type(m).__name__)
@@ -42,14 +61,7 @@ def test_schema_text_decodes_what_rclpy_serializes(msg, source, monkeypatch):
     assert text.count('MSG: ') == len(set(text.split('MSG: ')[1:]))      # each dependency once
     from mcap_ros2._dynamic import generate_dynamic
     decoded = generate_dynamic(name, text)[name](serialize_message(msg))
-    for field in msg.get_fields_and_field_types():
-        got, want = getattr(decoded, field), getattr(msg, field)
-        if field in ('position', 'velocity', 'data'):
-            assert list(got) == list(want)
-        elif field == 'status':
-            assert got[0].values[0].value == 'v' and got[0].level == 1
-        elif field in ('name',):
-            assert got == want
+    _assert_same(decoded, msg)              # every field: headers, layout, stamps too
 
 
 def test_unknown_types_are_refused_by_name():
