@@ -119,11 +119,23 @@ def test_bad_arguments_raise_value_errors_naming_the_argument():
         pol.fisher_closed_form(np.array([[1.0, 2.0, 0], [0, 1.0, 0], [0, 0, 1.0]]))
 
 
-def test_policy_state_dict_round_trip_and_mismatch():
+def test_policy_state_dict_round_trip_and_mismatch(tmp_path):
     pol = GaussianLinearPolicy(2, 3, [0.5, 1.0])
-    pol.load_state_dict(pol.state_dict())
-    with pytest.raises(ValueError):
-        GaussianLinearPolicy(2, 3, 0.5).load_state_dict(pol.state_dict())
+    state = pol.state_dict()
+    assert (state['n_actions'], state['n_features']) == (2, 3)
+    np.testing.assert_array_equal(state['sigma'], [0.5, 1.0])
+    state['sigma'][0] = 9.0                     # a copy: the policy's sigma stays
+    np.testing.assert_array_equal(pol.sigma, [0.5, 1.0])
+    # Through a file, as in a checkpoint: an equal policy takes it, silently.
+    np.savez(tmp_path / 'policy.npz', **pol.state_dict())
+    with np.load(tmp_path / 'policy.npz') as saved:
+        GaussianLinearPolicy(2, 3, [0.5, 1.0]).load_state_dict(dict(saved))
+    # Each field that differs is refused.
+    for other in (GaussianLinearPolicy(2, 3, 0.5), GaussianLinearPolicy(2, 3, [1.0, 0.5]),
+                  GaussianLinearPolicy(1, 3, 0.5), GaussianLinearPolicy(2, 4, [0.5, 1.0]),
+                  GaussianLinearPolicy(3, 2, [0.5, 1.0, 1.0])):
+        with pytest.raises(ValueError, match='does not match'):
+            other.load_state_dict(pol.state_dict())
 
 
 def test_schedules():
