@@ -35,12 +35,39 @@ def quadratic(seed, n):
 
 @settings(max_examples=30)
 @given(seed=seeds, n=st.integers(1, 6), alpha=st.floats(0.01, 1.0))
-def test_theorem_5_1_mirror_descent_is_natural_gradient(seed, n, alpha):
+def test_theorem_5_1_the_actors_natural_gradient_step_is_mirror_descent(seed, n, alpha):
+    """
+    Mirror descent with psi = x^T G x / 2 (eq. 1, solved by BFGS) = the product's step (eq. 2).
+
+    The actor ascends J = -f with the natural gradient w = G^-1 grad J; every variant,
+    in a region the step stays inside, lands on the mirror-descent point.
+    """
+    from pnac_ros.core import Actor
     _, grad, _ = quadratic(seed, n)
     _, _, G, x, _ = random_problem(seed, n, cond=50.0)
-    mirror = grad_conjugate(G @ x - alpha * grad(x), G)          # eq. (1), psi = x'Gx/2
-    natural = x - alpha * np.linalg.solve(G, grad(x))              # eq. (2)
-    assert np.allclose(mirror, natural, atol=1e-6 * (1 + np.linalg.norm(natural)))
+    mirror = grad_conjugate(G @ x - alpha * grad(x), G)          # eq. (1) on f
+    w = np.linalg.solve(G, -grad(x))                              # natural gradient of J
+    reach = 10.0 * (1.0 + np.abs(x).max() + np.abs(mirror).max())
+    A, b = np.vstack([np.eye(n), -np.eye(n)]), np.full(2 * n, reach)    # never binding
+    for variant in ('nac', 'pnac', 'pnac-e'):
+        step = Actor(n, variant, alpha, A, b).step(x, w, G)
+        assert step.status in ('unconstrained', 'inside')
+        assert np.allclose(step.theta, mirror, atol=1e-6 * (1 + np.linalg.norm(mirror)))
+
+
+def test_theorem_5_1_the_figure_1_png_iterates_are_mirror_descent_iterates():
+    """The toy's PNG (G = A, in a region it never leaves) walks the mirror-descent path."""
+    from pnac_ros import toy
+    from pnac_ros.core import SafeRegionBuilder
+    big = (SafeRegionBuilder(['x1', 'x2']).bounds('x1', -100.0, 100.0)
+           .bounds('x2', -100.0, 100.0).build())
+    run = toy.run_algorithm('PNG', x0=(0.8, 0.1), step=0.1, iterations=25, X=big)
+    G = np.diag([1.0, 0.01])        # f = x^T G x + (-0.2, -0.1) x, metric G (written out)
+    x = np.array([0.8, 0.1])
+    for k in range(25):
+        x = grad_conjugate(G @ x - 0.1 * (2.0 * G @ x - [0.2, 0.1]), G)
+        assert np.allclose(run.iterates[k + 1], x, atol=1e-6), k
+    assert np.linalg.norm(x - [0.1, 5.0]) < np.linalg.norm([0.7, 4.9])   # toward x_u
 
 
 @settings(max_examples=30)
