@@ -3,8 +3,9 @@
 import numpy as np
 from pnac_ros.core import actor as actor_module
 from pnac_ros.core.actor import Actor
-from pnac_ros.core.projection import InfeasibleRegionError, project, ProjectionError
+from pnac_ros.core.projection import InfeasibleRegionError, ProjectionError
 from pnac_ros.core.schedules import DecayingSchedule
+from polytopes import enumerate_projection
 import pytest
 from scipy.optimize import nnls
 
@@ -51,7 +52,9 @@ def test_variants_differ_only_in_the_projection(seed):
         res = steps[v]
         assert np.all(A @ res.theta <= b)                       # exactly, in floating point
         assert res.feasible is True and not res.kept
-        np.testing.assert_allclose(res.theta, project(y, metric, A, b), atol=1e-7)
+        # the optimum, found by brute force over active sets (not by the code under test)
+        np.testing.assert_allclose(res.theta, enumerate_projection(y, metric, A, b),
+                                   atol=1e-7)
         assert kkt_residual(res.theta, y, metric, A, b) < 1e-6
         assert res.status == ('inside' if inside else 'projected')
 
@@ -79,8 +82,10 @@ def test_pnac_and_pnac_e_give_different_points_for_a_non_euclidean_metric():
     r_g = Actor(2, 'pnac', 1.0, A, b).step(theta, np.array([1.5, -0.2]), G)
     r_e = Actor(2, 'pnac-e', 1.0, A, b).step(theta, np.array([1.5, -0.2]), G)
     assert np.linalg.norm(r_g.theta - r_e.theta) > 0.1
-    for res in (r_g, r_e):
+    y = theta + np.array([1.5, -0.2])
+    for res, metric in ((r_g, G), (r_e, np.eye(2))):
         assert np.all(A @ res.theta <= b)
+        np.testing.assert_allclose(res.theta, enumerate_projection(y, metric, A, b), atol=1e-9)
 
 
 @pytest.mark.parametrize('variant', ['pnac', 'pnac-e'])
