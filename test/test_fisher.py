@@ -81,18 +81,28 @@ def test_closed_form_mode_maps_running_average_of_eeT():
     rng = np.random.default_rng(4)
     pol = GaussianLinearPolicy(2, 2, [0.5, 2.0])
     fe = FisherEstimate(4, beta=1.5, mu=0.05, policy=pol)
+    # The Gaussian linear policy's Fisher for E[e e^T] = S, written out independently:
+    # theta = K row-major, psi_ij = (a_i - mu_i) e_j / sigma_i^2, so F = diag(1/sigma^2) (x) S.
+    inv_var = np.diag(1.0 / np.array([0.5, 2.0]) ** 2)
     G = 1.5 * np.eye(4)
     S = np.zeros((2, 2))
     for _ in range(30):
         e = rng.normal(size=2)
         fe.update(e=e)
-        G = 0.95 * G + 0.05 * pol.fisher_closed_form(np.outer(e, e))
+        G = 0.95 * G + 0.05 * np.kron(inv_var, np.outer(e, e))
         S = 0.95 * S + 0.05 * np.outer(e, e)
     np.testing.assert_allclose(fe.G, G, rtol=1e-12)
     np.testing.assert_allclose(fe.S, S, rtol=1e-12)
-    c = 0.95 ** 30       # weight left on G_0: G = c beta I + fisher_closed_form(S)
-    np.testing.assert_allclose(fe.G, c * 1.5 * np.eye(4) + pol.fisher_closed_form(S),
+    c = 0.95 ** 30       # weight left on G_0: G = c beta I + F(S)
+    np.testing.assert_allclose(fe.G, c * 1.5 * np.eye(4) + np.kron(inv_var, S),
                                rtol=1e-10, atol=1e-14)
+    # and F(S) is the policy's own E[psi psi^T], by Monte Carlo over its actions
+    k = rng.normal(size=4)
+    es = rng.multivariate_normal(np.zeros(2), S, size=40000)
+    scores = [pol.score(k, e_, pol.sample(k, e_, rng)) for e_ in es]
+    mc = np.mean([np.outer(p_, p_) for p_ in scores], axis=0)
+    np.testing.assert_allclose(mc, np.kron(inv_var, S), atol=0.05 * np.abs(
+        np.kron(inv_var, S)).max())
     with pytest.raises(ValueError, match='e is required'):
         fe.update(psi=np.zeros(4))
 
