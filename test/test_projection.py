@@ -57,6 +57,7 @@ def test_cached_projector_matches_fresh_solve(seed, n):
         G = M @ M.T + 0.1 * np.eye(n)
         cached, fresh = projector(y, G), project(y, G, A, b)
         assert np.all(A @ cached <= b)
+        assert kkt_residual(cached, y, G, A, b) < 1e-6        # optimal, not only feasible
         assert np.linalg.norm(cached - fresh) <= 1e-6 * (1.0 + np.linalg.norm(fresh))
 
 
@@ -123,11 +124,18 @@ def test_polished_answer_that_fails_kkt_is_replaced_by_the_exact_projection():
     assert np.linalg.norm(x - [1.0, 0.3]) < 1e-12
 
 
-def test_solver_answer_far_outside_never_escapes():
+@pytest.mark.parametrize('G', [np.eye(2), np.array([[2.0, 0.7], [0.7, 0.5]])])
+def test_solver_answer_far_outside_never_escapes_and_is_replaced_by_the_optimum(G):
     A = np.vstack([np.eye(2), -np.eye(2)])
     b = np.ones(4)
-    x = _LyingProjector(A, b, [1e6, -3e7])(np.array([3.0, 0.3]), np.eye(2))
+    y = np.array([3.0, 0.3])
+    x, cert = _LyingProjector(A, b, [1e6, -3e7])(y, G, certificate=True)
     assert np.all(A @ x <= b)
+    # not just some feasible point: the G-norm projection itself (KKT, brute force)
+    assert kkt_residual(x, y, G, A, b) < 1e-9
+    ref = enumerate_projection(y, G, A, b)
+    assert np.linalg.norm(x - ref) <= 1e-9
+    assert cert.refined and cert.min_margin >= 0.0
 
 
 @pytest.mark.parametrize('kw', [{'status': 'maximum iterations reached'},
