@@ -16,7 +16,7 @@ said on the console and in summary.json) unless --gate on is given.
 from pathlib import Path
 import sys
 
-from pnac_ros.graph.summary import ARTEFACTS, BAG, CHECKPOINT
+from pnac_ros.graph.summary import ARTEFACTS, BAG, CHECKPOINT, KEY
 
 __all__ = ['add_arguments', 'main', 'run_command']
 
@@ -53,6 +53,11 @@ def add_arguments(parser):
     parser.add_argument('--respawn', type=int, default=0, metavar='N',
                         help='restart a learner or controller that dies, up to N times in '
                              'all (the learner resumes from its checkpoint)')
+    parser.add_argument('--gains-key', default=None, metavar='FILE',
+                        help=f'key file of the gains authentication (default: a new random '
+                             f'key in {KEY} in the run folder, mode 0600)')
+    parser.add_argument('--no-auth', action='store_true',
+                        help='gains authentication off: any publisher can set the gains')
     add_out_dir_arguments(parser, 'runs/bringup', ARTEFACTS)
 
 
@@ -78,6 +83,47 @@ def _settings(args):
             'region': region}
 
 
+def _check_record(s, summary, printer):
+    """Audit the run's bag against its summary (and key); print and return the verdict."""
+    from pnac_ros.bags.audit import audit_bag
+    from pnac_ros.bags.reader import BagError
+    from pnac_ros.gains_auth import GainsKey
+    if not s['bag']:
+        return None
+    try:
+        key = GainsKey.from_file(s['gains_key']) if s['gains_key'] else None
+        r = audit_bag(s['bag'], partial=True, key=key, summary=summary)
+    except (BagError, ValueError, OSError) as exc:
+        printer.line('bringup', f'RECORD CHECK FAILED: the bag cannot be audited: {exc}')
+        return {'passed': False, 'problem': str(exc)}
+    rec, auth = r['record'], r['authentication']
+    printer.line('bringup', f'record check: {"SAFE" if r["safe"] else "VIOLATION"}, '
+                 f'{rec["held"]} of {rec["expected"]} gains messages in the bag'
+                 + (f', {len(rec["missing"])} missing, {len(rec["extra"])} extra'
+                    if not rec['complete'] else ', complete')
+                 + (f', {auth["applied_not_from_learner"]} applied gains not from the learner'
+                    if auth else ''))
+    for row in (rec['missing'] + rec['extra'])[:5]:
+        printer.line('bringup', f'  {"missing" if row in rec["missing"] else "extra"} '
+                     f'{row["topic"]} {row["tag"]!r} {row["gains"]}')
+    return {k: r[k] for k in ('passed', 'safe', 'record', 'authentication', 'problem')}
+
+
+def _gains_key(args, out):
+    """Return the key file of the run ('' without authentication), checked or created."""
+    from pnac_ros.cli import CommandError
+    from pnac_ros.gains_auth import create_key_file, load_key
+    if args.no_auth:
+        return ''
+    if args.gains_key:
+        try:
+            load_key(args.gains_key)
+        except ValueError as exc:
+            raise CommandError(f'--gains-key: {exc}') from None
+        return str(Path(args.gains_key).resolve())
+    return str(create_key_file(out / KEY).resolve())
+
+
 def run_command(args):
     """Run the graph, print progress, write summary.json and the figures."""
     from pnac_ros.cli import CommandError, open_out_dir
@@ -91,11 +137,15 @@ def run_command(args):
     out = open_out_dir(args)
     s['bag'] = None if args.no_record else str(args.record or out / BAG)
     s['checkpoint'], s['respawn'] = str(out / CHECKPOINT), max(args.respawn, 0)
+    s['gains_key'] = _gains_key(args, out)
     printer = Printer()
     printer.line('bringup', f'{s["task"]}, {s["algorithm"]}, {s["episodes_requested"]} '
                  f'episodes, seed {s["seed"]}, trial {s["trial"]}, {s["mode"]}, '
                  f'{s["processes"]}-process, parameters {s["params_file"]}')
     printer.line('bringup', f'recording {s["bag"]}' if s['bag'] else 'not recording')
+    printer.line('bringup', f'gains authentication on: key file {s["gains_key"]}'
+                 if s['gains_key'] else 'WARNING: gains authentication OFF (--no-auth): any '
+                 'publisher on /pnac/gains can set the gains')
     if not s['gate']:
         printer.line('bringup', 'WARNING: safety gate OFF (controller gate: false); gains '
                      'outside the safe region reach the plant')
@@ -106,6 +156,7 @@ def run_command(args):
     run = {k: v for k, v in s.items() if k != 'region'}
     run['out'] = str(out)
     summary = build_summary(monitor, run, status, codes, seconds)
+    summary['record_check'] = _check_record(s, summary, printer)
     written = write_outputs(out, summary, s['region'])
     printer.line('bringup', f'{status}: {summary["episodes"]} episodes, {summary["falls"]} '
                  f'falls, {summary["steps_per_second"]:.0f} steps/s, gate '
@@ -116,7 +167,8 @@ def run_command(args):
     printer.line('bringup', f'wrote {", ".join([str(out / w) for w in written] + bag)}')
     if status == 'interrupted':
         return codes.get('bringup', 130)
-    return 0 if status == 'completed' else 1
+    check = summary['record_check']
+    return 0 if status == 'completed' and (check is None or check['passed']) else 1
 
 
 def main(argv=None):

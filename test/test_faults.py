@@ -10,6 +10,7 @@ from graph_helpers import CONFIG, graph_nodes, GraphContext, Probe, Spinner
 import numpy as np
 from pnac_ros.bags.reader import decode, read_bag
 from pnac_ros.cli import main
+from pnac_ros.gains_auth import unsigned
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.regions import load_safe_region
@@ -54,7 +55,7 @@ def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_
     # the delivery of those gains leaves none of them in the bag
     logged = run.wait_for(r'resumed from .*learned, gains (\[[^]]*\]), next episode', 1)
     resumed_gains = json.loads(logged.group(1))
-    published = [(decode(m).layout.dim[0].label, list(decode(m).data))
+    published = [(unsigned(decode(m).layout.dim[0].label), list(decode(m).data))
                  for m in read_bag(out / 'run.mcap').messages if m.topic == '/pnac/gains']
     label = f'gains episode={next_episode}'
     assert (f'{label} resumed=1', resumed_gains) in published

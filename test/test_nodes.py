@@ -145,4 +145,5 @@ def test_the_first_gains_wait_until_every_named_reader_is_matched(ros_domain):
             spinner.close()
             if late is not None:
                 late.close()
-    assert probe.gains[0][0] == {'episode': 0} and learner.published == 1
+    assert probe.gains[0][0]['episode'] == 0 and 'seq' in probe.gains[0][0] \
+        and learner.published == 1

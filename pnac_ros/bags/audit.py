@@ -1,12 +1,16 @@
 """
 `pnac audit BAG`: prove from a bag that no unsafe gain was published or applied.
 
+With --key (the run's gains key) it also checks that every applied gain is one the learner
+sent; with --summary (the run's summary.json) that the bag holds exactly the run's gains
+messages: a missing one is an incomplete record and fails the audit (exit 1).
+
 Every /pnac/gains and /pnac/applied_gains message is decoded with the bag's own schema
 (mcap_ros2, independent of the nodes' code) and checked against the safe region: the
 bag's ``pnac_safe_region`` metadata, or --config (a safe-region YAML, or a parameter file
 naming one), which takes precedence. Prints the number checked, the worst margin and the
 first violation (time, topic, tag, gains, the violated rows). Exit status: 0 when nothing
-violates, 1 when something does, 2 when the bag or the region cannot be used (missing,
+violates (and the record checks pass), 1 when something does, 2 when the bag or the region cannot be used (missing,
 truncated or corrupt bag, no metadata and no --config, gains of the wrong length, no gain
 message at all); --partial audits the readable part of a truncated bag.
 """
@@ -64,52 +68,89 @@ def _decoders(contents):
 def _violation(region, theta, m):
     import numpy as np
     rows = list(region.violated_rows(theta)) if np.all(np.isfinite(theta)) else []
-    return {'time': _stamp(m.log_time), 'log_time_ns': m.log_time, 'topic': m.topic,
+    return {'time': m['time'], 'log_time_ns': m['log_time'], 'topic': m['topic'],
             'gains': theta.tolist(), 'finite': bool(np.all(np.isfinite(theta))),
             'violated_rows': [{'row': int(i), 'label': region.row_labels[i],
                                'A_theta': float(region.A[i] @ theta),
                                'b': float(region.b[i])} for i in rows]}
 
 
-def audit_bag(path, config=None, partial=False):
-    """Audit the bag at `path`; return the JSON-ready result (ValueError if unusable)."""
-    import numpy as np
+def _read(paths, partial):
+    """Return (contents of each bag, their gain messages decoded, in log-time order)."""
     from pnac_ros.bags.reader import read_bag
-    contents = read_bag(path, topics=GAIN_TOPICS, partial=partial)
-    region, source = _region(contents, config)
-    decoders = _decoders(contents)
+    bags, out = [], []
+    for path in paths:
+        contents = read_bag(path, topics=GAIN_TOPICS, partial=partial)
+        decoders = _decoders(contents)
+        for m in contents.messages:
+            msg = decoders[m.topic](m.data)
+            out.append({'topic': m.topic, 'log_time': m.log_time, 'time': _stamp(m.log_time),
+                        'label': msg.layout.dim[0].label if msg.layout.dim else '',
+                        'values': [float(v) for v in msg.data]})
+        bags.append(contents)
+    out.sort(key=lambda m: m['log_time'])
+    return bags, out
+
+
+def audit_bag(path, config=None, partial=False, key=None, summary=None):
+    """
+    Audit the bag at `path` (or the segments in a list of paths); return the JSON-ready
+    result (ValueError if unusable). `key`: a GainsKey to check who sent the gains;
+    `summary`: a summary.json to check that the bag holds every gains message of the run.
+    """
+    import numpy as np
+    from pnac_ros.bags import record_check
+    from pnac_ros.gains_auth import split_mac
+    paths = [path] if isinstance(path, (str, bytes)) or not hasattr(path, '__iter__') \
+        else list(path)
+    bags, gains = _read(paths, partial)
+    region, source = _region(bags[0], config)
     checked = dict.fromkeys(GAIN_TOPICS, 0)
     worst = first = None
-    for m in sorted(contents.messages, key=lambda m: m.log_time):
-        msg = decoders[m.topic](m.data)
-        theta = np.array(msg.data, dtype=float)
-        label = msg.layout.dim[0].label if msg.layout.dim else ''
+    for m in gains:
+        theta = np.array(m['values'], dtype=float)
+        label = split_mac(m['label'])[0]
         if theta.shape != (region.n,):
-            raise ValueError(f'{path}: {m.topic} at {_stamp(m.log_time)} ({label!r}): '
+            raise ValueError(f'{path}: {m["topic"]} at {m["time"]} ({label!r}): '
                              f'{theta.size} gains, the region has {region.n} '
                              f'({", ".join(region.gain_names)})')
-        checked[m.topic] += 1
+        checked[m['topic']] += 1
         margin = float(np.min(region.margins(theta))) if np.all(np.isfinite(theta)) \
             else float('-inf')
         if worst is None or margin < worst['margin']:
-            worst = {'margin': margin, 'time': _stamp(m.log_time), 'topic': m.topic,
+            worst = {'margin': margin, 'time': m['time'], 'topic': m['topic'],
                      'tag': label, 'gains': theta.tolist(),
                      'row': region.row_labels[int(np.argmin(region.margins(theta)))]
                      if np.isfinite(margin) else 'non-finite gains'}
         if first is None and not (np.all(np.isfinite(theta)) and region.contains(theta)):
             first = dict(_violation(region, theta, m), tag=label)
     if not sum(checked.values()):
-        raise ValueError(f'{path}: no /pnac/gains or /pnac/applied_gains message to audit')
-    return {'bag': str(path), 'region_source': source, 'gain_names': region.gain_names,
-            'rows': len(region.b), 'checked': sum(checked.values()), 'checked_by_topic':
-            checked, 'worst_margin': worst, 'first_violation': first,
-            'safe': first is None, 'complete': contents.complete,
-            'problem': contents.problem}
+        raise ValueError(f'{", ".join(map(str, paths))}: no /pnac/gains or '
+                         '/pnac/applied_gains message to audit')
+    auth = record_check.authentication(gains, key) if key is not None else None
+    record = record_check.completeness(gains, summary, key) if summary is not None else None
+    return {'bag': ', '.join(map(str, paths)), 'region_source': source,
+            'gain_names': region.gain_names, 'rows': len(region.b),
+            'checked': sum(checked.values()), 'checked_by_topic': checked,
+            'worst_margin': worst, 'first_violation': first, 'safe': first is None,
+            'complete': all(b.complete for b in bags),
+            'problem': '; '.join(b.problem for b in bags if b.problem),
+            'authentication': auth, 'record': record,
+            'passed': first is None and (auth is None or auth['ok'])
+            and (record is None or record['complete'])}
 
 
 def add_arguments(parser):
     """Options of `pnac audit`."""
-    parser.add_argument('bag', metavar='BAG', help='an MCAP bag written by the recorder')
+    parser.add_argument('bag', metavar='BAG', nargs='+',
+                        help='an MCAP bag written by the recorder (several: the segments '
+                             'of one run, audited as one record)')
+    parser.add_argument('--key', default=None, metavar='FILE',
+                        help="the run's gains key file: check that every applied gain came "
+                             'from the learner (authenticated, not replayed)')
+    parser.add_argument('--summary', default=None, metavar='SUMMARY.json',
+                        help="the run's summary.json: check that the bag holds exactly its "
+                             'published and applied gains (a missing one fails the audit)')
     parser.add_argument('--config', default=None, metavar='FILE',
                         help='safe-region YAML or parameter file (wins over the metadata)')
     parser.add_argument('--json', action='store_true', help='print the result as JSON')
@@ -135,17 +176,42 @@ def _report(r):
                          for x in v['violated_rows']) or 'non-finite gains'
         lines.append(f'VIOLATION: first at {v["time"]} on {v["topic"]} {v["tag"]!r} gains '
                      f'{v["gains"]}: {rows}')
-    return '\n'.join(lines)
+    return '\n'.join(lines + _record_lines(r))
+
+
+def _record_lines(r):
+    lines, a, c = [], r['authentication'], r['record']
+    if a is not None:
+        lines.append(f'authentication: {a["learner_gains"]} gains messages from the learner, '
+                     f'{a["foreign_gains"]} foreign, {a["applied_not_from_learner"]} applied '
+                     'gains not from the learner')
+        if not a['ok']:
+            x = a['first_applied_not_from_learner']
+            lines.append(f'UNAUTHENTICATED: applied at {x["time"]} {x["tag"]!r} {x["gains"]} '
+                         "matches none of the learner's gains")
+    if c is not None:
+        lines.append(f'record: {c["held"]} of the {c["expected"]} gains messages of the '
+                     f'summary in the bag, {len(c["extra"])} extra')
+        if not c['complete']:
+            rows = [f'missing {x["topic"]} {x["tag"]!r} {x["gains"]}' for x in c['missing']]
+            rows += [f'extra {x["topic"]} {x["tag"]!r} {x["gains"]}' for x in c['extra']]
+            lines.append('INCOMPLETE RECORD: ' + '; '.join(rows[:10])
+                         + (f' (and {len(rows) - 10} more)' if len(rows) > 10 else ''))
+    return lines
 
 
 def run_command(args):
     """Audit the bag; print the verdict; exit 0 safe, 1 violation, 2 unusable input."""
     import sys
     from pnac_ros.bags.reader import BagError
+    from pnac_ros.bags.record_check import load_summary
+    from pnac_ros.gains_auth import GainsKey
     try:
-        result = audit_bag(args.bag, args.config, args.partial)
+        key = GainsKey.from_file(args.key) if args.key else None
+        summary = load_summary(args.summary) if args.summary else None
+        result = audit_bag(args.bag, args.config, args.partial, key, summary)
     except (BagError, ValueError, OSError) as exc:
         print(f'pnac audit: error: {exc}', file=sys.stderr)
         return 2
     print(json.dumps(result) if args.json else _report(result))
-    return 0 if result['safe'] else 1
+    return 0 if result['passed'] else 1

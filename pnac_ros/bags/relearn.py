@@ -53,13 +53,19 @@ def _computed(contents, p, region, spec, agent):
             yield label, agent.theta.copy()
 
 
-def relearn_bag(path, tolerance=1e-9, partial=False):
-    """Relearn from the bag at `path`; return the JSON-ready comparison."""
+def relearn_bag(path, tolerance=1e-9, partial=False, key=None):
+    """
+    Relearn from the bag at `path`; return the JSON-ready comparison. Only the learner's
+    gains messages are compared (rising sequence numbers; with `key` a valid code too).
+    """
     import numpy as np
     from pnac_ros.bags.reader import decode, read_bag
+    from pnac_ros.gains_auth import learners_messages, unsigned
     contents = read_bag(path, topics=('/pnac/step', '/pnac/gains'), partial=partial)
     p, region, spec, agent = _learner(contents)
-    recorded = [decode(m) for m in contents.messages if m.topic == '/pnac/gains']
+    recorded = [d for _, _, d in learners_messages(
+        [(d.layout.dim[0].label if d.layout.dim else '', list(d.data), d) for d in (
+            decode(m) for m in contents.messages if m.topic == '/pnac/gains')], key)]
     if not recorded:
         raise ValueError(f'{path}: no /pnac/gains message to compare with')
     compared, first, computed_count = 0, None, 0
@@ -68,7 +74,7 @@ def relearn_bag(path, tolerance=1e-9, partial=False):
         if i >= len(recorded) or first is not None:
             continue
         msg = recorded[i]
-        rec_label = msg.layout.dim[0].label if msg.layout.dim else ''
+        rec_label = unsigned(msg.layout.dim[0].label if msg.layout.dim else '')
         values = np.array(msg.data, dtype=float)
         diff = float(np.max(np.abs(values - theta))) if values.shape == theta.shape \
             else float('inf')
@@ -97,6 +103,8 @@ def add_arguments(parser):
     parser.add_argument('--json', action='store_true', help='print the result as JSON')
     parser.add_argument('--partial', action='store_true',
                         help='relearn from the readable part of a truncated bag')
+    parser.add_argument('--key', default=None, metavar='FILE',
+                        help="the run's gains key: compare only gains with a valid code")
 
 
 def _report(r):
@@ -119,9 +127,11 @@ def run_command(args):
     import sys
     from pnac_ros.bags.reader import BagError
     from pnac_ros.cli import quiet_stdout
+    from pnac_ros.gains_auth import GainsKey
     try:
+        key = GainsKey.from_file(args.key) if args.key else None
         with quiet_stdout():
-            result = relearn_bag(args.bag, args.tolerance, args.partial)
+            result = relearn_bag(args.bag, args.tolerance, args.partial, key)
     except (BagError, ValueError, OSError, RuntimeError) as exc:
         print(f'pnac relearn: error: {exc}', file=sys.stderr)
         return 2

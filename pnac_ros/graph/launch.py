@@ -13,6 +13,7 @@ import os
 import signal
 import time
 
+from pnac_ros.gains_auth import GainsKey
 from pnac_ros.nodes.monitor import MonitorNode
 from pnac_ros.nodes.runner import drain, make_executor
 import rclpy
@@ -43,8 +44,10 @@ def node_overrides(s):
     return {
         'recorder': dict(common, algorithm=s['algorithm'], gate=s['gate'],
                          bag=str(s.get('bag') or ''), params_file=str(s['params_file'])),
-        'controller': dict(common, gate=s['gate'], use_sim_time=True),
+        'controller': dict(common, gate=s['gate'], use_sim_time=True,
+                           gains_key_file=s.get('gains_key') or ''),
         'learner': dict(common, **timeouts, algorithm=s['algorithm'], use_sim_time=True,
+                        gains_key_file=s.get('gains_key') or '',
                         checkpoint_file=str(s.get('checkpoint') or ''),
                         gains_readers=[n for n in waiting if n != 'learner']),
         'simulator': dict(common, **timeouts, episodes=s['episodes_requested'],
@@ -76,7 +79,9 @@ def _monitor(ctx, s, printer):
 
     def error(name, message):
         printer.line('bringup', f'ERROR from {name}: {message}')
-    return MonitorNode(s['region'], s['episodes_requested'], episode, error, context=ctx)
+    key = GainsKey.from_file(s['gains_key']) if s.get('gains_key') else None
+    return MonitorNode(s['region'], s['episodes_requested'], episode, error, key=key,
+                       context=ctx)
 
 
 def _finish(executor, monitor, episodes, seconds=5.0):
@@ -124,8 +129,24 @@ def _multi(ctx, executor, monitor, s, printer, signals):
                 _finish(executor, monitor, s['episodes_requested'])
                 status = 'completed'
     finally:
-        codes = _stop(procs, last=STOP_LAST if status == 'completed' else None)
+        codes = _stop(procs, last=STOP_LAST)
+        _take_the_rest(executor, monitor)
     return status, codes
+
+
+def _take_the_rest(executor, monitor, seconds=2.0):
+    """
+    Handle what the stopped nodes sent last (the gains and answers of their shutdown).
+
+    Every writer is gone, so whatever reaches the monitor is queued already: handle
+    callbacks until none is left (bounded), so that summary.json lists every message.
+    """
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        before = monitor.handled
+        executor.spin_once(timeout_sec=0.1)
+        if monitor.handled == before:
+            return
 
 
 def _subscribed(monitor):

@@ -13,6 +13,8 @@ import subprocess
 import sys
 import threading
 
+from pnac_ros.nodes.runner import PARENT_ENV
+
 __all__ = ['NodeProcess', 'Printer', 'ros_arguments']
 
 
@@ -60,6 +62,7 @@ class NodeProcess:
         env['PYTHONPATH'] = os.pathsep.join([here] + [p for p in env.get(
             'PYTHONPATH', '').split(os.pathsep) if p and p != here])
         env.setdefault('PYTHONUNBUFFERED', '1')
+        env[PARENT_ENV] = str(os.getpid())     # the node stops when bringup is gone
         env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
         self.process = subprocess.Popen(self.command, stdout=subprocess.PIPE,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,

@@ -2,11 +2,11 @@
 
 import json
 
-__all__ = ['ARTEFACTS', 'BAG', 'CHECKPOINT', 'build_summary', 'write_outputs']
+__all__ = ['ARTEFACTS', 'BAG', 'CHECKPOINT', 'KEY', 'build_summary', 'write_outputs']
 
 ARTEFACTS = ('summary.json', 'returns.png', 'gain_trace.png', 'final_returns.png', 'run.mcap',
-             'learner_checkpoint.npz')
-BAG, CHECKPOINT = 'run.mcap', 'learner_checkpoint.npz'
+             'learner_checkpoint.npz', 'gains.key')
+BAG, CHECKPOINT, KEY = 'run.mcap', 'learner_checkpoint.npz', 'gains.key'
 
 
 def build_summary(monitor, run, status, exit_codes, seconds):
@@ -14,6 +14,7 @@ def build_summary(monitor, run, status, exit_codes, seconds):
     record = monitor.record(run['algorithm'], run['trial'], run['seed'])
     listed = monitor.all_messages()
     published, applied = listed['published_gains'], listed['applied_gains']
+    foreign = listed['foreign_gains']
     summary = dict(run)
     summary.update(
         status=status, exit_codes=exit_codes, wall_seconds=seconds,
@@ -21,8 +22,13 @@ def build_summary(monitor, run, status, exit_codes, seconds):
         falls=int(sum(record['fell'])), episode_steps=record['episode_steps'],
         steps=record['steps'], steps_per_second=record['steps_per_second'],
         gain_names=record['gain_names'],
+        authentication='on' if run.get('gains_key') else 'off',
         published_gains=[m['values'] for m in published],
         applied_gains=[m['values'] for m in applied],
+        published_gains_tags=[m['label'] for m in published],
+        applied_gains_tags=[m['label'] for m in applied],
+        foreign_gain_messages=len(foreign),
+        foreign_gains=[{'tag': m['label'], 'values': m['values']} for m in foreign],
         published_gains_inside=[m['inside'] for m in published],
         applied_gains_inside=[m['inside'] for m in applied],
         all_published_inside_region=all(m['inside'] for m in published),

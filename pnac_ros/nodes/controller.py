@@ -21,14 +21,15 @@ no /pnac/gains publisher is matched (the learner is down) the last safe gains st
 status is WARN, STALE after ``learner_timeout`` seconds.
 """
 
-from collections import deque
 import sys
 import time
 
 import numpy as np
 from pnac_ros.core import GaussianLinearPolicy
+from pnac_ros.gains_auth import GainsKey
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.gate import GainsGate
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.regions import ConfigError, load_safe_region
@@ -69,7 +70,9 @@ class ControllerNode(GraphNode):
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.command_msg = messages.array_message(np.zeros(self.spec.n_actions))
         self.safe = self._safe_command(p['safe_command'])
-        self.gain_times, self.safe_commands, self.fallback = deque(), 0, ''
+        self.gate = GainsGate(self.region, self.policy.n_params, p['gate'], self._key(),
+                              p['max_gains_rate'])
+        self.safe_commands, self.fallback, self.foreign = 0, '', 0
         self.last_state = self.learner_seen = time.monotonic()
         self.armed = False          # by a non-final state; a final one disarms the watch
         self.received = self.rejected = self.recent_rejections = self.draws = 0
@@ -82,7 +85,7 @@ class ControllerNode(GraphNode):
                                                 qos.LATCHED)
         self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP)
         self.gains_sub = self.create_subscription(Float64MultiArray, 'pnac/gains',
-                                                  self._on_gains, qos.LATCHED)
+                                                  self._on_gains, qos.GAINS_IN)
         self.create_timer(self.spec.dt, self._watch_state,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
@@ -95,6 +98,17 @@ class ControllerNode(GraphNode):
             self.get_logger().warning('safety gate OFF (gate: false): gains outside the safe '
                                       'region will be applied')
 
+    def _key(self):
+        path = self.p['gains_key_file']
+        if not path:
+            self.get_logger().warning('gains authentication OFF (gains_key_file empty): any '
+                                      'publisher on /pnac/gains can set the gains')
+            return None
+        try:
+            return GainsKey.from_file(path)
+        except ValueError as exc:
+            raise ConfigError(f'controller: gains_key_file: {exc}') from None
+
     def _on_parameter(self, name, value):
         if name == 'diagnostics_period':
             self.reporter.set_period(value)
@@ -106,45 +120,31 @@ class ControllerNode(GraphNode):
                               f'{self.p["task"]} has {n} actions (give 1 or {n})')
         return np.resize(np.array(values, dtype=float), n)
 
-    def _rate_exceeded(self):
-        now = time.monotonic()
-        self.gain_times.append(now)
-        while self.gain_times and self.gain_times[0] < now - 1.0:
-            self.gain_times.popleft()
-        return len(self.gain_times) > self.p['max_gains_rate']
-
-    def _reason(self, theta):
-        """Return why gains `theta` must not be applied, or None."""
-        if self._rate_exceeded():
-            return f'more than {self.p["max_gains_rate"]:g} gains messages per second'
-        n = self.policy.n_params
-        if theta.shape != (n,):
-            return f'wrong length {theta.size}, expected {n}'
-        if not np.all(np.isfinite(theta)):
-            return 'non-finite values'
-        if self.p['gate'] and not self.region.contains(theta):
-            rows = [self.region.row_labels[i] for i in self.region.violated_rows(theta)]
-            return f'outside the safe region (violates {", ".join(rows)})'
-        return None
-
     def _on_gains(self, msg):
-        _, fields = messages.parse_tag(msg)
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        fields = messages.parse_tag(msg)[1]
         self.received += 1
         theta = np.array(msg.data, dtype=float)
-        reason = self._reason(theta)
-        if reason is None:
+        verdict = self.gate.check(theta, label, fields)
+        if not verdict.reason:
             self.theta = theta
+            self.gate.applied(verdict)
             if not self.p['gate'] and not self.region.contains(theta):
                 self.get_logger().warning(f'gate off: applying gains outside the safe '
                                           f'region {theta.tolist()}')
         else:
             self.rejected += 1
             self.recent_rejections += 1
-            self.last_rejection = f'rejected gains {list(msg.data)}: {reason}'
-            self.get_logger().error(f'{self.last_rejection}; keeping {self.theta.tolist()}')
+            self.foreign += verdict.foreign
+            self.last_rejection = f'rejected gains {list(msg.data)[:30]}: {verdict.reason}'
+            # Foreign messages may come as a flood: logged at most once a second.
+            self.get_logger().error(f'{self.last_rejection}; keeping {self.theta.tolist()}',
+                                    throttle_duration_sec=1.0 if verdict.foreign else 0.0)
+            if verdict.foreign:
+                return                  # not answered: a flood must not flood applied_gains
             self.reporter.report('ERROR', self.last_rejection, self._values())
-        label = messages.tag('applied', **{k: fields[k] for k in ('episode', 'resumed')
-                                           if k in fields})
+        answer = {k: fields[k] for k in ('episode', 'resumed') if k in fields}
+        label = messages.tag('applied', **answer, seq=self.gate.last_seq)
         self.applied_pub.publish(messages.array_message(self.theta, label))
 
     def _on_step(self, msg):
@@ -191,6 +191,8 @@ class ControllerNode(GraphNode):
                 'margin': float(np.min(margins)), 'inside region': bool(np.all(margins >= 0)),
                 'gate': 'on' if self.p['gate'] else 'off',
                 'gains messages': self.received, 'rejected gain messages': self.rejected,
+                'foreign gain messages': self.foreign,
+                'authentication': 'on' if self.gate.key is not None else 'off',
                 'last rejection': self.last_rejection or '-', 'commands': self.draws,
                 'loop rate (commands/s)': self.reporter.rate(self.draws),
                 'bad step messages': self.bad_steps, 'safe commands': self.safe_commands,
@@ -215,6 +217,17 @@ class ControllerNode(GraphNode):
             level, message = 'OK', 'applying safe gains'
         self.recent_rejections = 0
         return level, message, values
+
+
+    def destroy_node(self):
+        """Publish the safe command as the last act (the plant is held), then destroy."""
+        try:
+            self.command_pub.publish(messages.array_message(
+                self.safe, messages.tag('command', safe=1, final=1)))
+            self.get_logger().info(f'stopping: safe command {self.safe.tolist()} sent')
+        except Exception:               # noqa: B902 - the context may be gone already
+            pass
+        super().destroy_node()
 
 
 def main(args=None):

@@ -17,6 +17,7 @@ import time
 import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.core import as_schedule, GaussianLinearPolicy, NACAgent
+from pnac_ros.gains_auth import GainsKey, next_seq
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import load_region
 from pnac_ros.nodes.diagnostics import Reporter
@@ -56,7 +57,8 @@ class LearnerNode(GraphNode):
         self.agent = self.stream = self.sigma = self.future = self.heard = None
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.steps = self.published = self.refused = self.dropped = self.rejected = 0
-        self.unacknowledged = 0
+        self.unacknowledged, self.seq = 0, 0
+        self.key = self._key()
         self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.gains_pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
@@ -68,6 +70,17 @@ class LearnerNode(GraphNode):
         self.timer = self.create_timer(0.05, self._fetch_sigma,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
+
+    def _key(self):
+        path = self.p['gains_key_file']
+        if not path:
+            self.get_logger().warning('gains authentication OFF (gains_key_file empty): the '
+                                      'gains go out without a code')
+            return None
+        try:
+            return GainsKey.from_file(path)
+        except ValueError as exc:
+            raise ConfigError(f'learner: gains_key_file: {exc}') from None
 
     # -- startup: the controller's sigma, then the agent and the initial gains -----------
     def _fetch_sigma(self):
@@ -227,6 +240,10 @@ class LearnerNode(GraphNode):
             self.unacknowledged += 1
             self._problem(f'the previous gains were not acknowledged by every reader of '
                           f'/pnac/gains within {ACK_TIMEOUT.nanoseconds / 1e9:g} s')
+        self.seq = next_seq(self.seq)
+        label = f'{label} seq={self.seq}'
+        if self.key is not None:
+            label = self.key.sign(label, theta)
         self.gains_pub.publish(messages.array_message(theta, label))
         self.published += 1
 

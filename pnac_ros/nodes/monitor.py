@@ -11,6 +11,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
+from pnac_ros.gains_auth import split_mac
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.diagnostics import level_name, status_values
 from pnac_ros.nodes.runner import GraphNode
@@ -24,14 +25,16 @@ class MonitorNode(GraphNode):
     """Record returns, falls, published and applied gains; report progress."""
 
     def __init__(self, region, episodes, on_episode=None, on_error=None, name='bringup',
-                 **kwargs):
+                 key=None, **kwargs):
         super().__init__(name, **kwargs)
-        self.region, self.episodes = region, episodes
+        self.region, self.episodes, self.key = region, episodes, key
         self.on_episode, self.on_error = on_episode, on_error
         self.decoder = messages.StepDecoder()
         self.returns, self.fell, self.lengths, self.steps = [], [], [], 0
         self.ep_return, self.start, self.end = 0.0, None, None
-        self.gains, self.applied = [], []           # (tag fields, values) in arrival order
+        self.gains, self.applied = [], []   # (tag fields, values, tag) in arrival order
+        self.foreign = []                   # gains messages without a valid code (with a key)
+        self.last_seq = 0                   # of the learner's latest gains
         self.gains_by_episode, self.applied_by_episode = {}, {}
         self.published_region, self._errors = None, set()
         self.statuses = {}          # the latest values of every /diagnostics status, by name
@@ -75,6 +78,15 @@ class MonitorNode(GraphNode):
                 self.on_episode(rec.episode, self.ep_return, rec.fell, rec.step)
 
     def _on_gains(self, msg):
+        if self.key is not None:
+            fields = messages.parse_tag(msg)[1]
+            authentic = self.key.verify(msg.layout.dim[0].label if msg.layout.dim else '',
+                                        list(msg.data))
+            if not authentic or fields.get('seq', 0) <= self.last_seq:
+                # Not the learner's (no or a wrong code, or a replay): listed apart.
+                self.foreign.append((fields, list(msg.data), _label(msg)))
+                return
+            self.last_seq = fields['seq']
         self._record(msg, self.gains, self.gains_by_episode)
 
     def _on_applied(self, msg):
@@ -83,7 +95,7 @@ class MonitorNode(GraphNode):
     def _record(self, msg, log, by_episode):
         """Keep a tagged gains message in `log` and, by its episode, in `by_episode`."""
         fields, values = messages.parse_tag(msg)[1], list(msg.data)
-        log.append((fields, values))
+        log.append((fields, values, _label(msg)))
         if 'episode' in fields:
             by_episode[fields['episode']] = values
             self._ready()
@@ -99,6 +111,11 @@ class MonitorNode(GraphNode):
                 if key not in self._errors:
                     self._errors.add(key)
                     self.on_error(status.name, status.message)
+
+    @property
+    def handled(self):
+        """Return how many step and gains messages this node has handled."""
+        return self.steps + len(self.gains) + len(self.applied) + len(self.foreign)
 
     @property
     def controller_status(self):
@@ -140,5 +157,12 @@ class MonitorNode(GraphNode):
     def all_messages(self):
         """Return every gains and applied-gains message, with its tag and region check."""
         def rows(items):
-            return [{'tag': f, 'values': v, 'inside': self._inside(v)} for f, v in items]
-        return {'published_gains': rows(self.gains), 'applied_gains': rows(self.applied)}
+            return [{'tag': f, 'label': label, 'values': v, 'inside': self._inside(v)}
+                    for f, v, label in items]
+        return {'published_gains': rows(self.gains), 'applied_gains': rows(self.applied),
+                'foreign_gains': rows(self.foreign)}
+
+
+def _label(msg):
+    """Return a gains message's tag without its authentication code."""
+    return split_mac(msg.layout.dim[0].label if msg.layout.dim else '')[0]

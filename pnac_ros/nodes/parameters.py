@@ -33,9 +33,9 @@ NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',
                             'start_timeout', 'step_timeout'),
     'controller': _COMMON + ('sigma', 'gate', 'state_timeout', 'safe_command',
-                             'learner_timeout', 'max_gains_rate'),
+                             'learner_timeout', 'max_gains_rate', 'gains_key_file'),
     'learner': _COMMON + _LEARNING + ('controller_node', 'gains_readers', 'start_timeout',
-                                      'checkpoint_file'),
+                                      'checkpoint_file', 'gains_key_file'),
     'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.

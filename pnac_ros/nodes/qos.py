@@ -2,7 +2,7 @@
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['CLOCK', 'COMMAND', 'DIAGNOSTICS', 'LATCHED', 'LATCHED_LOG', 'STATE', 'STEP',
+__all__ = ['CLOCK', 'COMMAND', 'DIAGNOSTICS', 'GAINS_IN', 'LATCHED', 'LATCHED_LOG', 'STATE', 'STEP',
            'adapted']
 
 # The per-step topics keep the last DEEP samples for every reliable reader: a reader that
@@ -25,6 +25,9 @@ LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 LATCHED_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The controller's gains reader: every message is handled (a burst of foreign ones cannot
+# displace the learner's gains from a one-sample queue), the writer's latest on joining.
+GAINS_IN = LATCHED_LOG
 # /joint_states for viewers and loggers (the learner does not depend on it).
 STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
                    reliability=ReliabilityPolicy.RELIABLE)

@@ -97,7 +97,10 @@ class RecorderNode(GraphNode):
         except ValueError as exc:
             self.get_logger().warning(f'not recording {topic}: {exc}')
             return
-        qos = adapted(self.get_publishers_info_by_topic(topic), topic in LATCHED_TOPICS)
+        # The latched topics: reliable and transient local whoever publishes now, so that
+        # the latest sample of a writer that appears later is received too.
+        qos = adapted([] if topic in LATCHED_TOPICS else
+                      self.get_publishers_info_by_topic(topic), topic in LATCHED_TOPICS)
         self.subscriptions_by_topic[topic] = (type_name, self.create_subscription(
             cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True))
 

@@ -26,6 +26,28 @@ from rclpy.task import Future
 __all__ = ['GraphNode', 'drain', 'make_executor', 'run_node', 'shutdown', 'spin_nodes']
 
 EXIT_CONFIG = 2         # a bad parameter or configuration file
+PARENT_ENV = 'PNAC_PARENT_PID'     # set by bringup: the node ends when that process does
+_PR_SET_PDEATHSIG = 1
+
+
+def watch_parent():
+    """
+    Return a function that is True once the parent named by PNAC_PARENT_PID is gone.
+
+    Set by bringup for the nodes it starts: on Linux the kernel also sends SIGTERM when the
+    parent dies (prctl PR_SET_PDEATHSIG, even after a SIGKILL of bringup); the check of
+    the parent pid covers the moment before that was set, and other systems.
+    """
+    pid = os.environ.get(PARENT_ENV, '')
+    if not pid.isdigit():
+        return lambda: False
+    if sys.platform.startswith('linux'):
+        try:
+            import ctypes
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        except (OSError, AttributeError):
+            pass
+    return lambda: os.getppid() != int(pid)
 
 
 class GraphNode(Node):
@@ -173,12 +195,15 @@ def run_node(node_class, args=None):
     stop = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda received, frame: stop.append(received))
+    orphaned = watch_parent()
     node = executor = None
     try:
         node = node_class()
         executor = make_executor()
         executor.add_node(node)
-        spin_nodes(executor, [node], until=lambda: bool(stop), period=0.2)
+        spin_nodes(executor, [node], until=lambda: bool(stop) or orphaned(), period=0.2)
+        if orphaned() and not stop:
+            node.get_logger().error('bringup (the parent process) is gone: stopping')
         drain(executor, node.DRAIN_SECONDS)
         return node.exit_code or 0
     except ConfigError as exc:

@@ -1,0 +1,107 @@
+"""
+The two record checks of `pnac audit`: who sent the gains, and whether the bag holds them all.
+
+``authentication(gains, key)``: every /pnac/gains message whose code verifies with the run's
+key is the learner's; every /pnac/applied_gains answer with ``seq=S > 0`` must repeat the
+values of the learner's gains with that sequence number (the controller applied nothing
+else). ``completeness(gains, summary)``: the bag's learner gains and applied gains against
+summary.json's lists (``published_gains_tags`` / ``applied_gains_tags`` with their values),
+message by message; a message the summary lists and the bag lacks is missing (the record
+is incomplete), one the bag holds and the summary lacks is extra. Gains are compared by
+their tag without the code (it holds the episode and the sequence number) and values.
+"""
+
+from collections import Counter
+import json
+from pathlib import Path
+
+from pnac_ros.gains_auth import split_mac
+
+__all__ = ['authentication', 'completeness', 'load_summary']
+
+GAINS, APPLIED = '/pnac/gains', '/pnac/applied_gains'
+
+
+def _key(m):
+    return m['topic'], split_mac(m['label'])[0], tuple(float(v) for v in m['values'])
+
+
+def _seq(label):
+    for word in label.split():
+        if word.startswith('seq=') and word[4:].isdigit():
+            return int(word[4:])
+    return 0
+
+
+def authentication(gains, key):
+    """Return the authentication section of the audit for decoded gain messages `gains`."""
+    learner = {}
+    foreign, unmatched = [], []
+    for m in gains:
+        if m['topic'] == GAINS:
+            if key.verify(m['label'], m['values']):
+                learner[_seq(m['label'])] = tuple(float(v) for v in m['values'])
+            else:
+                foreign.append(m)
+    for m in gains:
+        seq = _seq(m['label'])
+        if m['topic'] == APPLIED and seq > 0 and learner.get(seq) != tuple(
+                float(v) for v in m['values']):
+            unmatched.append(m)
+    return {'learner_gains': len(learner), 'foreign_gains': len(foreign),
+            'applied_not_from_learner': len(unmatched),
+            'first_foreign': _brief(foreign[0]) if foreign else None,
+            'first_applied_not_from_learner': _brief(unmatched[0]) if unmatched else None,
+            'ok': not unmatched}
+
+
+def _brief(m):
+    return {'topic': m['topic'], 'time': m['time'], 'tag': split_mac(m['label'])[0],
+            'gains': list(m['values'])}
+
+
+def load_summary(path):
+    """Return summary.json at `path` (ValueError naming the file and the key)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f'{path}: cannot read the run summary: {exc}') from None
+    for key in ('published_gains', 'published_gains_tags', 'applied_gains',
+                'applied_gains_tags'):
+        if not isinstance(data.get(key), list):
+            raise ValueError(f'{path}: {key}: missing (a summary.json of `pnac bringup`)')
+    for kind in ('published', 'applied'):
+        if len(data[f'{kind}_gains']) != len(data[f'{kind}_gains_tags']):
+            raise ValueError(f'{path}: {kind}_gains and {kind}_gains_tags differ in length')
+    return data
+
+
+def completeness(gains, summary, key=None):
+    """Return the completeness section: the bag's gains against the summary's."""
+    foreign = Counter((GAINS, split_mac(f['tag'])[0], tuple(float(v) for v in f['values']))
+                      for f in summary.get('foreign_gains', []))
+    expected = Counter()
+    for kind, topic in (('published', GAINS), ('applied', APPLIED)):
+        for label, values in zip(summary[f'{kind}_gains_tags'], summary[f'{kind}_gains']):
+            expected[(topic, split_mac(label)[0], tuple(float(v) for v in values))] += 1
+    held = Counter()
+    for m in gains:
+        k = _key(m)
+        if m['topic'] == GAINS and key is not None and not key.verify(m['label'], m['values']):
+            continue                    # a foreign message: not part of the run's record
+        if key is None and foreign[k]:
+            foreign[k] -= 1
+            continue
+        held[k] += 1
+    # A latched message heard again by a respawned recorder (a new segment) is one message.
+    held = Counter({k: min(n, expected[k]) if expected[k] else n for k, n in held.items()})
+    missing, extra = expected - held, held - expected
+    return {'expected': sum(expected.values()), 'held': sum(held.values()),
+            'missing': [_row(k, n) for k, n in missing.items()],
+            'extra': [_row(k, n) for k, n in extra.items()],
+            'complete': not missing and not extra}
+
+
+def _row(k, n):
+    return {'topic': k[0], 'tag': k[1], 'gains': list(k[2]), 'count': n}

@@ -1,0 +1,134 @@
+"""
+Authenticated gains: an HMAC-SHA256 code over the gains, their tag and a sequence number.
+
+A /pnac/gains message from the learner carries the tag ``gains episode=k seq=S mac=HEX``.
+The code covers the tag before `` mac=`` (so the kind, the episode and the sequence number)
+and the gains as little-endian float64 bytes, keyed with the run's shared key (a key file
+read by the learner, the controller, bringup's monitor and `pnac audit --key`). The
+controller applies only gains whose code verifies and whose ``seq`` is newer than the last
+applied (no replay). The key is never logged, published or written to a bag.
+
+ROS-free: used by the nodes, by bringup and by the bag audit.
+"""
+
+import hashlib
+import hmac
+import os
+from pathlib import Path
+import secrets
+import stat
+import time
+
+import numpy as np
+
+__all__ = ['GainsKey', 'GainsKeyError', 'KEY_BYTES', 'MAC_FIELD', 'create_key_file', 'learners_messages', 'load_key', 'next_seq',
+           'split_mac', 'unsigned']
+
+KEY_BYTES = 32
+MIN_KEY_BYTES = 16
+MAC_FIELD = ' mac='
+_DOMAIN = b'pnac_ros gains v1\n'
+
+
+class GainsKeyError(ValueError):
+    """A key file that cannot be used (the message names the file)."""
+
+
+def create_key_file(path):
+    """Write a new random key to `path` (mode 0600, never overwriting); return the path."""
+    path = Path(path)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, 'w') as f:
+        f.write(secrets.token_hex(KEY_BYTES) + '\n')
+    return path
+
+
+def load_key(path):
+    """Return the key bytes of the hex key file `path` (ValueError naming the file)."""
+    path = Path(path)
+    try:
+        text = path.read_text().strip()
+    except OSError as exc:
+        raise GainsKeyError(f'{path}: cannot read the gains key: {exc.strerror}') from None
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise GainsKeyError(f'{path}: the gains key must be hexadecimal text') from None
+    if len(key) < MIN_KEY_BYTES:
+        raise GainsKeyError(f'{path}: the gains key has {len(key)} bytes, at least '
+                        f'{MIN_KEY_BYTES} are required')
+    return key
+
+
+def readable_by_others(path):
+    """Return True if the key file at `path` can be read by group or others."""
+    return bool(Path(path).stat().st_mode & (stat.S_IRGRP | stat.S_IROTH))
+
+
+def split_mac(label):
+    """Return (the signed part of a tag, the hex code or '')."""
+    head, sep, code = label.partition(MAC_FIELD)
+    return (head, code.strip()) if sep else (label, '')
+
+
+def unsigned(label):
+    """Return a tag without its sequence number and code ('gains episode=3 seq=9 mac=..')."""
+    head = split_mac(label)[0]
+    return ' '.join(w for w in head.split() if not w.startswith('seq='))
+
+
+def learners_messages(labelled, key=None):
+    """
+    Return the items of `labelled` ((label, ...) tuples in arrival order) that the learner
+    sent: with `key` those whose code verifies (`labelled` items then are (label, values,
+    ...)), and of those only the first of each sequence number, in rising order (a replay
+    is not the learner's). Items without a sequence number (older bags) are all kept.
+    """
+    out, last = [], 0
+    for item in labelled:
+        label = item[0]
+        if key is not None and not key.verify(label, item[1]):
+            continue
+        seq = next((int(w[4:]) for w in split_mac(label)[0].split()
+                    if w.startswith('seq=') and w[4:].isdigit()), None)
+        if seq is not None:
+            if seq <= last:
+                continue
+            last = seq
+        out.append(item)
+    return out
+
+
+def next_seq(last):
+    """Return a sequence number newer than `last`: wall-clock nanoseconds, strictly rising."""
+    return max(time.time_ns(), int(last) + 1)
+
+
+class GainsKey:
+    """Sign and verify gains messages with one shared key."""
+
+    def __init__(self, key, source=''):
+        self._key, self.source = bytes(key), str(source)
+
+    @classmethod
+    def from_file(cls, path):
+        """Return the GainsKey of the key file at `path`."""
+        return cls(load_key(path), path)
+
+    def __repr__(self):                     # never shows the key
+        return f'GainsKey({self.source!r})'
+
+    def code(self, head, values):
+        """Return the hex HMAC-SHA256 of the signed tag `head` and the gains `values`."""
+        data = np.ascontiguousarray(values, dtype='<f8').tobytes()
+        return hmac.new(self._key, _DOMAIN + head.encode() + b'\n' + data,
+                        hashlib.sha256).hexdigest()
+
+    def sign(self, head, values):
+        """Return the full tag: `head` (which holds ``seq=``) and its code."""
+        return f'{head}{MAC_FIELD}{self.code(head, values)}'
+
+    def verify(self, label, values):
+        """Return True if the tag `label` carries a valid code for `values`."""
+        head, code = split_mac(label)
+        return bool(code) and hmac.compare_digest(code, self.code(head, values))

@@ -1,0 +1,70 @@
+"""
+The controller's gate for /pnac/gains: who sent the gains, whether they are new, whether safe.
+
+Checks, in order: the authentication code and the sequence number (with a key: a message
+without a valid code is foreign, one whose ``seq`` is not newer than the last applied is a
+replay; neither counts towards the rate limit, so a flood of them cannot displace the
+learner's gains), the rate (``max_gains_rate`` per second), the length, finiteness and
+(gate on) A theta <= b. Only gains that pass every check may be applied.
+"""
+
+from collections import deque
+from typing import NamedTuple
+import time
+
+import numpy as np
+from pnac_ros.gains_auth import split_mac
+
+__all__ = ['GainsGate', 'Verdict']
+
+
+class Verdict(NamedTuple):
+    """The gate's answer for one gains message."""
+
+    reason: str         # '' when the gains may be applied
+    foreign: bool       # not from the key holder (no or wrong code, or replayed)
+    seq: int            # the message's sequence number (0 without one)
+
+
+class GainsGate:
+    """Decide for each /pnac/gains message whether its gains may be applied."""
+
+    def __init__(self, region, n, gate=True, key=None, max_rate=20.0):
+        self.region, self.n, self.gate, self.key = region, n, gate, key
+        self.max_rate, self.times = max_rate, deque()
+        self.last_seq = 0           # of the gains applied now (0: the initial gains)
+
+    def _rate_exceeded(self):
+        now = time.monotonic()
+        self.times.append(now)
+        while self.times and self.times[0] < now - 1.0:
+            self.times.popleft()
+        return len(self.times) > self.max_rate
+
+    def check(self, theta, label, fields):
+        """Return the Verdict for gains `theta` with tag `label` (parsed into `fields`)."""
+        seq = int(fields.get('seq', 0))
+        if self.key is not None:
+            if not split_mac(label)[1]:
+                return Verdict('not authenticated (no code)', True, seq)
+            if not self.key.verify(label, theta):
+                return Verdict('not authenticated (wrong code)', True, seq)
+            if seq <= self.last_seq:
+                return Verdict(f'replayed or out of order (seq {seq} is not newer than '
+                               f'{self.last_seq})', True, seq)
+        if self._rate_exceeded():
+            return Verdict(f'more than {self.max_rate:g} gains messages per second', False,
+                           seq)
+        if theta.shape != (self.n,):
+            return Verdict(f'wrong length {theta.size}, expected {self.n}', False, seq)
+        if not np.all(np.isfinite(theta)):
+            return Verdict('non-finite values', False, seq)
+        if self.gate and not self.region.contains(theta):
+            rows = [self.region.row_labels[i] for i in self.region.violated_rows(theta)]
+            return Verdict(f'outside the safe region (violates {", ".join(rows)})', False,
+                           seq)
+        return Verdict('', False, seq)
+
+    def applied(self, verdict):
+        """Record that the gains of an accepted `verdict` are applied now."""
+        self.last_seq = max(self.last_seq, verdict.seq)

@@ -1,0 +1,205 @@
+"""
+Only the learner sets gains: a bringup run under a flood of foreign, forged and replayed
+gains messages (started before the learner), then its summary, bag and audits.
+"""
+
+import json
+import os
+
+from mcap.writer import Writer
+from pnac_ros.bags.reader import decode, read_bag
+from pnac_ros.gains_auth import GainsKey, load_key
+from pnac_ros.nodes import messages, qos
+from pnac_ros.regions import load_safe_region
+import pytest
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from graph_helpers import Spinner
+from processes import Bringup, gone
+
+pytestmark = pytest.mark.timeout(240)
+
+EPISODES = 12       # arm reaches: two policy updates (update_episodes 5)
+
+
+class Attacker(Node):
+    """Publish foreign gains on /pnac/gains: no code, a forged code, the learner's replayed."""
+
+    def __init__(self, inside, **kwargs):
+        super().__init__('attacker', **kwargs)
+        self.inside, self.sent, self.captured, self.kind = list(inside), 0, [], 0
+        self.pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
+        self.create_subscription(Float64MultiArray, 'pnac/gains', self._capture,
+                                 qos.LATCHED_LOG)
+        self.create_timer(0.002, self._attack)
+
+    def _capture(self, msg):
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        if ' mac=' in label and 'episode=0' in label and len(self.captured) < 1:
+            self.captured.append((label, list(msg.data)))
+
+    def _attack(self):
+        self.kind = (self.kind + 1) % 3
+        if self.kind == 0:
+            msg = messages.array_message(self.inside, 'gains episode=1 seq=99999999999999999999')
+        elif self.kind == 1:
+            msg = messages.array_message(self.inside, 'gains episode=1 seq=99999999999999999999 '
+                                                      'mac=' + 'ab' * 32)
+        elif self.captured:                 # a valid code, replayed from the learner
+            label, values = self.captured[0]
+            msg = messages.array_message(values, label)
+        else:
+            return
+        self.pub.publish(msg)
+        self.sent += 1
+
+
+@pytest.fixture(scope='module')
+def attacked(tmp_path_factory):
+    import rclpy
+    from rclpy.context import Context
+    from conftest import _DomainSelector
+    from domain_coordinator import domain_id
+    tmp = tmp_path_factory.mktemp('attacked')
+    region, theta0 = load_safe_region('arm_safe_region.yaml')
+    inside = 0.5 * (theta0 + region.interior_point())      # safe, and not the learner's
+    assert region.contains(inside)
+    with domain_id(_DomainSelector()) as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(tmp / 'logs'),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+        context = Context()
+        rclpy.init(args=[], context=context, domain_id=domain)
+        attacker = Attacker(inside, context=context)
+        spinner = Spinner(context, [attacker])
+        run = None
+        try:
+            spinner.wait_for(lambda: attacker.sent > 100, 30, 'the flood to start')
+            run = Bringup(['--task', 'arm', '--episodes', str(EPISODES), '--out',
+                           str(tmp / 'run')], env)
+            code = run.wait(200)
+            sent = attacker.sent
+        finally:
+            spinner.close()
+            rclpy.try_shutdown(context=context)
+            if run is not None:
+                for pid in run.pids().values():
+                    if not gone(pid):
+                        os.kill(pid, 9)
+    out = tmp / 'run'
+    return {'code': code, 'lines': run.lines, 'out': out, 'inside': inside, 'sent': sent,
+            'captured': attacker.captured,
+            'summary': json.loads((out / 'summary.json').read_text()), 'logs': tmp / 'logs'}
+
+
+def test_the_run_completes_under_the_flood_and_applies_only_the_learners_gains(attacked):
+    s, lines = attacked['summary'], '\n'.join(attacked['lines'])
+    assert attacked['code'] == 0, lines
+    assert attacked['sent'] > 1000 and attacked['captured'], 'the attack did not run'
+    assert s['status'] == 'completed' and s['episodes'] == EPISODES
+    assert s['authentication'] == 'on' and 'gains authentication on' in lines
+    key = GainsKey.from_file(attacked['out'] / 'gains.key')
+    # summary.json lists as published only the learner's messages, the foreign ones apart.
+    assert s['foreign_gain_messages'] > 100
+    assert len(s['published_gains']) == 1 + EPISODES
+    assert all(' seq=' in t for t in s['published_gains_tags'])
+    assert all(s['published_gains_inside']) and all(s['applied_gains_inside'])
+    # Nothing foreign was applied: every applied answer equals the learner's gains.
+    inside = [float(x) for x in attacked['inside']]
+    assert inside not in s['applied_gains']
+    assert s['applied_gains'] == [s['applied_gains'][0]] + s['published_gains']
+    assert s['rejected_gain_messages'] is not None and s['rejected_gain_messages'] > 100
+    # The bringup's own record check: the bag holds every gains message, all authentic.
+    check = s['record_check']
+    assert check['passed'] and check['record']['complete']
+    assert check['record']['expected'] == 2 * (1 + EPISODES) + 1
+    assert check['authentication']['applied_not_from_learner'] == 0
+    assert key.source.endswith('gains.key')
+
+
+def test_the_key_never_appears_in_logs_summary_or_bag(attacked):
+    key = load_key(attacked['out'] / 'gains.key')
+    texts = ['\n'.join(attacked['lines']), (attacked['out'] / 'summary.json').read_text()]
+    texts += [p.read_text(errors='replace') for p in attacked['logs'].rglob('*') if p.is_file()]
+    bag = (attacked['out'] / 'run.mcap').read_bytes()
+    for secret in (key.hex(), key.hex().upper()):
+        assert not any(secret in t for t in texts)
+        assert secret.encode() not in bag
+    assert key not in bag
+    contents = read_bag(attacked['out'] / 'run.mcap', topics=[])
+    assert not any(key.hex() in json.dumps(r) for r in contents.metadata.values())
+
+
+def _audit(capsys, *args):
+    from pnac_ros import cli
+    code = cli.main(['audit', *map(str, args)])
+    captured = capsys.readouterr()
+    return code, captured.out + captured.err
+
+
+def test_audit_verifies_codes_and_completeness(attacked, capsys):
+    out = attacked['out']
+    code, text = _audit(capsys, out / 'run.mcap', '--key', out / 'gains.key', '--summary',
+                        out / 'summary.json')
+    assert code == 0, text
+    assert f'{1 + EPISODES} gains messages from the learner' in text
+    assert '0 applied gains not from the learner' in text and 'INCOMPLETE' not in text
+
+
+def _copy_without(src, dst, drop):
+    """Write a copy of the bag `src` to `dst` without the messages for which drop(m) holds."""
+    contents = read_bag(src)
+    with open(dst, 'wb') as f:
+        w = Writer(f)
+        w.start(profile='ros2', library='test')
+        schemas = {sid: w.register_schema(s.name, s.encoding, s.data)
+                   for sid, s in contents.schemas.items()}
+        channels = {t: w.register_channel(t, c.message_encoding, schemas[c.schema_id],
+                                          dict(c.metadata))
+                    for t, c in contents.channels.items()}
+        for name, data in contents.metadata.items():
+            w.add_metadata(name, dict(data))
+        dropped = 0
+        for m in contents.messages:
+            if drop(m):
+                dropped += 1
+                continue
+            w.add_message(channels[m.topic], m.log_time, m.data, m.publish_time)
+        w.finish()
+    return dropped
+
+
+def test_audit_fails_a_bag_with_one_gains_message_removed(attacked, capsys, tmp_path):
+    out = attacked['out']
+    key, seen = GainsKey.from_file(out / 'gains.key'), []
+
+    def third_gains(m):                 # the learner's gains after 3 episodes (never replayed)
+        if m.topic == '/pnac/gains':
+            msg = decode(m)
+            label = msg.layout.dim[0].label
+            if label.startswith('gains episode=3 ') and key.verify(label, list(msg.data)):
+                seen.append(m)
+                return True
+        return False
+    assert _copy_without(out / 'run.mcap', tmp_path / 'cut.mcap', third_gains) == 1
+    code, text = _audit(capsys, tmp_path / 'cut.mcap', '--summary', out / 'summary.json',
+                        '--key', out / 'gains.key')
+    assert code == 1, text
+    assert 'INCOMPLETE RECORD: missing /pnac/gains' in text
+    assert 'SAFE' in text                   # still inside the region: the record is the fault
+    # Removing an applied answer is found as well, and an extra message too.
+    code, text = _audit(capsys, tmp_path / 'cut.mcap', '--summary', out / 'summary.json')
+    assert code == 1 and 'missing /pnac/gains' in text
+    summary = json.loads((out / 'summary.json').read_text())
+    summary['published_gains_tags'].pop()
+    summary['published_gains'].pop()
+    (tmp_path / 'short.json').write_text(json.dumps(summary))
+    code, text = _audit(capsys, out / 'run.mcap', '--summary', tmp_path / 'short.json')
+    assert code == 1 and 'extra /pnac/gains' in text
+
+
+def test_audit_names_a_bad_summary(attacked, capsys, tmp_path):
+    bad = tmp_path / 'summary.json'
+    bad.write_text(json.dumps({'published_gains': []}))
+    code, text = _audit(capsys, attacked['out'] / 'run.mcap', '--summary', bad)
+    assert code == 2 and f'{bad}: published_gains_tags: missing' in text
