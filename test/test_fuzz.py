@@ -91,37 +91,94 @@ def test_step_decoding_takes_a_record_or_raises_value_error(name, position):
     assert rec.action.shape == (1,) and len(rec.obs) == len(position) - 8
 
 
-@settings(max_examples=300)
-@given(st.lists(floats, max_size=30), st.text(max_size=30))
-def test_the_controller_gate_never_accepts_an_unsafe_or_malformed_gain(data, label):
-    """The gate's reason() on any array: None only for finite in-region gains."""
-    region, gate = _arm_gate()
-    msg = messages.array_message(np.array(data) if data else np.zeros(0), label)
-    theta = np.array(msg.data, dtype=float)
-    fields = messages.parse_tag(msg)[1]
-    assert all(isinstance(v, int) for v in fields.values())
-    ok = theta.shape == (region.n,) and np.all(np.isfinite(theta)) and region.contains(theta)
-    assert (gate.reason(theta) is None) == bool(ok)
+@pytest.fixture(scope='module')
+def arm_controller():
+    """Yield a real controller node of the arm (never spun: its gains callback is called)."""
+    import os
+    from graph_helpers import CONFIG, GraphContext
+    from pnac_ros.nodes.controller import ControllerNode
+    from rclpy.parameter import Parameter
+    with GraphContext(int(os.environ['ROS_DOMAIN_ID']), CONFIG / 'arm.yaml') as context:
+        node = ControllerNode(context=context, parameter_overrides=[
+            Parameter('max_gains_rate', value=1e6)])         # every example at full speed
+        try:
+            yield node
+        finally:
+            node.destroy_node()
+
+
+@st.composite
+def gains_arrays(draw):
+    """Any float lists, and arm gains around the initial ones: inside, outside, on the edge."""
+    region, theta0 = _arm_region()
+    kind = draw(st.sampled_from(['any', 'ray', 'ray', 'ray']))
+    if kind == 'any':
+        return draw(st.lists(floats, max_size=30))
+    d = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=region.n, max_size=region.n)))
+    if not np.any(d):
+        d[0] = 1.0
+    Ad = region.A @ d
+    slack = region.b - region.A @ theta0
+    t_edge = np.min(slack[Ad > 1e-9] / Ad[Ad > 1e-9]) if np.any(Ad > 1e-9) else 10.0
+    scale = draw(st.one_of(st.floats(0.0, 2.0), st.sampled_from([0.5, 1.0, 1.5])))
+    values = (theta0 + scale * t_edge * d).tolist()
+    if draw(st.booleans()) and draw(st.booleans()):          # sometimes broken besides
+        i = draw(st.integers(0, region.n - 1))
+        values[i] = draw(st.sampled_from([float('nan'), float('inf'), -float('inf')]))
+    return values
+
+
+def _exactly_inside(A, b, theta):
+    """
+    Return whether A theta <= b holds in exact rational arithmetic (not the product's check).
+
+    None when a row's exact margin is within round-off of zero: there the product's
+    floating-point check may go either way, and both are safe to within that round-off.
+    """
+    from fractions import Fraction
+    inside = True
+    for row, limit in zip(A, b):
+        exact = Fraction(float(limit)) - sum(
+            Fraction(float(a)) * Fraction(float(t)) for a, t in zip(row, theta) if a)
+        size = abs(float(limit)) + sum(abs(float(a) * float(t)) for a, t in zip(row, theta))
+        if abs(exact) <= 1e-9 * (1.0 + size):
+            return None
+        inside = inside and exact > 0
+    return inside
+
+
+def test_the_controller_gate_never_accepts_an_unsafe_or_malformed_gain(arm_controller):
+    """The controller's gains callback on any array: applied only when finite and inside."""
+    region, _ = _arm_region()
+    seen = []
+
+    @settings(max_examples=300)
+    @given(gains_arrays(), st.text(max_size=30))
+    def check(data, label):
+        msg = messages.array_message(np.array(data) if data else np.zeros(0), label)
+        theta = np.array(msg.data, dtype=float)
+        fields = messages.parse_tag(msg)[1]
+        assert all(isinstance(v, int) for v in fields.values())
+        ok = len(data) == region.n and all(np.isfinite(v) for v in data)
+        if ok:
+            ok = _exactly_inside(region.A, region.b, data)
+            if ok is None:                  # on the boundary to within round-off
+                return
+        before, rejected = arm_controller.theta.copy(), arm_controller.rejected
+        arm_controller._on_gains(msg)
+        applied = arm_controller.rejected == rejected
+        assert applied == ok, (data, arm_controller.last_rejection)
+        np.testing.assert_array_equal(arm_controller.theta, theta if ok else before)
+        seen.append(ok)
+    check()
+    # both answers were exercised, not only the rejection of random lists
+    counts = (seen.count(True), seen.count(False))
+    assert min(counts) >= 50, f'{counts[0]} applied, {counts[1]} rejected'
 
 
 @functools.lru_cache(maxsize=None)
-def _arm_gate():
-    from pnac_ros.nodes.controller import load_region
-    spec, region, _ = load_region(load_parameters('arm.yaml'))
-    return region, _Gate(region, spec)
-
-
-class _Gate:
-    """ControllerNode._reason without a node (the same function, bound to a stand-in)."""
-
-    def __init__(self, region, spec):
-        from pnac_ros.core import GaussianLinearPolicy
-        from pnac_ros.nodes.controller import ControllerNode
-        self.region, self.p = region, {'gate': True, 'max_gains_rate': 1e9}
-        self.policy = GaussianLinearPolicy(spec.n_actions, spec.n_features, 0.1)
-        self.gain_times = __import__('collections').deque()
-        self._rate_exceeded = lambda: ControllerNode._rate_exceeded(self)
-        self.reason = lambda theta: ControllerNode._reason(self, theta)
+def _arm_region():
+    return load_safe_region('arm_safe_region.yaml')
 
 
 def test_an_overflowing_natural_gradient_keeps_the_safe_gains():
