@@ -72,11 +72,24 @@ def test_bad_files_name_file_and_key(tmp_path, old, new, match):
     assert str(path) in str(err.value)
 
 
-def test_shipped_parameter_files_load():
-    for name in ('ubot.yaml', 'arm.yaml'):
-        p = load_parameters(name)
-        agent_config(p)
-        assert p['task'] == name.split('.')[0]
+@pytest.mark.parametrize('name', ['ubot.yaml', 'arm.yaml', 'ubot_paper.yaml', 'arm_paper.yaml'])
+def test_shipped_parameter_files_load_with_every_value_as_written(name):
+    from pathlib import Path
+    import yaml
+    text = (Path(__file__).resolve().parents[1] / 'config' / name).read_text()
+    written = {}
+    for section in ('/**', 'learner', 'controller'):        # the merge order, by hand
+        written.update(yaml.safe_load(text).get(section, {}).get('ros__parameters', {}))
+    assert written
+    p = load_parameters(name)
+    for key, value in written.items():
+        assert p[key] == value, key
+    for key in set(PARAMETERS) - set(written):
+        assert p[key] == PARAMETERS[key].default, key
+    assert p['task'] == name.split('.')[0].split('_')[0]
+    config = agent_config(p)
+    assert config.variant == p['algorithm'] and config.critic == p['critic']
+    assert config.update_episodes == p['update_episodes']
 
 
 @pytest.mark.parametrize('change, match', [
