@@ -1,0 +1,106 @@
+"""
+Nodes end with bringup, even when bringup is killed with SIGKILL, and the controller's last
+act is its safe command; a recorder started before or after the learner holds its first gains.
+"""
+
+import os
+import signal
+import time
+
+from graph_helpers import CONFIG, GraphContext, Probe, Spinner
+from pnac_ros.bags.reader import decode, read_bag
+from pnac_ros.gains_auth import unsigned
+from processes import Bringup, gone
+import pytest
+from rclpy.parameter import Parameter
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def test_a_sigkilled_bringup_takes_its_nodes_with_it(ros_env, ros_domain, tmp_path):
+    with GraphContext(ros_domain) as context:
+        probe = Probe(context=context)
+        spinner = Spinner(context, [probe])
+        run = Bringup(['--task', 'ubot', '--episodes', '50', '--no-record', '--out',
+                       str(tmp_path / 'run')], ros_env)
+        pids = {}
+        try:
+            run.wait_for(r'episode 1/50', 120)
+            pids = run.pids()
+            assert set(pids) == {'controller', 'learner', 'simulator'}, run.lines
+            assert all(not gone(p) for p in pids.values())
+            os.kill(run.process.pid, signal.SIGKILL)
+            run.wait(10)
+            end = time.monotonic() + 20
+            while not all(gone(p) for p in pids.values()):
+                assert time.monotonic() < end, f'nodes still running: {pids}'
+                time.sleep(0.05)
+            # The controller held the plant with its safe command as it stopped.
+            spinner.wait_for(lambda: any(f.get('safe') == 1 and f.get('final') == 1
+                                         for f, _ in probe.commands), 10,
+                             "the controller's final safe command")
+            final = [v for f, v in probe.commands if f.get('final') == 1]
+            assert final == [[0.0]]
+        finally:
+            spinner.close()
+            if run.process.poll() is None:
+                run.process.kill()
+            for pid in pids.values():
+                if not gone(pid):
+                    os.kill(pid, signal.SIGKILL)
+
+
+def _nodes(context, role, **values):
+    from pnac_ros.nodes.controller import ControllerNode
+    from pnac_ros.nodes.learner import LearnerNode
+    from pnac_ros.nodes.recorder import RecorderNode
+    cls = {'controller': ControllerNode, 'learner': LearnerNode,
+           'recorder': RecorderNode}[role]
+    return cls(context=context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in values.items()])
+
+
+def _first_gains(bag):
+    return [unsigned(decode(m).layout.dim[0].label) for m in read_bag(bag).messages
+            if m.topic == '/pnac/gains']
+
+
+@pytest.mark.parametrize('learner_first', [False, True])
+def test_the_bag_has_the_initial_gains_whoever_starts_first(ros_domain, tmp_path,
+                                                            learner_first):
+    """The learner long after the recorder, or before it: the bag holds 'gains episode=0'."""
+    params = CONFIG / 'ubot.yaml'
+    bag = tmp_path / 'run.mcap'
+    with GraphContext(ros_domain, params) as context:
+        controller = _nodes(context, 'controller')
+        nodes = [controller]
+        spinner = Spinner(context, nodes)
+        learner = recorder = None
+        try:
+            def start_learner():
+                nonlocal learner
+                learner = _nodes(context, 'learner', gains_readers=['controller'])
+                spinner.executor.add_node(learner)
+                spinner.nodes.append(learner)
+
+            def start_recorder():
+                nonlocal recorder
+                recorder = _nodes(context, 'recorder', bag=str(bag), params_file=str(params))
+                spinner.executor.add_node(recorder)
+                spinner.nodes.append(recorder)
+            if learner_first:
+                start_learner()
+                spinner.wait_for(lambda: learner.published == 1, 30, 'the initial gains')
+                spinner.wait_for(lambda: controller.gate.last_seq == learner.seq, 30,
+                                 'the controller to apply them')
+                start_recorder()
+            else:
+                start_recorder()
+                spinner.wait_for(lambda: '/pnac/applied_gains' in recorder.bag.channels, 30,
+                                 "the controller's startup gains in the bag")
+                start_learner()
+            spinner.wait_for(lambda: '/pnac/gains' in recorder.bag.channels, 30,
+                             'the gains in the bag')
+        finally:
+            spinner.close()
+    assert _first_gains(bag) == ['gains episode=0']
