@@ -30,9 +30,11 @@ def test_versions_agree():
 
 
 def test_setup_cfg_installs_scripts_for_ros2_run():
-    text = (ROOT / 'setup.cfg').read_text()
-    assert 'script_dir=$base/lib/pnac_ros' in text
-    assert 'install_scripts=$base/lib/pnac_ros' in text
+    import configparser
+    cfg = configparser.ConfigParser(interpolation=None)
+    assert cfg.read(ROOT / 'setup.cfg')
+    assert cfg['develop']['script_dir'] == '$base/lib/pnac_ros'        # in their sections
+    assert cfg['install']['install_scripts'] == '$base/lib/pnac_ros'
 
 
 @pytest.mark.timeout(240)
@@ -55,7 +57,18 @@ def test_install_carries_marker_package_xml_and_console_script(tmp_path):
     assert (share / 'pnac_ros/package.xml').read_text() == (ROOT / 'package.xml').read_text()
     configs = sorted(p.name for p in (ROOT / 'config').glob('*.yaml'))
     assert sorted(p.name for p in (share / 'pnac_ros/config').glob('*.yaml')) == configs
-    assert (prefix / 'bin/pnac').is_file()
+    # every console script of the installed metadata, each naming a function that exists
+    import configparser
+    import importlib
+    entry_points = configparser.ConfigParser(interpolation=None)
+    assert entry_points.read(next(prefix.glob('lib/python*/site-packages/pnac_ros-*'
+                                              '.dist-info/entry_points.txt')))
+    scripts = dict(entry_points['console_scripts'])
+    assert {'pnac', 'simulator', 'controller', 'learner', 'recorder', 'bringup'} <= set(scripts)
+    for name, target in scripts.items():
+        assert (prefix / 'bin' / name).is_file(), name
+        module, _, function = target.partition(':')
+        assert callable(getattr(importlib.import_module(module.strip()), function.strip()))
     # The ament index finds the package under that prefix, as `ros2 run` does.
     from ament_index_python.packages import get_package_prefix, get_package_share_directory
     os.environ['AMENT_PREFIX_PATH'] = str(prefix)
