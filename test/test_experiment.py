@@ -30,6 +30,17 @@ def test_ubot_experiment_json_pnac_is_safe(tmp_path, capsys):
     assert (out / 'returns.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     records = json.loads((out / 'results.json').read_text())['records']
     assert len(records) == 4 and all(len(r['returns']) == 6 for r in records)
+    # Every episode ends with an actor step; the variants differ only in the projection:
+    # here no nac step left the region (the uBot's optimum lies well inside), so pnac
+    # never had to project and both walked the same gains with the same returns.
+    by = {(r['algorithm'], r['trial']): r for r in records}
+    for trial in (0, 1):
+        nac, pn = by[('nac', trial)], by[('pnac', trial)]
+        assert nac['statuses'] == ['unconstrained'] * 6 and not any(nac['outside'])
+        assert pn['statuses'] == ['inside'] * 6
+        assert pn['gains'] == nac['gains'] and pn['returns'] == nac['returns']
+        assert len({tuple(g) for g in pn['gains']}) == 6          # each step moved the gains
+    assert result['algorithms']['nac']['unsafe_episodes'] == 0
 
 
 def test_same_seed_same_trials_and_algorithms_share_the_first_episode():
@@ -71,6 +82,12 @@ def test_arm_experiment_json_projected_variants_are_safe(tmp_path, capsys):
         assert len(moved) == 3                  # 15 reaches, one step per 5: not trivial
         assert records[alg]['final_gains'] != records[alg]['gains'][0]
     assert 'projected' in records['pnac']['statuses']       # the projection was needed
+    # ... because nac's first step already leaves the region, and it never comes back
+    nac = records['nac']
+    assert nac['statuses'] == ['unconstrained'] * 3
+    assert nac['outside'] == [False] * 5 + [True] * 10
+    assert result['algorithms']['nac']['unsafe_episodes'] == 10
+    assert result['algorithms']['nac']['final_gains_safe'] == [False]
     assert (out / 'final_returns.png').is_file() and not (out / 'gain_trace.png').exists()
 
 
