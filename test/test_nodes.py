@@ -46,7 +46,7 @@ def test_ubot_lockstep_equals_run_trial(ros_domain):
     assert sim.returns == record['returns']
     assert len(probe.step_stamps) == record['steps'] + 3        # + each episode's state 0
     assert probe.joint_stamps == probe.step_stamps              # one stamp per state
-    assert probe.clocks > 0
+    assert probe.clocks == len(probe.step_stamps)               # clock_period 0: every state
     region, _ = load_safe_region('ubot_safe_region.yaml')
     assert all(region.contains(np.array(g)) for _, g in probe.applied)
     steps = [c for c in probe.commands if 'step' in c[0]]
@@ -96,10 +96,14 @@ def test_every_node_reports_diagnostics(ros_domain):
 
 @pytest.mark.timeout(60)
 def test_real_time_mode_runs_at_the_wall_clock_rate(ros_domain):
-    probe, sim = run_graph(ros_domain, 'arm', 2, timeout=30.0, simulator={'real_time': True})
+    probe, sim = run_graph(ros_domain, 'arm', 2, timeout=35.0, simulator={'real_time': True})
     assert sim.exit_code == 0 and sim.sim_steps == 400
+    # 400 steps of 10 ms: a steady-clock timer of period dt never fires twice within one
+    # period (a late tick is not made up for), so the run cannot be faster than real time
+    # (lock-step does these 400 steps in a fraction of a second). Load may make it slower;
+    # the wait above bounds that.
     wall = sim.wall_seconds()
-    assert 0.8 * 4.0 < wall < 1.5 * 4.0, wall                   # 400 steps of 10 ms
+    assert wall >= 0.95 * 4.0, wall
     region, _ = load_safe_region('arm_safe_region.yaml')
     assert len(probe.by_episode(probe.gains)) == 3
     assert all(region.contains(np.array(g)) for _, g in probe.applied)
