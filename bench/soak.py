@@ -15,8 +15,12 @@ end it reports:
   resident memory       VmRSS of every process after the first --warmup episodes and at the
                         last episode (the learner: its first and its last instance); growth
                         must stay under 10 %; also every --trace-every episodes (the trace).
+With --kill-recorder-every N the recorder is killed too (about every N episodes); bringup
+respawns it into a new bag segment (run.1.mcap, ...) and holds the run at the next episode
+boundary until it has joined; the audit then takes every segment with the run's
+summary.json and gains key: 0 missing gains messages, 0 applied gains not from the learner.
 Usage: python bench/soak.py [--task ubot] [--episodes 5000] [--kill-every 50] [--seed 0]
-       [--out runs/soak] [--no-record] [--json]
+       [--kill-recorder-every N] [--out runs/soak] [--no-record] [--json]
 """
 
 import argparse
@@ -45,12 +49,20 @@ def rss_kib(pid):
     return None
 
 
-def audit_bag(bag):
-    """Return (exit code, JSON verdict) of `pnac audit` on `bag`; (None, {}) for no bag."""
-    if bag is None:
+def audit_bag(bags, out=None):
+    """
+    Return (exit code, JSON verdict) of `pnac audit` on the bag segments `bags`, with the
+    run's summary.json and gains key from the run folder `out`; (None, {}) for no bag.
+    """
+    if not bags:
         return None, {}
-    audit = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'audit', '--json', str(bag)],
-                           capture_output=True, text=True, cwd=ROOT)
+    extra = []
+    if out is not None:
+        extra = ['--summary', str(Path(out) / 'summary.json')]
+        if (Path(out) / 'gains.key').is_file():
+            extra += ['--key', str(Path(out) / 'gains.key')]
+    audit = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'audit', '--json',
+                            *map(str, bags), *extra], capture_output=True, text=True, cwd=ROOT)
     verdict = json.loads(audit.stdout) if audit.stdout.strip() else {'error': audit.stderr}
     return audit.returncode, verdict
 
@@ -87,6 +99,9 @@ def main(argv=None):
     parser.add_argument('--task', default='ubot')
     parser.add_argument('--episodes', type=int, default=5000)
     parser.add_argument('--kill-every', type=int, default=50)
+    parser.add_argument('--kill-recorder-every', type=int, default=0, metavar='N',
+                        help='also SIGKILL the recorder about every N episodes (0: never); '
+                             'bringup respawns it into a new bag segment')
     parser.add_argument('--warmup', type=int, default=10)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--out', default=str(ROOT / 'runs' / 'soak'))
@@ -97,13 +112,18 @@ def main(argv=None):
     args = parser.parse_args(argv)
     rng = random.Random(args.seed)
     kills = args.episodes // args.kill_every + 1
+    if args.kill_recorder_every:
+        kills += args.episodes // args.kill_recorder_every + 1
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
     env.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 40))
     run = Run(['--task', args.task, '--episodes', str(args.episodes), '--respawn',
                str(kills), '--out', args.out, '--if-exists', 'new']
               + (['--no-record'] if args.no_record else []), env)
-    start_rss, end_rss, killed, next_kill = {}, {}, 0, args.warmup + rng.randint(
-        1, 2 * args.kill_every)
+    start_rss, end_rss = {}, {}
+    every = {'learner': args.kill_every, 'recorder': args.kill_recorder_every}
+    every = {r: n for r, n in every.items() if n and not (r == 'recorder' and args.no_record)}
+    killed = dict.fromkeys(every, 0)
+    next_kill = {r: args.warmup + rng.randint(1, 2 * n) for r, n in every.items()}
     trace, t0 = {}, time.monotonic()
     while run.process.poll() is None:
         time.sleep(0.2)
@@ -116,20 +136,23 @@ def main(argv=None):
             trace[episode] = {r: rss_kib(p) for r, p in pids.items()}
         if episode >= args.episodes - 1:
             end_rss = {r: rss_kib(p) for r, p in pids.items()} if not end_rss else end_rss
-        if episode >= next_kill and episode < args.episodes - 2 and 'learner' in pids:
-            try:
-                os.kill(pids['learner'], signal.SIGKILL)
-                killed += 1
-            except ProcessLookupError:
-                pass
-            with run.lock:
-                run.pids.pop('learner', None)
-            next_kill = episode + rng.randint(1, 2 * args.kill_every)
+        for role, n in every.items():
+            if episode >= next_kill[role] and episode < args.episodes - 2 and role in pids:
+                try:
+                    os.kill(pids[role], signal.SIGKILL)
+                    killed[role] += 1
+                except ProcessLookupError:
+                    pass
+                with run.lock:
+                    run.pids.pop(role, None)
+                next_kill[role] = episode + rng.randint(1, 2 * n)
     code = run.process.wait()
     out = next((m.group(1) for m in (re.search(r'wrote (\S+)/summary.json', x)
                                      for x in run.lines) if m), args.out)
     summary = json.loads((Path(out) / 'summary.json').read_text())
-    audit, verdict = audit_bag(None if args.no_record else Path(out) / 'run.mcap')
+    bags = [] if args.no_record else summary.get('bags') or [summary['bag']]
+    audit, verdict = audit_bag(bags, out)
+    record = verdict.get('record') or {}
     import numpy as np
     with np.load(Path(out) / 'learner_checkpoint.npz') as ckpt:
         learned = int(ckpt['episode'])
@@ -137,11 +160,19 @@ def main(argv=None):
               end_rss.get(r) else None for r in start_rss}
     report = {'task': args.task, 'episodes_requested': args.episodes, 'exit_code': code,
               'status': summary['status'], 'episodes_run': summary['episodes'],
-              'learner_kills': killed, 'episodes_learned': learned,
+              'learner_kills': killed.get('learner', 0),
+              'recorder_kills': killed.get('recorder', 0), 'bag_segments': len(bags),
+              'episodes_learned': learned,
               'episodes_lost': summary['episodes'] - learned,
               'unsafe_applied_summary': sum(not x for x in summary['applied_gains_inside']),
               'audit_exit': audit, 'audit_checked': verdict.get('checked'),
-              'audit_safe': verdict.get('safe'), 'rss_kib_start': start_rss,
+              'audit_safe': verdict.get('safe'),
+              'gains_messages_expected': record.get('expected'),
+              'gains_messages_missing': sum(x['count'] for x in record.get('missing', [])),
+              'gains_messages_extra': sum(x['count'] for x in record.get('extra', [])),
+              'applied_not_from_learner': (verdict.get('authentication') or {}).get(
+                  'applied_not_from_learner'),
+              'rss_kib_start': start_rss,
               'rss_kib_end': end_rss, 'rss_growth': growth,
               'rss_kib_trace': trace,
               'wall_seconds': time.monotonic() - t0, 'out': out}
@@ -151,7 +182,8 @@ def main(argv=None):
         for key, value in report.items():
             print(f'{key:>24}: {value}')
     ok = (code == 0 and summary['episodes'] == args.episodes and audit in (0, None)
-          and report['unsafe_applied_summary'] == 0)
+          and report['unsafe_applied_summary'] == 0
+          and not report['gains_messages_missing'] and not report['gains_messages_extra'])
     if not ok:
         with run.lock:
             print('\n'.join(run.lines[-40:]), file=sys.stderr)

@@ -51,8 +51,10 @@ def add_arguments(parser):
                              'folder); an existing file is never replaced')
     parser.add_argument('--no-record', action='store_true', help='do not record a bag')
     parser.add_argument('--respawn', type=int, default=0, metavar='N',
-                        help='restart a learner or controller that dies, up to N times in '
-                             'all (the learner resumes from its checkpoint)')
+                        help='restart a learner, controller or recorder that dies, up to N '
+                             'times in all (the learner resumes from its checkpoint; a '
+                             'recorder writes a new segment, run.1.mcap, ..., while the run '
+                             'is held at the next episode boundary until it has joined)')
     parser.add_argument('--gains-key', default=None, metavar='FILE',
                         help=f'key file of the gains authentication (default: a new random '
                              f'key in {KEY} in the run folder, mode 0600)')
@@ -92,7 +94,7 @@ def _check_record(s, summary, printer):
         return None
     try:
         key = GainsKey.from_file(s['gains_key']) if s['gains_key'] else None
-        r = audit_bag(s['bag'], partial=True, key=key, summary=summary)
+        r = audit_bag(s.get('bags') or s['bag'], partial=True, key=key, summary=summary)
     except (BagError, ValueError, OSError) as exc:
         printer.line('bringup', f'RECORD CHECK FAILED: the bag cannot be audited: {exc}')
         return {'passed': False, 'problem': str(exc)}
@@ -163,7 +165,7 @@ def run_command(args):
                  f'{"on" if s["gate"] else "OFF"}, published gains all inside: '
                  f'{summary["all_published_inside_region"]}, applied gains all inside: '
                  f'{summary["all_applied_inside_region"]}')
-    bag = [s['bag']] if s['bag'] and Path(s['bag']).exists() else []
+    bag = [b for b in s.get('bags') or [s['bag']] if b and Path(b).exists()]
     printer.line('bringup', f'wrote {", ".join([str(out / w) for w in written] + bag)}')
     if status == 'interrupted':
         return codes.get('bringup', 130)

@@ -104,3 +104,31 @@ def test_the_bag_has_the_initial_gains_whoever_starts_first(ros_domain, tmp_path
         finally:
             spinner.close()
     assert _first_gains(bag) == ['gains episode=0']
+
+
+def test_a_killed_recorder_is_respawned_into_a_new_segment_and_nothing_is_missing(
+        ros_env, tmp_path):
+    out = tmp_path / 'run'
+    run = Bringup(['--task', 'arm', '--episodes', '25', '--respawn', '1', '--out', str(out)],
+                  ros_env)
+    pids = []
+    try:
+        run.wait_for(r'episode 5/25', 120)
+        first = run.pids()['recorder']
+        pids.append(first)
+        os.kill(first, signal.SIGKILL)
+        run.wait_for(r'recorder recording .*run\.1\.mcap: hold released', 60)
+        assert run.wait(150) == 0, '\n'.join(run.lines)
+        pids.extend(run.pids().values())
+    finally:
+        if run.process.poll() is None:
+            run.process.kill()
+        for pid in pids:
+            if not gone(pid):
+                os.kill(pid, signal.SIGKILL)
+    summary = __import__('json').loads((out / 'summary.json').read_text())
+    assert summary['bags'] == [str(out / 'run.mcap'), str(out / 'run.1.mcap')]
+    check = summary['record_check']
+    assert check['passed'] and check['record']['complete'], check
+    assert check['record']['expected'] == 2 * 26 + 1     # gains 0..25 and their answers
+    assert any('held by bringup' in x for x in run.lines)

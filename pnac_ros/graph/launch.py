@@ -25,7 +25,7 @@ __all__ = ['ROLES', 'node_overrides', 'run_graph']
 
 ROLES = ('recorder', 'controller', 'learner', 'simulator')    # start order: sim waits
 STOP_LAST = 'recorder'      # stopped after the others, so that it records every message
-RESPAWNABLE = ('learner', 'controller')     # --respawn N restarts these when they die
+RESPAWNABLE = ('learner', 'controller', 'recorder')    # --respawn N restarts these
 
 
 def roles(s):
@@ -96,9 +96,14 @@ def _multi(ctx, executor, monitor, s, printer, signals):
     procs, respawns = {}, 0
 
     def start(role):
+        if role == 'recorder' and role in procs:    # a respawn: a new segment, run held
+            overrides[role]['bag'] = _segment(s)
+            monitor.hold(True)
+            pending.append(overrides[role]['bag'])
         procs[role] = NodeProcess(role, s['params_file'], overrides[role], printer,
                                   env=s.get('env'))
         printer.line('bringup', f'started {role} (pid {procs[role].pid})')
+    pending = []
     try:
         status = 'running'
         for role in roles(s):
@@ -110,6 +115,9 @@ def _multi(ctx, executor, monitor, s, printer, signals):
                 break
         while status == 'running':
             executor.spin_until_future_complete(monitor.done, timeout_sec=0.1)
+            if pending and _recorder_joined(monitor, pending[-1]):
+                printer.line('bringup', f'recorder recording {pending.pop()}: hold released')
+                monitor.hold(False)
             codes = {r: p.poll() for r, p in procs.items()}
             if signals.received:
                 status = 'interrupted'
@@ -147,6 +155,23 @@ def _take_the_rest(executor, monitor, seconds=2.0):
         executor.spin_once(timeout_sec=0.1)
         if monitor.handled == before:
             return
+
+
+def _segment(s):
+    """Return the next bag segment of the run (run.1.mcap, run.2.mcap, ...); keep the list."""
+    from pathlib import Path
+    first = Path(s['bag'])
+    s.setdefault('bags', [str(first)])
+    path = first.with_name(f'{first.stem}.{len(s["bags"])}{first.suffix}')
+    s['bags'].append(str(path))
+    return str(path)
+
+
+def _recorder_joined(monitor, bag):
+    """Return True once the recorder writing `bag` holds the latest gains and answer."""
+    values = monitor.statuses.get('pnac_ros/recorder', {})
+    return values.get('bag') == bag and {'/pnac/gains', '/pnac/applied_gains'} <= set(
+        values.get('topics recorded', '').split())
 
 
 def _subscribed(monitor):

@@ -16,7 +16,7 @@ from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.diagnostics import level_name, status_values
 from pnac_ros.nodes.runner import GraphNode
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray
 
 __all__ = ['MonitorNode']
 
@@ -47,6 +47,7 @@ class MonitorNode(GraphNode):
                                  qos.LATCHED)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                  qos.DIAGNOSTICS)
+        self.hold_pub = self.create_publisher(Bool, 'pnac/hold', qos.LATCHED)
 
     def _ready(self):
         """
@@ -111,6 +112,10 @@ class MonitorNode(GraphNode):
                 if key not in self._errors:
                     self._errors.add(key)
                     self.on_error(status.name, status.message)
+
+    def hold(self, on):
+        """Hold the run at the next episode boundary (True) or release it (False)."""
+        self.hold_pub.publish(Bool(data=bool(on)))
 
     @property
     def handled(self):

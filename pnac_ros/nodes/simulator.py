@@ -10,7 +10,8 @@ publisher is matched and the controller has applied the learner's initial gains
 (``episode=0``); every wait is bounded (start_timeout, step_timeout). When no answer to
 an episode comes within step_timeout (the learner is down) the next episode starts with
 the gains the controller applies (a warning); gains of a restarted learner (tag
-``resumed=1``) end the wait at once. Real time
+``resumed=1``) end the wait at once. While bringup holds the run (``/pnac/hold``,
+std_msgs/Bool, true while a respawned recorder joins) no new episode starts. Real time
 (``real_time: true``): a wall-clock timer at 1 / dt steps with the latest command held.
 """
 
@@ -27,7 +28,7 @@ from pnac_ros.tasks import get_task
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray
 
 __all__ = ['SimulatorNode', 'main']
 
@@ -61,6 +62,8 @@ class SimulatorNode(GraphNode):
                                                     self._on_command, qos.COMMAND)
         self.create_subscription(Float64MultiArray, 'pnac/applied_gains', self._on_applied,
                                  qos.LATCHED)
+        self.held = False
+        self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         if p['real_time']:
@@ -90,7 +93,8 @@ class SimulatorNode(GraphNode):
             elif time.monotonic() > self.deadline:
                 self._fail(f'timed out after {self.p["start_timeout"]:g} s waiting for: '
                            + '; '.join(missing))
-        elif self.phase == 'gains' and time.monotonic() > self.deadline:
+        elif self.phase == 'gains' and time.monotonic() > self.deadline and not (
+                self.held and self.applied_episode >= self.episode):
             # The learner is down or slow: go on with the gains the controller applies now.
             self.learner_timeouts += 1
             self.get_logger().warning(f'{self.message} within {self.p["step_timeout"]:g} s: '
@@ -188,8 +192,18 @@ class SimulatorNode(GraphNode):
             self.applied_episode = max(self.applied_episode, episode)
             self._maybe_continue()
 
+    def _on_hold(self, msg):
+        self.held = bool(msg.data)
+        self.get_logger().info('held by bringup at the next episode boundary' if self.held
+                               else 'hold released')
+        self._maybe_continue()
+
     def _maybe_continue(self):
         if self.phase != 'gains' or self.applied_episode < self.episode:
+            return
+        if self.held and self.episode < self.p['episodes']:
+            self.deadline = time.monotonic() + self.p['step_timeout']
+            self.message = 'held by bringup (a recorder restarts)'
             return
         if self.episode >= self.p['episodes']:
             self.phase, self._wall1 = 'done', time.monotonic()
