@@ -23,6 +23,7 @@ class Probe(Node):
         super().__init__('probe', **kwargs)
         self.gains, self.applied, self.diagnostics = [], [], []
         self.step_stamps, self.joint_stamps, self.clocks, self.commands = [], [], 0, []
+        self.command_times = []         # time.monotonic() at which each command arrived
         self.create_subscription(Float64MultiArray, 'pnac/gains', self.on_gains,
                                  qos.LATCHED_LOG)
         self.create_subscription(Float64MultiArray, 'pnac/applied_gains', self.on_applied,
@@ -58,6 +59,7 @@ class Probe(Node):
         self.clocks += 1
 
     def on_command(self, msg):
+        self.command_times.append(time.monotonic())
         self.commands.append((messages.parse_tag(msg)[1], list(msg.data)))
 
     def on_region(self, msg):
@@ -102,13 +104,17 @@ class Spinner:
             node.destroy_node()
 
 
-def graph_nodes(context, overrides, probe=True):
-    """Create controller, learner, simulator (and a probe); overrides: role -> {name: value}."""
+def graph_nodes(context, overrides, probe=True, controller=None):
+    """
+    Create controller, learner, simulator (and a probe); overrides: role -> {name: value}.
+
+    ``controller``: a subclass of ControllerNode to create instead (one that records).
+    """
     from pnac_ros.nodes.controller import ControllerNode
     from pnac_ros.nodes.learner import LearnerNode
     from pnac_ros.nodes.simulator import SimulatorNode
     nodes = [Probe(context=context)] if probe else []
-    for cls in (ControllerNode, LearnerNode, SimulatorNode):
+    for cls in (controller or ControllerNode, LearnerNode, SimulatorNode):
         values = overrides.get(cls.ROLE, {})
         nodes.append(cls(context=context, parameter_overrides=[
             Parameter(k, value=v) for k, v in values.items()]))

@@ -78,28 +78,54 @@ def _statuses(probe, name):
     return [(level, message) for n, level, message, _ in probe.diagnostics if n == name]
 
 
+class WatchedController(ControllerNode):
+    """The controller, recording what each state-watch tick and each state left behind."""
+
+    def __init__(self, **kwargs):
+        self.ticks, self.steps = [], []
+        super().__init__(**kwargs)
+
+    def _watch_state(self):
+        super()._watch_state()
+        self.ticks.append((time.monotonic(), self.safe_commands))
+
+    def _on_step(self, msg):
+        super()._on_step(msg)
+        self.steps.append({'time': time.monotonic(), 'armed': self.armed,
+                           'fallback': self.fallback, 'safe_commands': self.safe_commands,
+                           'last_state': self.last_state})
+
+
+STATE_TIMEOUT, LEARNER_TIMEOUT = 0.3, 2.0
+
+
 @pytest.mark.timeout(120)
 def test_controller_falls_back_to_the_safe_command_and_recovers(ros_domain):
     with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
-        controller = ControllerNode(context=context, parameter_overrides=[
-            Parameter('state_timeout', value=0.3), Parameter('learner_timeout', value=0.5),
+        controller = WatchedController(context=context, parameter_overrides=[
+            Parameter('state_timeout', value=STATE_TIMEOUT),
+            Parameter('learner_timeout', value=LEARNER_TIMEOUT),
             Parameter('diagnostics_period', value=0.1)])
         probe = Probe(context=context)
         plant = Node('plant', context=context)
         pub = plant.create_publisher(JointState, 'pnac/step', qos.STEP)
         spinner = Spinner(context, [controller, probe, plant])
+
+        def safe_commands():
+            return [(t, v) for t, (f, v) in zip(probe.command_times, probe.commands)
+                    if f == {'safe': 1}]
         try:
             spinner.wait_for(lambda: pub.get_subscription_count() >= 2, 20, 'subscribers')
             pub.publish(_step_message('arm', 0, 0, [0.1]))
             spinner.wait_for(lambda: any(f == {'episode': 0, 'step': 0}
                                          for f, _ in probe.commands), 10, 'a command')
-            last_state = time.monotonic()
-            spinner.wait_for(lambda: any(f == {'safe': 1} for f, _ in probe.commands), 10,
-                             'the safe command')
-            latency = time.monotonic() - last_state
-            safe = [v for f, v in probe.commands if f == {'safe': 1}]
-            assert safe[0] == [0.0] * 6                  # the arm: zero stimulation
-            assert latency < 0.3 + 0.5                   # timeout + a period + slack
+            # the state stream stops mid-episode: the safe command follows, not before
+            # state_timeout after the last valid state (the controller's own time of it)
+            spinner.wait_for(safe_commands, 10, 'the safe command')
+            last_state = controller.steps[0]['last_state']
+            first_time, first = safe_commands()[0]
+            assert first == [0.0] * 6                    # the arm: zero stimulation
+            assert first_time - last_state >= STATE_TIMEOUT, first_time - last_state
             spinner.wait_for(lambda: any(
                 lv == 'ERROR' and m.startswith('safe command: no valid state')
                 for lv, m in _statuses(probe, 'pnac_ros/controller')), 10, 'ERROR status')
@@ -108,22 +134,40 @@ def test_controller_falls_back_to_the_safe_command_and_recovers(ros_domain):
                                          for f, _ in probe.commands), 10, 'the NaN answer')
             assert [v for f, v in probe.commands if f == {'episode': 0, 'step': 1}] == [
                 [0.0] * 6]
-            n_safe = len([1 for f, _ in probe.commands if f == {'safe': 1}])
-            pub.publish(_step_message('arm', 0, 2, [0.1]))      # valid states return
-            spinner.wait_for(lambda: any(f == {'episode': 0, 'step': 2}
-                                         for f, _ in probe.commands), 10, 'recovery')
-            time.sleep(0.2)
-            assert controller.fallback == ''
-            assert len([1 for f, _ in probe.commands if f == {'safe': 1}]) <= n_safe + 2
-            # no learner ever: WARN, then STALE after learner_timeout
-            levels = [lv for lv, m in _statuses(probe, 'pnac_ros/controller')
-                      if m.startswith('no learner')]
-            spinner.wait_for(lambda: 'STALE' in [lv for lv, m in _statuses(
-                probe, 'pnac_ros/controller') if m.startswith('no learner')], 10, 'STALE')
-            assert 'WARN' in levels or 'WARN' in [lv for lv, m in _statuses(
-                probe, 'pnac_ros/controller') if m.startswith('no learner')]
+            # valid states return: the fallback ends with the next one; a final state
+            # disarms the watch (between episodes no command is due)
+            pub.publish(_step_message('arm', 0, 2, [0.1]))
+            pub.publish(_step_message('arm', 0, 3, [0.1], final=True))
+            spinner.wait_for(lambda: len(controller.steps) == 4, 10, 'the last two states')
+            recovered, ended = controller.steps[2], controller.steps[3]
+            assert recovered['fallback'] == '' and recovered['armed']
+            assert ended['fallback'] == '' and not ended['armed']
+            assert any(f == {'episode': 0, 'step': 2} for f, _ in probe.commands)
+            # and stays quiet: a watch tick more than state_timeout after the final state
+            # has sent no safe command since
+            spinner.wait_for(lambda: any(t > ended['time'] + STATE_TIMEOUT
+                                         for t, _ in controller.ticks), 10, 'a later tick')
+            later = [n for t, n in controller.ticks if t > ended['time'] + STATE_TIMEOUT]
+            assert later[0] == ended['safe_commands'] and controller.fallback == ''
+            # no learner ever: WARN, STALE once learner_timeout has passed without one
+            spinner.wait_for(lambda: 'STALE' in [lv for lv, _, _ in _no_learner(probe)],
+                             10 + LEARNER_TIMEOUT, 'STALE')
         finally:
             spinner.close()
+    # WARN while silent for less than learner_timeout, STALE after (whenever the reports
+    # came: under load the first may already be late)
+    reports = _no_learner(probe)
+    assert reports
+    for level, _, silent in reports:
+        if abs(silent - LEARNER_TIMEOUT) > 0.05:         # the two clock reads may straddle it
+            assert level == ('STALE' if silent > LEARNER_TIMEOUT else 'WARN'), reports
+
+
+def _no_learner(probe):
+    """Return (level, message, seconds without a learner) of the controller's learner reports."""
+    return [(level, message, float(values['seconds without a learner']))
+            for name, level, message, values in list(probe.diagnostics)
+            if name == 'pnac_ros/controller' and message.startswith('no learner')]
 
 
 @pytest.mark.timeout(180)
