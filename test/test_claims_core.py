@@ -2,9 +2,13 @@
 README claims that had no test, without a ROS graph.
 
 A checkpoint of another run is refused naming the field; `pnac audit --config` with a
-parameter file uses the region that file names.
+parameter file uses the region that file names; the G-norm projection at the condition
+numbers the Fisher floor lets through (up to 1e10), judged against an exact rational
+active-set enumeration (fractions.Fraction) that shares no code with the projection.
 """
 
+from fractions import Fraction
+import itertools
 import json
 
 import numpy as np
@@ -12,7 +16,8 @@ from pnac_ros import checkpoint
 from pnac_ros.bags import metadata, qos_yaml
 from pnac_ros.bags.writer import BagWriter
 from pnac_ros.cli import main
-from pnac_ros.core import GaussianLinearPolicy, NACAgent
+from pnac_ros.core import GaussianLinearPolicy, NACAgent, project, ProjectionError
+from pnac_ros.core.fisher import spd_floor
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import load_region
 from pnac_ros.params import agent_config, load_parameters
@@ -183,3 +188,128 @@ def test_audit_config_with_a_broken_parameter_file_is_unusable(tmp_path, capsys)
     code, out, err = _audit(capsys, bag, '--config', mismatch)    # the arm's 24 gains
     assert code == 2 and out == '' and 'do not match task ubot' in err, err
     assert 'Traceback' not in err
+
+
+# -- the projection at high condition numbers ----------------------------------------------
+
+
+def _solve_exact(M, v):
+    """Solve M z = v in rational arithmetic (Gauss-Jordan); None if M is singular."""
+    n = len(v)
+    rows = [list(r) + [v[i]] for i, r in enumerate(M)]
+    for c in range(n):
+        p = next((r for r in range(c, n) if rows[r][c] != 0), None)
+        if p is None:
+            return None
+        rows[c], rows[p] = rows[p], rows[c]
+        for r in range(n):
+            if r != c and rows[r][c] != 0:
+                f = rows[r][c] / rows[c][c]
+                rows[r] = [a - f * b for a, b in zip(rows[r], rows[c])]
+    return [rows[i][n] / rows[i][i] for i in range(n)]
+
+
+def exact_projection(y, G, A, b):
+    """
+    Return argmin_{A x <= b} (y - x)^T G (y - x) exactly (Fractions of the float inputs).
+
+    Tries every set of at most n rows as the active set and returns the point meeting the
+    KKT conditions exactly (G (x - y) + A_S^T lam = 0, A_S x = b_S, lam >= 0, A x <= b):
+    for a positive definite G that point is unique, the minimiser.
+    """
+    fr = np.vectorize(Fraction, otypes=[object])
+    Gq, Aq, bq, yq = fr(G).tolist(), fr(A).tolist(), fr(b).tolist(), fr(y).tolist()
+    n, m = len(yq), len(bq)
+    Gy = [sum(g * v for g, v in zip(row, yq)) for row in Gq]
+    for k in range(n + 1):
+        for S in itertools.combinations(range(m), k):
+            M = [Gq[i] + [Aq[r][i] for r in S] for i in range(n)] + \
+                [Aq[r] + [Fraction(0)] * k for r in S]
+            z = _solve_exact(M, Gy + [bq[r] for r in S])
+            if z is None or any(lam < 0 for lam in z[n:]):
+                continue
+            x = z[:n]
+            if all(sum(a * v for a, v in zip(Aq[r], x)) <= bq[r] for r in range(m)):
+                return x
+    raise AssertionError('no KKT point: the reference enumeration is broken')
+
+
+def _objective(x, y, G):
+    """(y - x)^T G (y - x) in exact arithmetic."""
+    d = [Fraction(a) - Fraction(v) for a, v in zip(y, x)]
+    return sum(d[i] * Fraction(G[i][j]) * d[j] for i in range(len(d)) for j in range(len(d)))
+
+
+def _problem(seed, n, cond=None, m=None):
+    """
+    Make a polytope A x <= b around an interior point c, an SPD metric G and y = c + noise.
+
+    With `cond`: G = Q diag(eig) Q^T, eigenvalues log-spaced from 1 to cond exactly.
+    Without: a Fisher estimate of rank n - 1 (the mean of n - 1 outer products psi psi^T)
+    floored by the critics' spd_floor, as a learner hands it to the projection.
+    """
+    rng = np.random.default_rng([seed, n, 0 if cond is None else int(np.log10(cond) * 10)])
+    m = m or int(rng.integers(n + 1, 2 * n + 3))
+    A = rng.normal(size=(m, n))
+    c = rng.normal(size=n)
+    b = A @ c + rng.uniform(0.05, 1.0, size=m)
+    if cond is None:
+        psi = rng.normal(size=(n - 1, n)) * 10.0 ** rng.uniform(-2, 2)
+        G = spd_floor(psi.T @ psi / (n - 1))[0]
+    else:
+        Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+        eig = np.exp(np.linspace(0.0, np.log(cond), n))
+        rng.shuffle(eig)
+        G = (Q * eig) @ Q.T
+        G = 0.5 * (G + G.T)
+    return A, b, G, c + 3.0 * rng.normal(size=n)
+
+
+CONDS = (1e8, 1e9, 5e9, 1e10)       # 5e9: what spd_floor leaves (lambda_min = 2 lmax / 1e10)
+
+
+def test_projection_is_exactly_feasible_at_fisher_floor_condition_numbers():
+    returned = raised = 0
+    for cond, n, seed in itertools.product(CONDS, (2, 3, 6, 12, 24), range(6)):
+        A, b, G, y = _problem(seed, n, cond, m=int(2 * n + 2))
+        assert np.linalg.cond(G) == pytest.approx(cond, rel=1e-3)
+        try:
+            x, cert = project(y, G, A, b, certificate=True)
+        except ProjectionError:         # allowed: 'every time, or the call raises'
+            raised += 1
+            continue
+        returned += 1
+        assert np.all(A @ x <= b), (cond, n, seed, float(np.max(A @ x - b)))
+        assert cert.min_margin >= 0.0
+    assert returned >= 0.9 * (returned + raised), (returned, raised)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    'README: the projection returns argmin_{A x <= b} (y - x)^T G (y - x) (KKT optimality '
+    'is tested only up to cond 1e3). From cond ~1e8 the exact active-set solve '
+    '(core/active_set.py: np.linalg.lstsq on the KKT matrix, default rcond) drops the '
+    'constraint rows, refine() accepts a point that violates a row of its own active set, '
+    'and the repair toward the interior point returns a feasible point whose objective is '
+    'up to 1e12 times the optimum (5 of the 160 log-spaced metrics here).'))
+def test_projection_is_optimal_at_fisher_floor_condition_numbers():
+    cases = [(cond, n, seed) for cond in CONDS for n in (2, 3) for seed in range(20)]
+    cases += [(None, n, seed) for n in (2, 3) for seed in range(12)]      # floored estimates
+    wrong = []
+    for cond, n, seed in cases:
+        A, b, G, y = _problem(seed, n, cond)
+        best = exact_projection(y, G, A, b)
+        f_best = _objective(best, y, G)
+        try:
+            x = project(y, G, A, b)
+        except ProjectionError as exc:
+            wrong.append((cond, n, seed, f'raised: {exc}'))
+            continue
+        assert np.all(A @ x <= b)
+        if f_best == 0:                            # y inside: returned unchanged
+            if not np.array_equal(x, y):
+                wrong.append((cond, n, seed, 'y inside, not returned unchanged'))
+            continue
+        excess = float((_objective(x, y, G) - f_best) / f_best)
+        if excess > 1e-6:       # (f(x) - f*) bounds |x - x*|_G^2: far from the optimum
+            wrong.append((cond, n, seed, f'objective {1 + excess:.3g} x the optimum'))
+    assert not wrong, f'{len(wrong)} of {len(cases)} projections not optimal: {wrong}'
