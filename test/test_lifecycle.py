@@ -132,3 +132,26 @@ def test_a_killed_recorder_is_respawned_into_a_new_segment_and_nothing_is_missin
     assert check['passed'] and check['record']['complete'], check
     assert check['record']['expected'] == 2 * 26 + 1     # gains 0..25 and their answers
     assert any('held by bringup' in x for x in run.lines)
+
+
+@pytest.mark.parametrize('attempt', range(3))
+def test_an_interrupted_run_has_the_same_gains_in_its_bag_and_its_summary(ros_env, tmp_path,
+                                                                          attempt):
+    """SIGINT right after episode 2: the messages of the shutdown are in both records."""
+    out = tmp_path / 'run'
+    run = Bringup(['--task', 'arm', '--episodes', '500', '--out', str(out)], ros_env)
+    try:
+        run.wait_for(r'episode 2/500', 120)
+        run.process.send_signal(signal.SIGINT)
+        assert run.wait(60) == 130
+    finally:
+        if run.process.poll() is None:
+            run.process.kill()
+        for pid in run.pids().values():
+            if not gone(pid):
+                os.kill(pid, signal.SIGKILL)
+    summary = __import__('json').loads((out / 'summary.json').read_text())
+    check = summary['record_check']
+    assert check['passed'] and check['record']['complete'], check
+    assert len(summary['published_gains']) >= 3 and check['record']['expected'] == len(
+        summary['published_gains']) + len(summary['applied_gains'])
