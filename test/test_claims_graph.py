@@ -2,14 +2,20 @@
 README claims that had no test, through ROS nodes and processes.
 
 The simulator's step_timeout and a resumed learner's gains; a learner joining mid-episode;
-a refused checkpoint at the learner's start-up.
+a refused checkpoint at the learner's start-up; `pnac bringup --respawn` of the
+controller.
 """
 
+import json
+import os
+from pathlib import Path
+import signal
 import time
 
 from graph_helpers import CONFIG, GraphContext, Probe, Spinner
 import numpy as np
 from pnac_ros import checkpoint
+from pnac_ros.cli import main
 from pnac_ros.core import GaussianLinearPolicy, NACAgent
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import ControllerNode
@@ -22,14 +28,40 @@ from processes import Bringup
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from test_claims_core import _foreign_run, _train
 
 
+class SetupError(RuntimeError):
+    """A precondition of a test did not hold (not the claim under test: never an xfail)."""
+
+
 def _fields(items, **want):
     """Return the values of tagged messages whose tag fields include `want`."""
     return [v for f, v in items if all(f.get(k) == x for k, x in want.items())]
+
+
+class StepLog(Node):
+    """Record every /pnac/step state (decoded, in arrival order) and every /clock stamp."""
+
+    def __init__(self, name, n_actions, **kwargs):
+        super().__init__(name, **kwargs)
+        self.decoder = messages.StepDecoder(n_actions)
+        self.records, self.clocks = [], []
+        self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP)
+        self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
+
+    def _on_step(self, msg):
+        self.records.append(self.decoder.decode(msg))
+
+    def _on_clock(self, msg):
+        self.clocks.append(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+
+    def latest(self):
+        """Return (episode, step) of the latest state, (-1, -1) before any."""
+        return (self.records[-1].episode, self.records[-1].step) if self.records else (-1, -1)
 
 
 class TimedSimulator(SimulatorNode):
@@ -237,3 +269,79 @@ def test_the_learner_process_exits_non_zero_naming_the_refused_field(
     assert code == 1, '\n'.join(learner.lines)
     assert any(f'{path}: meta.trial is ' in x and "this run has '0'" in x
                for x in learner.lines), '\n'.join(learner.lines)
+
+
+# -- pnac bringup --respawn of the controller ----------------------------------------------
+
+def _started(run):
+    """Return [(role, pid)] of every node bringup reported starting (respawns too)."""
+    import re
+    return [(m.group(1), int(m.group(2))) for m in (
+        re.search(r'started (\w+) \(pid (\d+)\)', x) for x in list(run.lines)) if m]
+
+
+def _end_nodes(run, env):
+    """
+    SIGKILL the node processes bringup reported starting that still run.
+
+    Only while the pid still is such a node of this test's ROS domain (its command line
+    and environment say so): a pid that ended and was reused is left alone.
+    """
+    domain = f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}'.encode()
+    for role, pid in _started(run):
+        try:
+            cmdline = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+            environ = Path(f'/proc/{pid}/environ').read_bytes().split(b'\0')
+        except OSError:
+            continue                                # gone
+        if f'pnac_ros.nodes.{role}'.encode() in cmdline and domain in environ:
+            try:
+                os.kill(pid, signal.SIGKILL)        # a process this test started
+            except ProcessLookupError:
+                pass
+
+
+def _wait(run, pattern, timeout):
+    try:
+        return run.wait_for(pattern, timeout)
+    except AssertionError as exc:
+        raise SetupError(str(exc)) from None
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    'README: `pnac bringup --respawn N` restarts a learner or controller that dies. A '
+    'controller killed in the middle of an episode is restarted, but the simulator is '
+    'waiting for the command of a state that the dead controller received and the new one '
+    'never will (/pnac/step is volatile and published once): after step_timeout (10 s) the '
+    "simulator fails ('no /pnac/command for episode 0 step N') and bringup ends the run as "
+    'failed, 0 episodes done.'))
+@pytest.mark.timeout(150)
+def test_bringup_respawns_a_controller_killed_mid_episode_and_the_run_completes(
+        ros_env, ros_context, tmp_path):
+    out = tmp_path / 'run'
+    watch = StepLog('watch', 1, context=ros_context)
+    spinner = Spinner(ros_context, [watch])
+    run = Bringup(['--task', 'ubot', '--episodes', '3', '--respawn', '1', '--out', str(out)],
+                  ros_env)
+    try:
+        try:                # a 20 s uBot episode is 2000 states: step 200 is mid-episode
+            spinner.wait_for(lambda: watch.records and watch.records[-1].step >= 200 and
+                             not watch.records[-1].final, 45, 'a state past step 200')
+        except AssertionError as exc:
+            raise SetupError(f'{exc}:\n' + '\n'.join(run.lines)) from None
+        first = dict(_started(run))['controller']
+        os.kill(first, signal.SIGKILL)              # a process this test started
+        _wait(run, r'respawned controller', 20)
+        _wait(run, r'started controller \(pid (?!%d\))' % first, 5)
+        code = run.wait(40)                         # step_timeout is 10 s
+    finally:
+        spinner.close()
+        if run.process.poll() is None:
+            run.process.kill()
+        _end_nodes(run, ros_env)
+    assert code == 0, '\n'.join(x for x in run.lines if x.startswith(
+        ('bringup', 'controller', 'simulator')))
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['status'] == 'completed' and summary['episodes'] == 3
+    assert summary['all_applied_inside_region'] and summary['all_published_inside_region']
+    assert main(['audit', str(out / 'run.mcap')]) == 0
