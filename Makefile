@@ -9,7 +9,7 @@ PEER_VENV := bench/peer/.venv
 PEER_STAMP := $(PEER_VENV)/.pnac-peer-installed
 OUT ?= runs/demo
 
-.PHONY: setup test demo bench bench-env peer-env clean
+.PHONY: setup test demo bench bench-env peer-env stress clean
 
 setup: $(STAMP)
 
@@ -55,6 +55,11 @@ demo: setup
 bench: bench-env
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
 	$(PY) bench/run_all.py $(BENCH_ARGS)
+
+# `make test` five times in a row, each on a fresh clone of HEAD, with both cores loaded
+# by busy loops (bench/stress_ci.py; STRESS_ARGS='--runs 1' for a shorter session).
+stress:
+	$(PYTHON) bench/stress_ci.py $(STRESS_ARGS)
 
 clean:
 	rm -rf $(VENV) $(PEER_VENV) build install log *.egg-info
