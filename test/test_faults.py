@@ -19,6 +19,7 @@ from processes import Bringup, gone
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -170,20 +171,49 @@ def _no_learner(probe):
             if name == 'pnac_ros/controller' and message.startswith('no learner')]
 
 
+class RecordingController(ControllerNode):
+    """The controller, recording each gains message it handled: when, tag, rejected or not."""
+
+    def __init__(self, **kwargs):
+        self.handled = []
+        super().__init__(**kwargs)
+
+    def _on_gains(self, msg):
+        now, rejected = time.monotonic(), self.rejected
+        super()._on_gains(msg)
+        self.handled.append({'time': now, 'fields': messages.parse_tag(msg)[1],
+                             'rejected': self.rejected > rejected,
+                             'reason': self.last_rejection if self.rejected > rejected
+                             else ''})
+
+
+# A hostile writer that keeps every message for the readers (a one-sample writer would
+# replace unacknowledged ones itself): what reaches the controller is then up to it.
+FLOOD = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                   reliability=ReliabilityPolicy.RELIABLE,
+                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RATE = 20.0
+RATE_REASON = 'gains messages per second'
+
+
 @pytest.mark.timeout(180)
 def test_hostile_publishers_never_reach_the_plant(ros_domain):
     region, _ = load_safe_region('arm_safe_region.yaml')
     overrides = {'simulator': {'episodes': 30, 'wait_for_nodes': ['controller', 'learner',
                                                                   'probe']},
-                 'controller': {'max_gains_rate': 20.0}, 'learner': {}}
+                 'controller': {'max_gains_rate': RATE}, 'learner': {}}
     with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
-        nodes = graph_nodes(context, overrides)
+        nodes = graph_nodes(context, overrides, controller=RecordingController)
         probe, controller, learner, sim = nodes
         foe = Node('foe', context=context)
-        gains = foe.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
+        gains = foe.create_publisher(Float64MultiArray, 'pnac/gains', FLOOD)
         command = foe.create_publisher(Float64MultiArray, 'pnac/command', qos.COMMAND)
         step = foe.create_publisher(JointState, 'pnac/step', qos.STEP)
         spinner = Spinner(context, nodes + [foe])
+
+        def foes():
+            return [h for h in list(controller.handled)
+                    if h['fields'].get('episode') == 99 or 'flood' in h['fields']]
         try:
             spinner.wait_for(lambda: len(probe.applied) >= 2, 30, 'the run to start')
             spinner.wait_for(lambda: gains.get_subscription_count() >= 2 and
@@ -193,26 +223,40 @@ def test_hostile_publishers_never_reach_the_plant(ros_domain):
             for values in (outside, [1.0, 2.0], [float('nan')] * region.n,
                            [float('inf')] * region.n):
                 gains.publish(messages.array_message(values, 'gains episode=99'))
-                time.sleep(0.05)
-            for _ in range(60):                 # a flood of safe-looking gains, 60 in 0.3 s
-                gains.publish(messages.array_message(region.interior_point(), 'gains'))
-                time.sleep(0.005)
+            for i in range(60):                 # a burst of safe-looking gains
+                gains.publish(messages.array_message(region.interior_point(),
+                                                     messages.tag('gains', flood=i)))
             for values in ([1.0], [float('nan')] * 6, [5.0] * 7):
                 command.publish(messages.array_message(values, 'command episode=0 step=1'))
             bad = JointState(name=['x'], position=[1.0, 2.0])
             step.publish(bad)
-            spinner.wait_for(lambda: learner.rejected >= 1 and controller.bad_steps >= 1 and
-                             controller.rejected >= 34 and sim.stray >= 3, 60,
-                             'every hostile message to be counted')
-            spinner.wait_for(lambda: sim.exit_code is not None, 120, 'the run to end')
+            spinner.wait_for(lambda: len(foes()) == 64 and learner.rejected >= 1 and
+                             controller.bad_steps >= 1 and sim.stray >= 3, 30,
+                             'every hostile message to be handled')
+            spinner.wait_for(lambda: sim.exit_code is not None, 60, 'the run to end')
         finally:
             spinner.close()
-    assert sim.exit_code == 0
+    assert sim.exit_code == 0 and sim.episode == 30
     assert controller.exit_code is None and learner.exit_code is None     # alive
     applied = [np.array(v) for _, v in probe.applied]
     assert applied and all(v.shape == (region.n,) and region.contains(v) for v in applied)
-    assert controller.rejected >= 4 + 30                # the four bad ones and the flood
-    assert sim.episode == 30
+    # Every foreign message reached the controller, in order (its gains queue is deep:
+    # none merged away), and the four malformed or unsafe ones were rejected.
+    handled = controller.handled
+    assert [h['fields'].get('flood') for h in foes()] == [None] * 4 + list(range(60))
+    assert all(h['rejected'] for h in foes()[:4])
+    assert controller.rejected == sum(h['rejected'] for h in handled)
+    # The rate limit, message by message on the controller's clock (10 ms of slack for the
+    # two clock reads): more than RATE messages within the last second -> rejected; a rate
+    # rejection only then. The burst engaged it.
+    times = np.array([h['time'] for h in handled])
+    for h in handled:
+        recent = times[(times <= h['time'])]
+        if np.count_nonzero(recent >= h['time'] - 1.0 + 0.01) > RATE:
+            assert h['rejected'], h
+        if RATE_REASON in h['reason']:
+            assert np.count_nonzero(recent >= h['time'] - 1.0 - 0.01) > RATE, h
+    assert any(RATE_REASON in h['reason'] for h in foes()[4:])
 
 
 @pytest.mark.timeout(60)
