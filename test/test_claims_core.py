@@ -284,13 +284,6 @@ def test_projection_is_exactly_feasible_at_fisher_floor_condition_numbers():
     assert returned >= 0.9 * (returned + raised), (returned, raised)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'README: the projection returns argmin_{A x <= b} (y - x)^T G (y - x) (KKT optimality '
-    'is tested only up to cond 1e3). From cond ~1e8 the exact active-set solve '
-    '(core/active_set.py: np.linalg.lstsq on the KKT matrix, default rcond) drops the '
-    'constraint rows, refine() accepts a point that violates a row of its own active set, '
-    'and the repair toward the interior point returns a feasible point whose objective is '
-    'up to 1e12 times the optimum (5 of the 160 log-spaced metrics here).'))
 def test_projection_is_optimal_at_fisher_floor_condition_numbers():
     cases = [(cond, n, seed) for cond in CONDS for n in (2, 3) for seed in range(20)]
     cases += [(None, n, seed) for n in (2, 3) for seed in range(12)]      # floored estimates

@@ -12,13 +12,32 @@ __all__ = ['equality_projection', 'kkt_holds', 'refine']
 
 
 def equality_projection(A, b, y, G, work):
-    """Return the minimiser of (y-x)^T G (y-x) s.t. A_work x = b_work, and its multipliers."""
-    n = len(y)
-    Aw = A[work]
-    k = len(work)
-    kkt = np.block([[G, Aw.T], [Aw, np.zeros((k, k))]])
-    sol = np.linalg.lstsq(kkt, np.concatenate([G @ y, b[work]]), rcond=None)[0]
-    return sol[:n], sol[n:]
+    """
+    Return the minimiser of (y-x)^T G (y-x) s.t. A_work x = b_work, and its multipliers.
+
+    Range-space form with G = L L^T: with M = L^-1 A_w^T, (M^T M) lam = A_w y - b_w and
+    x = y - L^-T M lam (multipliers of the objective's half, as the KKT system
+    [[G, A_w^T], [A_w, 0]] [x; lam] = [G y; b_w] gives them). Unlike a least-squares solve
+    of that block system, it keeps the constraint rows exact when G is ill-conditioned
+    (condition numbers up to the Fisher floor's 1e10).
+    """
+    Aw, bw = A[work], b[work]
+    try:
+        L = np.linalg.cholesky(G)
+    except np.linalg.LinAlgError:
+        k = len(work)
+        kkt = np.block([[G, Aw.T], [Aw, np.zeros((k, k))]])
+        sol = np.linalg.lstsq(kkt, np.concatenate([G @ y, bw]), rcond=None)[0]
+        return sol[:len(y)], sol[len(y):]
+    M = np.linalg.solve(L, Aw.T)
+    S = M.T @ M
+    rhs = Aw @ y - bw
+    try:
+        lam = np.linalg.solve(S, rhs)
+    except np.linalg.LinAlgError:        # dependent active rows: any consistent multipliers
+        lam = np.linalg.lstsq(S, rhs, rcond=None)[0]
+    x = y - np.linalg.solve(L.T, M @ lam)
+    return x, lam
 
 
 def refine(A, b, y, G, x, start_tol=1e-6):
@@ -34,6 +53,8 @@ def refine(A, b, y, G, x, start_tol=1e-6):
     for _ in range(2 * len(b) + 10):
         if work:
             xr, lam = equality_projection(A, b, y, G, work)
+            if np.max(np.abs(A[work] @ xr - b[work]) - 1e3 * feas_tol[work]) > 0:
+                return x, tuple(sorted(work)), False    # not on its own active rows
         else:
             xr, lam = y.copy(), np.zeros(0)
         lam_tol = 1e-10 * (1.0 + (np.max(np.abs(lam)) if lam.size else 0.0))
