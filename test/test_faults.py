@@ -10,12 +10,11 @@ from graph_helpers import CONFIG, graph_nodes, GraphContext, Probe, Spinner
 import numpy as np
 from pnac_ros.bags.reader import decode, read_bag
 from pnac_ros.cli import main
-from pnac_ros.gains_auth import unsigned
 from pnac_ros.nodes import messages, qos
-from pnac_ros.nodes.controller import ControllerNode
+from pnac_ros.nodes.controller import ControllerNode, load_region
 from pnac_ros.regions import load_safe_region
 from pnac_ros.tasks import get_task
-from processes import Bringup, gone
+from processes import Bringup, Deadline, gone
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -24,43 +23,99 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 
-@pytest.mark.timeout(240)
+def _arm_parameters_with(tmp_path, section):
+    """Write config/arm.yaml plus `section` (YAML text) to a file of the test; return it."""
+    path = tmp_path / 'arm.yaml'
+    path.write_text((CONFIG / 'arm.yaml').read_text() + section)
+    return path
+
+
+def _uninterrupted_gains(bag, params, lost):
+    """
+    Return {k: gains after episodes 0..k-1} of one learner that never stopped.
+
+    It reads the recorded /pnac/step stream (every transition the graph made) through the
+    learner's own stream code, without the episodes in `lost`: what the killed and the
+    resumed learner together should have computed, if the checkpoint kept everything.
+    """
+    from pnac_ros.core import GaussianLinearPolicy, NACAgent
+    from pnac_ros.params import agent_config
+    from pnac_ros.transitions import TransitionLearner
+    spec, region, theta0 = load_region(params)
+    agent = NACAgent(GaussianLinearPolicy(spec.n_actions, spec.n_features, params['sigma']),
+                     theta0, spec.n_baseline, agent_config(params), region.A, region.b)
+    stream, decoder = TransitionLearner(agent, spec), messages.StepDecoder(spec.n_actions)
+    after = {0: agent.theta.tolist()}
+    for m in bag.messages:
+        if m.topic == '/pnac/step':
+            rec = decoder.decode(decode(m))
+            if rec.episode in lost:
+                after[rec.episode + 1] = agent.theta.tolist()
+            elif stream.feed(rec) is not None:
+                after[rec.episode + 1] = agent.theta.tolist()
+    return after
+
+
+@pytest.mark.timeout(300)
 def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_path, capsys):
+    from pnac_ros.experiment.trial import run_trial
+    from pnac_ros.params import load_parameters
     out = tmp_path / 'run'
-    run = Bringup(['--task', 'arm', '--episodes', '30', '--respawn', '1', '--out', str(out)],
-                  ros_env)
-    try:
-        run.wait_for(r'episode 8/30', 90)
+    # The simulator waits for the resumed gains as long as the respawn takes (under load
+    # longer than the default step_timeout of 10 s, then it would go on without them).
+    params_file = _arm_parameters_with(
+        tmp_path, 'simulator:\n  ros__parameters:\n    step_timeout: 200.0\n')
+    params = load_parameters(params_file)
+    assert params['update_episodes'] == 5 and params['update_every'] == 0
+    budget = Deadline(240)
+    with Bringup(['--task', 'arm', '--episodes', '30', '--respawn', '1', '--params',
+                  str(params_file), '--out', str(out)], ros_env) as run:
+        # after the first actor step (episode 4) and inside the next block of five
+        run.wait_for(r'episode 7/30', budget.left())
         first = run.pids()['learner']
         os.kill(first, signal.SIGKILL)              # a process this test started
-        run.wait_for(r'respawned learner', 30)
-        resumed = run.wait_for(r'resumed from .*: (\d+) episodes learned, .* next episode '
-                               r'(\d+)', 60)
-        assert run.wait(150) == 0, '\n'.join(run.lines)
-    finally:
-        if run.process.poll() is None:
-            run.process.kill()
-    assert gone(first)
-    learned, next_episode = int(resumed.group(1)), int(resumed.group(2))
-    assert learned == next_episode >= 7          # at most the episode in progress is lost
+        run.wait_for(r'respawned learner', budget.left())
+        resumed = run.wait_for(r'resumed from .*: (\d+) episodes learned, gains (\[[^]]*\]), '
+                               r'next episode (\d+)', budget.left())
+        assert run.wait(budget.left()) == 0, '\n'.join(run.lines)
+        nodes = run.started()
+        assert [r for r, _ in nodes].count('learner') == 2 and len(nodes) == 5
+        assert all(gone(pid) for _, pid in nodes)       # all ended with bringup
+    learned, next_episode = int(resumed.group(1)), int(resumed.group(3))
+    resumed_gains = json.loads(resumed.group(2))
+    assert learned == next_episode >= 6          # the checkpoint holds the first update
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['status'] == 'completed' and summary['episodes'] == 30
     with np.load(out / 'learner_checkpoint.npz') as final:
-        assert 30 - int(final['episode']) <= 1      # one kill: at most one episode lost
+        lost = 30 - int(final['episode'])
+    assert lost <= 1                            # one kill: at most the episode in progress
     assert summary['all_applied_inside_region'] and summary['all_published_inside_region']
     assert main(['audit', str(out / 'run.mcap'), '--json']) == 0     # the record agrees
     audit = json.loads(capsys.readouterr().out)
     assert audit['safe'] and audit['checked'] >= 30
-    # the resumed gains are in the bag, and equal those the killed learner published after
-    # that episode, if it did: it saves the checkpoint first, so a kill between the save and
-    # the delivery of those gains leaves none of them in the bag
-    logged = run.wait_for(r'resumed from .*learned, gains (\[[^]]*\]), next episode', 1)
-    resumed_gains = json.loads(logged.group(1))
-    published = [(unsigned(decode(m).layout.dim[0].label), list(decode(m).data))
-                 for m in read_bag(out / 'run.mcap').messages if m.topic == '/pnac/gains']
-    label = f'gains episode={next_episode}'
-    assert (f'{label} resumed=1', resumed_gains) in published
-    assert [g for tag, g in published if tag == label] in ([], [resumed_gains])
+    # Up to the kill the run is the uninterrupted in-process run, and the resumed learner
+    # starts from exactly its gains (not the initial ones: the first update is in them).
+    reference = run_trial(params, 0, 30)
+    _, theta0 = load_safe_region('arm_safe_region.yaml')
+    assert resumed_gains == reference['gains'][next_episode] != theta0.tolist()
+    # From there on, every gains message of both learners is what one learner that never
+    # stopped computes from the same transitions, minus the lost episode(s): the resume
+    # kept the critic's and the schedules' state, not only theta.
+    bag = read_bag(out / 'run.mcap')
+    expected = _uninterrupted_gains(bag, params, set(range(next_episode,
+                                                           next_episode + lost)))
+    published = [(messages.parse_tag(decode(m))[1], list(decode(m).data))
+                 for m in bag.messages if m.topic == '/pnac/gains']
+    assert len(published) >= 31 and published[-1][0]['episode'] == 30
+    for fields, gains in published:
+        assert gains == expected[fields['episode']], fields
+        if fields['episode'] <= next_episode:
+            assert gains == reference['gains'][fields['episode']], fields
+    assert summary['published_gains'][-1] == expected[30]
+    # the resumed gains are in the bag; those the killed learner may have published after
+    # its last checkpoint equal them (a kill between the save and the delivery leaves none)
+    assert ({'episode': next_episode, 'resumed': 1}, resumed_gains) in [
+        ({k: v for k, v in f.items() if k != 'seq'}, g) for f, g in published]
 
 
 def _step_message(task, episode, step, obs, action=None, final=False):
