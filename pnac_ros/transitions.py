@@ -12,6 +12,11 @@ Gains after an episode are tagged with the simulator's index of the next episode
 agent's own episode count). A learner that joins in the middle of an episode (a restart
 from a checkpoint) learns nothing from it but still answers its final state with its
 current gains, so the simulator need not wait for it; it learns again from the next step 0.
+
+Numerics are the agent's own (pnac_ros.core.numerics): a transition with non-finite or
+out-of-bound values, or an update that would make the learner's state non-finite or too
+large, is rejected and counted inside ``NACAgent`` (``agent.numerics``), not here, so this
+stream and the in-process trial, which make the same agent calls, stay identical.
 """
 
 from pnac_ros.nodes.messages import tag
@@ -32,7 +37,8 @@ class TransitionLearner:
         self.cur = self.held = None
         self.last_update = None         # the PolicyStep (or None) of the latest episode end
         self.skipping = False           # joined mid-episode: wait for the next step 0
-        self.skipped_steps = 0
+        self.skipped_steps = self.repeated = 0
+        self.last_key = None            # (episode, step) of the latest record
 
     def abort(self):
         """Drop the episode in progress (the agent learns nothing more from it)."""
@@ -47,6 +53,11 @@ class TransitionLearner:
         before the last one ended).
         """
         agent, spec = self.agent, self.spec
+        key = (rec.episode, rec.step)
+        if key == self.last_key:        # the simulator repeats a state for a new controller
+            self.repeated += 1
+            return None
+        self.last_key = key
         if rec.has_action and self.cur is None:     # joined mid-episode: skip to its end
             self.skipping = True
             self.skipped_steps += 1

@@ -315,13 +315,6 @@ def _wait(run, pattern, timeout):
         raise SetupError(str(exc)) from None
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'README: `pnac bringup --respawn N` restarts a learner or controller that dies. A '
-    'controller killed in the middle of an episode is restarted, but the simulator is '
-    'waiting for the command of a state that the dead controller received and the new one '
-    'never will (/pnac/step is volatile and published once): after step_timeout (10 s) the '
-    "simulator fails ('no /pnac/command for episode 0 step N') and bringup ends the run as "
-    'failed, 0 episodes done.'))
 @pytest.mark.timeout(150)
 def test_bringup_respawns_a_controller_killed_mid_episode_and_the_run_completes(
         ros_env, ros_context, tmp_path):
@@ -352,6 +345,9 @@ def test_bringup_respawns_a_controller_killed_mid_episode_and_the_run_completes(
     assert summary['status'] == 'completed' and summary['episodes'] == 3
     assert summary['all_applied_inside_region'] and summary['all_published_inside_region']
     assert main(['audit', str(out / 'run.mcap')]) == 0
+    # The simulator repeated the state whose command the killed controller owed.
+    assert any('published again' in x for x in run.lines if x.startswith('simulator'))
+    assert summary['record_check']['passed']
 
 
 # -- pnac relearn: update_every > 0, --tolerance, exit 2 -------------------------------------

@@ -77,6 +77,7 @@ class ControllerNode(GraphNode):
         self.armed = False          # by a non-final state; a final one disarms the watch
         self.received = self.rejected = self.recent_rejections = self.draws = 0
         self.episode, self.last_rejection, self.bad_steps = 0, '', 0
+        self.answered = None        # (episode, step) of the latest policy draw
         self.command_pub = self.create_publisher(Float64MultiArray, 'pnac/command',
                                                  qos.COMMAND)
         self.applied_pub = self.create_publisher(Float64MultiArray, 'pnac/applied_gains',
@@ -158,6 +159,9 @@ class ControllerNode(GraphNode):
         if rec.final:                       # between episodes no command is due
             self.armed, self.fallback = False, ''
             return
+        if (rec.episode, rec.step) == self.answered:    # the same state again: same answer
+            self.command_pub.publish(self.command_msg)
+            return
         label = messages.tag('command', episode=rec.episode, step=rec.step)
         if not (np.all(np.isfinite(rec.obs)) and np.all(np.isfinite(rec.action))):
             self._fall_back(f'non-finite state at episode {rec.episode} step {rec.step}',
@@ -166,6 +170,7 @@ class ControllerNode(GraphNode):
         self.last_state, self.fallback, self.armed = time.monotonic(), '', True
         a = self.policy.sample(self.theta, self.spec.features(rec.obs), self.rng)
         self.draws += 1
+        self.answered = (rec.episode, rec.step)
         self.command_pub.publish(messages.array_message(a, label, self.command_msg))
 
     def _fall_back(self, why, label):

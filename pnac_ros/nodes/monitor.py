@@ -32,6 +32,7 @@ class MonitorNode(GraphNode):
         self.decoder = messages.StepDecoder()
         self.returns, self.fell, self.lengths, self.steps = [], [], [], 0
         self.ep_return, self.start, self.end = 0.0, None, None
+        self.last_key = None
         self.gains, self.applied = [], []   # (tag fields, values, tag) in arrival order
         self.foreign = []                   # gains messages without a valid code (with a key)
         self.last_seq = 0                   # of the learner's latest gains
@@ -63,6 +64,9 @@ class MonitorNode(GraphNode):
 
     def _on_step(self, msg):
         rec = self.decoder.decode(msg)
+        if (rec.episode, rec.step) == self.last_key:
+            return                      # a state published again for a new controller
+        self.last_key = (rec.episode, rec.step)
         if self.start is None:
             self.start = time.monotonic()
         if not rec.has_action:

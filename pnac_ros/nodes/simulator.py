@@ -51,6 +51,7 @@ class SimulatorNode(GraphNode):
         self.next_clock = 0
         self.phase, self.episode, self.t, self.sim_steps = 'starting', 0, 0, 0
         self.applied_episode, self.stray, self.learner_timeouts = -1, 0, 0
+        self.command_writers = self.repeated = 0
         self.ep_return, self.returns, self.falls = 0.0, [], 0
         self.hold = np.zeros(self.spec.n_actions)
         self.need_reset, self.message = False, 'waiting for the other nodes'
@@ -86,6 +87,7 @@ class SimulatorNode(GraphNode):
 
     def _watchdog(self):
         if self.phase == 'starting':
+            self.command_writers = self.command_sub.get_publisher_count()
             missing = self._missing()
             if not missing:
                 self._wall0 = time.monotonic()
@@ -102,8 +104,26 @@ class SimulatorNode(GraphNode):
             self.applied_episode = max(self.applied_episode, self.episode)
             self._maybe_continue()
         elif self.phase == 'running' and not self.p['real_time']:
+            self._repeat_for_a_new_controller()
             if time.monotonic() > self.deadline:
                 self._fail(f'timed out after {self.p["step_timeout"]:g} s: {self.message}')
+
+    def _repeat_for_a_new_controller(self):
+        """
+        Publish the current state again when a new /pnac/command writer appears.
+
+        A controller that restarts in the middle of an episode never received the state
+        whose command is due (/pnac/step is not latched); the repeated record has the same
+        episode and step, and readers that already have it skip it.
+        """
+        writers = self.command_sub.get_publisher_count()
+        if writers > self.command_writers:
+            self.repeated += 1
+            self.get_logger().warning(f'a new /pnac/command publisher: episode '
+                                      f'{self.episode} step {self.t} published again')
+            self.step_pub.publish(self.steps.msg)
+            self.deadline = time.monotonic() + self.p['step_timeout']
+        self.command_writers = writers
 
     def _fail(self, message):
         self.get_logger().error(message)
@@ -234,7 +254,8 @@ class SimulatorNode(GraphNode):
             'falls': self.falls, 'loop rate (steps/s)': rate,
             'real-time factor': sim / wall if wall > 0 else float('nan'),
             'mode': 'real time' if self.p['real_time'] else 'lock-step',
-            'ignored commands': self.stray, 'episodes started without new gains':
+            'ignored commands': self.stray, 'states published again': self.repeated,
+            'episodes started without new gains':
             self.learner_timeouts}
 
     def destroy_node(self):
