@@ -4,11 +4,12 @@ import json
 import os
 import re
 import signal
+import time
 
 from pnac_ros.bags.reader import read_bag
 from pnac_ros.experiment.trial import run_trial
 from pnac_ros.params import load_parameters
-from processes import Bringup, gone
+from processes import Bringup, Deadline, gone
 import pytest
 
 
@@ -17,10 +18,34 @@ def expected_gains(episodes, **overrides):
     return record, record['gains'] + [record['final_gains']]
 
 
-@pytest.mark.timeout(120)
+ROLES = {'recorder', 'controller', 'learner', 'simulator'}
+
+
+def recorded_counts(path):
+    """Return {topic: messages} of the readable part of a bag being written (or {})."""
+    from pnac_ros.bags.reader import BagError
+    try:
+        return dict(read_bag(path, partial=True).counts)
+    except BagError:                    # not created yet, or no header written yet
+        return {}
+
+
+def wait_until(predicate, timeout, what):
+    """Wait until predicate() holds; AssertionError after `timeout` seconds."""
+    end = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < end, f'timed out after {timeout:g} s waiting for {what}'
+        time.sleep(0.1)
+
+
+@pytest.mark.timeout(200)
 def test_multi_process_bringup_equals_run_trial_and_writes_summary(ros_env, tmp_path):
-    run = Bringup(['--episodes', '3', '--out', str(tmp_path / 'run')], ros_env)
-    assert run.wait(100) == 0, '\n'.join(run.lines)
+    budget = Deadline(160)
+    with Bringup(['--episodes', '3', '--out', str(tmp_path / 'run')], ros_env) as run:
+        assert run.wait(budget.left()) == 0, '\n'.join(run.lines)
+        nodes = run.started()
+        assert {r for r, _ in nodes} == ROLES and len(nodes) == 4
+        assert all(gone(pid) for _, pid in nodes)       # every node ended with the run
     record, expected = expected_gains(3)
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['status'] == 'completed' and summary['processes'] == 'multi'
@@ -30,63 +55,63 @@ def test_multi_process_bringup_equals_run_trial_and_writes_summary(ros_env, tmp_
     assert summary['all_published_inside_region'] and summary['all_applied_inside_region']
     assert summary['rejected_gain_messages'] == 0
     assert summary['applied_gains'][-1] == expected[-1]
+    assert summary['exit_codes'] == dict.fromkeys(ROLES, 0)
     for name in ('returns.png', 'gain_trace.png', 'final_returns.png'):
         assert (tmp_path / 'run' / name).stat().st_size > 1000
     prefixes = {line.split('|')[0].strip() for line in run.lines if '|' in line}
     assert {'bringup', 'simulator', 'controller', 'learner'} <= prefixes
     assert any(re.match(r'bringup +\| episode 3/3: return', x) for x in run.lines)
-    assert all(gone(pid) for pid in run.pids().values())
-    again = Bringup(['--single-process', '--task', 'arm', '--episodes', '1', '--out',
-                     str(tmp_path / 'run')], ros_env)
-    assert again.wait(100) == 0                                     # never overwrites
+    with Bringup(['--single-process', '--task', 'arm', '--episodes', '1', '--out',
+                  str(tmp_path / 'run')], ros_env) as again:
+        assert again.wait(budget.left()) == 0                       # never overwrites
     assert (tmp_path / 'run_1' / 'summary.json').is_file()
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(150)
 @pytest.mark.parametrize('signum, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_stops_every_node_cleanly(ros_env, tmp_path, signum, code):
-    run = Bringup(['--task', 'arm', '--episodes', '500', '--out', str(tmp_path / 'run')],
-                  ros_env)
-    try:
-        run.wait_for(r'episode 2/500', 60)
+    budget = Deadline(120)
+    bag = tmp_path / 'run' / 'run.mcap'
+    with Bringup(['--task', 'arm', '--episodes', '500', '--out', str(tmp_path / 'run')],
+                 ros_env) as run:
+        run.wait_for(r'episode 2/500', budget.left())
+        # the signal comes once the recorder has written gains (it may lag behind the run)
+        wait_until(lambda: recorded_counts(bag).get('/pnac/gains', 0) >= 2, budget.left(),
+                   'two gains messages in the bag')
         pids = run.pids()
-        assert set(pids) == {'recorder', 'controller', 'learner', 'simulator'}
+        assert set(pids) == ROLES
         run.process.send_signal(signum)
-        assert run.wait(40) == code
-    finally:
-        if run.process.poll() is None:
-            run.process.kill()
-    assert all(gone(pid) for pid in pids.values())
-    bag = read_bag(tmp_path / 'run' / 'run.mcap')        # closed properly: footer, summary
-    assert bag.complete and bag.problem is None and bag.statistics.message_count > 0
-    assert bag.counts['/pnac/gains'] >= 2
+        assert run.wait(budget.left()) == code
+        assert all(gone(pid) for pid in pids.values())
+    contents = read_bag(bag)                            # closed properly: footer, summary
+    assert contents.complete and contents.problem is None
+    assert contents.statistics.message_count > 0 and contents.counts['/pnac/gains'] >= 2
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['status'] == 'interrupted' and summary['episodes'] >= 1
-    assert all(c in (0, None) for role, c in summary['exit_codes'].items() if role in pids)
+    codes = {role: summary['exit_codes'].get(role) for role in pids}
+    assert codes == dict.fromkeys(pids, 0)              # each stopped by the signal, cleanly
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(150)
 def test_a_dying_node_makes_bringup_fail(ros_env, tmp_path):
-    run = Bringup(['--task', 'arm', '--episodes', '500', '--out', str(tmp_path / 'run')],
-                  ros_env)
-    try:
-        run.wait_for(r'episode 2/500', 60)
+    budget = Deadline(120)
+    with Bringup(['--task', 'arm', '--episodes', '500', '--out', str(tmp_path / 'run')],
+                 ros_env) as run:
+        run.wait_for(r'episode 2/500', budget.left())
         pids = run.pids()
+        assert set(pids) == ROLES
         os.kill(pids['learner'], signal.SIGKILL)        # a process this test started
-        assert run.wait(40) == 1
-    finally:
-        if run.process.poll() is None:
-            run.process.kill()
-    run.wait_for(r'node died: .*learner \(exit -9\)', 1)
-    assert all(gone(pid) for pid in pids.values())
+        assert run.wait(budget.left()) == 1
+        run.wait_for(r'node died: .*learner \(exit -9\)', 1)
+        assert all(gone(pid) for pid in pids.values())
     assert json.loads((tmp_path / 'run' / 'summary.json').read_text())['status'] == 'failed'
 
 
 @pytest.mark.timeout(120)
 def test_single_process_nac_run_says_the_gate_is_off(ros_env, tmp_path):
-    run = Bringup(['--single-process', '--algorithm', 'nac', '--episodes', '2', '--out',
-                   str(tmp_path / 'run')], ros_env)
-    assert run.wait(100) == 0, '\n'.join(run.lines)
+    with Bringup(['--single-process', '--algorithm', 'nac', '--episodes', '2', '--out',
+                  str(tmp_path / 'run')], ros_env) as run:
+        assert run.wait(100) == 0, '\n'.join(run.lines)
     _, expected = expected_gains(2, algorithm='nac')
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['processes'] == 'single' and summary['published_gains'] == expected
