@@ -51,8 +51,9 @@ def rss_kib(pid):
 
 def audit_bag(bags, out=None):
     """
-    Return (exit code, JSON verdict) of `pnac audit` on the bag segments `bags`, with the
-    run's summary.json and gains key from the run folder `out`; (None, {}) for no bag.
+    Return (exit code, JSON verdict) of `pnac audit` on the bag segments `bags`.
+
+    With the run folder `out`, its summary.json and gains key go in; (None, {}) for no bag.
     """
     if not bags:
         return None, {}

@@ -67,7 +67,7 @@ def one_run(index, args, log_dir):
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
     counts = _counts(text)
-    failed = [m for m in re.findall(r'^(?:FAILED|ERROR) (\S+)', text, re.M)]
+    failed = re.findall(r'^(?:FAILED|ERROR) (\S+)', text, re.M)
     return {'run': index, 'exit': code, 'seconds': round(seconds, 1), 'counts': counts,
             'failed_tests': failed, 'log': str(log)}
 
@@ -95,9 +95,9 @@ def main(argv=None):
             runs.append(one_run(i, args, log_dir))
             r = runs[-1]
             if not args.json:
+                failed = f', failed: {" ".join(r["failed_tests"])}' if r['failed_tests'] else ''
                 print(f'run {i}/{args.runs}: exit {r["exit"]}, {r["counts"]}, '
-                      f'{r["seconds"]:.0f} s' + (f', failed: {" ".join(r["failed_tests"])}'
-                                                  if r['failed_tests'] else ''), flush=True)
+                      f'{r["seconds"]:.0f} s{failed}', flush=True)
     finally:
         for p in loops:
             p.kill()

@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 
-__all__ = ['GainsKey', 'GainsKeyError', 'KEY_BYTES', 'MAC_FIELD', 'create_key_file', 'learners_messages', 'load_key', 'next_seq',
-           'split_mac', 'unsigned']
+__all__ = ['GainsKey', 'GainsKeyError', 'KEY_BYTES', 'MAC_FIELD', 'create_key_file',
+           'learners_messages', 'load_key', 'next_seq', 'split_mac', 'unsigned']
 
 KEY_BYTES = 32
 MIN_KEY_BYTES = 16
@@ -56,7 +56,7 @@ def load_key(path):
         raise GainsKeyError(f'{path}: the gains key must be hexadecimal text') from None
     if len(key) < MIN_KEY_BYTES:
         raise GainsKeyError(f'{path}: the gains key has {len(key)} bytes, at least '
-                        f'{MIN_KEY_BYTES} are required')
+                            f'{MIN_KEY_BYTES} are required')
     return key
 
 
@@ -79,10 +79,11 @@ def unsigned(label):
 
 def learners_messages(labelled, key=None):
     """
-    Return the items of `labelled` ((label, ...) tuples in arrival order) that the learner
-    sent: with `key` those whose code verifies (`labelled` items then are (label, values,
-    ...)), and of those only the first of each sequence number, in rising order (a replay
-    is not the learner's). Items without a sequence number (older bags) are all kept.
+    Return the items of `labelled` ((label, values, ...) in arrival order) the learner sent.
+
+    With `key` those whose code verifies, and of those only the first of each sequence
+    number, in rising order (a replay is not the learner's). Items without a sequence
+    number (older bags) are all kept.
     """
     out, last = [], 0
     for item in labelled:

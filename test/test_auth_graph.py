@@ -1,22 +1,23 @@
 """
-Only the learner sets gains: a bringup run under a flood of foreign, forged and replayed
-gains messages (started before the learner), then its summary, bag and audits.
+Only the learner sets gains: a bringup run under a flood of foreign gains messages.
+
+The flood (unauthenticated, forged and replayed gains) starts before the learner; then
+the run's summary, bag and audits are checked.
 """
 
 import json
 import os
 
+from graph_helpers import Spinner
 from mcap.writer import Writer
 from pnac_ros.bags.reader import decode, read_bag
 from pnac_ros.gains_auth import GainsKey, load_key
 from pnac_ros.nodes import messages, qos
 from pnac_ros.regions import load_safe_region
+from processes import Bringup, gone
 import pytest
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
-
-from graph_helpers import Spinner
-from processes import Bringup, gone
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -1,6 +1,8 @@
 """
-Nodes end with bringup, even when bringup is killed with SIGKILL, and the controller's last
-act is its safe command; a recorder started before or after the learner holds its first gains.
+Nodes end with bringup (also after its SIGKILL); the controller's last act is its safe command.
+
+Also: a recorder started before or after the learner holds its first gains, a respawned
+recorder's segments miss nothing, and an interrupted run's bag and summary agree.
 """
 
 import os

@@ -10,9 +10,10 @@ Every /pnac/gains and /pnac/applied_gains message is decoded with the bag's own 
 bag's ``pnac_safe_region`` metadata, or --config (a safe-region YAML, or a parameter file
 naming one), which takes precedence. Prints the number checked, the worst margin and the
 first violation (time, topic, tag, gains, the violated rows). Exit status: 0 when nothing
-violates (and the record checks pass), 1 when something does, 2 when the bag or the region cannot be used (missing,
-truncated or corrupt bag, no metadata and no --config, gains of the wrong length, no gain
-message at all); --partial audits the readable part of a truncated bag.
+violates (and the record checks pass), 1 when something does, 2 when the bag or the region
+cannot be used (missing, truncated or corrupt bag, no metadata and no --config, gains of
+the wrong length, no gain message at all); --partial audits the readable part of a
+truncated bag.
 """
 
 from datetime import datetime, timezone
@@ -94,9 +95,11 @@ def _read(paths, partial):
 
 def audit_bag(path, config=None, partial=False, key=None, summary=None):
     """
-    Audit the bag at `path` (or the segments in a list of paths); return the JSON-ready
-    result (ValueError if unusable). `key`: a GainsKey to check who sent the gains;
-    `summary`: a summary.json to check that the bag holds every gains message of the run.
+    Audit the bag at `path` (or the segments in a list of paths); return the result.
+
+    The result is JSON-ready (ValueError if the bag is unusable). `key`: a GainsKey to
+    check who sent the gains; `summary`: a summary.json to check that the bag holds every
+    gains message of the run.
     """
     import numpy as np
     from pnac_ros.bags import record_check

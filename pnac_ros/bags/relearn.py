@@ -55,8 +55,10 @@ def _computed(contents, p, region, spec, agent):
 
 def relearn_bag(path, tolerance=1e-9, partial=False, key=None):
     """
-    Relearn from the bag at `path`; return the JSON-ready comparison. Only the learner's
-    gains messages are compared (rising sequence numbers; with `key` a valid code too).
+    Relearn from the bag at `path`; return the JSON-ready comparison.
+
+    Only the learner's gains messages are compared (rising sequence numbers; with `key` a
+    valid code too).
     """
     import numpy as np
     from pnac_ros.bags.reader import decode, read_bag

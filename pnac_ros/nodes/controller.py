@@ -223,7 +223,6 @@ class ControllerNode(GraphNode):
         self.recent_rejections = 0
         return level, message, values
 
-
     def destroy_node(self):
         """Publish the safe command as the last act (the plant is held), then destroy."""
         try:

@@ -9,8 +9,8 @@ learner's gains), the rate (``max_gains_rate`` per second), the length, finitene
 """
 
 from collections import deque
-from typing import NamedTuple
 import time
+from typing import NamedTuple
 
 import numpy as np
 from pnac_ros.gains_auth import split_mac

@@ -2,8 +2,8 @@
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['CLOCK', 'COMMAND', 'DIAGNOSTICS', 'GAINS_IN', 'LATCHED', 'LATCHED_LOG', 'STATE', 'STEP',
-           'adapted']
+__all__ = ['CLOCK', 'COMMAND', 'DIAGNOSTICS', 'GAINS_IN', 'LATCHED', 'LATCHED_LOG', 'STATE',
+           'STEP', 'adapted']
 
 # The per-step topics keep the last DEEP samples for every reliable reader: a reader that
 # falls behind (the recorder, a monitor) may lag that far without losing a message. Not
