@@ -23,6 +23,13 @@ class AgentConfig:
     only when successive w agree to within it; ``trust_region`` (0 = off) caps the
     G-length of a step; ``fisher_discounted`` None means "same as ``unbiased``";
     ``history_len`` bounds the stored update and return history.
+
+    Numerics (pnac_ros.core.numerics): a transition with |r| > ``reward_bound`` or an
+    entry of phi, e or a above ``feature_bound`` in magnitude, or any non-finite one, is
+    rejected at the door (0: auto, ``bound_multiple`` times the largest magnitude admitted
+    so far, at least ``bound_multiple``; inf: finiteness only); an update leaving a state
+    entry above ``state_bound`` (per step for the least-squares sums) or non-finite is
+    undone; ``numerics_error_after`` rejections in a row make the level ERROR.
     """
 
     critic: str = 'npg'
@@ -49,6 +56,11 @@ class AgentConfig:
     fisher_closed_form: bool = False
     fisher_reset_on_update: bool = False
     history_len: int = 100000
+    reward_bound: float = 0.0
+    feature_bound: float = 0.0
+    bound_multiple: float = 1e6
+    state_bound: float = 1e12
+    numerics_error_after: int = 5
 
 
 def _integer(value, low):
@@ -63,7 +75,7 @@ def check_config(c):
     if ue != 'episode' and not _integer(ue, 1):
         raise ValueError(f"update_every must be 'episode' or an int >= 1, got {ue!r}")
     for name, low in (('update_episodes', 1), ('warmup_episodes', 0), ('window', 0),
-                      ('history_len', 1)):
+                      ('history_len', 1), ('numerics_error_after', 1)):
         if not _integer(getattr(c, name), low):
             raise ValueError(f'{name} must be an integer >= {low}, got {getattr(c, name)!r}')
     for name, low, high in (('gamma', 0.0, 1.0), ('lam', 0.0, 1.0), ('forgetting', 0.0, 1.0),
@@ -74,3 +86,10 @@ def check_config(c):
                 not low <= value <= high or not math.isfinite(value):
             raise ValueError(f'{name} must be a finite number in [{low}, {high}], '
                              f'got {value!r}')
+    for name, low, closed in (('reward_bound', 0.0, True), ('feature_bound', 0.0, True),
+                              ('bound_multiple', 1.0, True), ('state_bound', 0.0, False)):
+        value = getattr(c, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                math.isnan(value) or not (value >= low if closed else value > low):
+            raise ValueError(f'{name} must be a number {">=" if closed else ">"} {low} '
+                             f'(inf allowed), got {value!r}')

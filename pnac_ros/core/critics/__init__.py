@@ -7,7 +7,9 @@ The critic family of the natural actor-critic (paper sec. 8: any NAC, then the p
     npg     natural policy gradient, per-step (GPOMDP) estimator with a state baseline
 
 ``make_critic`` builds one from an AgentConfig; the agent, checkpoints, relearn and the
-nodes only ever see the Critic interface (pnac_ros.core.critics.base).
+nodes only ever see the Critic interface (pnac_ros.core.critics.base); every update of
+every critic is a transaction (undone, NumericsError, when its state would become
+non-finite or exceed ``config.state_bound``).
 """
 
 from pnac_ros.core.critics.base import Critic, Estimate
@@ -24,6 +26,12 @@ CRITICS = ('sarsa', 'enac', 'lstd', 'npg')
 
 def make_critic(config, n_phi, policy):
     """Return the critic named by ``config.critic`` for the policy's n parameters."""
+    critic = _make(config, n_phi, policy)
+    critic.bound = float(config.state_bound)
+    return critic
+
+
+def _make(config, n_phi, policy):
     n = policy.n_params
     closed = policy if config.fisher_closed_form else None
     if config.critic == 'sarsa':

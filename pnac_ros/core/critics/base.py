@@ -12,12 +12,19 @@ The episodic critics report the per-step Fisher of the data they used,
     G = kron(diag(sigma^-2), the same average of e e^T)             (closed form),
 c_i the episode's weight; a positive multiple of the trajectory Fisher E[Psi Psi^T] for
 episodes of equal length, so the projection (invariant to a scale of G) is the same.
+
+Every update is a transaction (``step`` and ``end_episode``, pnac_ros.core.numerics): the
+state it can change is saved (``_snapshot``: a few small arrays), the update runs, and
+if it raised an arithmetic error or left any state array non-finite or above ``bound``
+(``_state``: (name, array, scale) with |x_i| <= bound * scale), the saved state is put
+back and ``NumericsError`` raised. Subclasses implement ``_step`` / ``_end_episode``.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 from pnac_ros.core.fisher import spd_floor
+from pnac_ros.core.numerics import exceeds, NumericsError
 
 __all__ = ['Critic', 'Estimate', 'FisherSums']
 
@@ -31,20 +38,62 @@ class Estimate:
 
 
 class Critic:
-    """Base class: no-op hooks; subclasses implement ``estimate`` and their data."""
+    """Base class: no-op hooks, the update transaction; subclasses implement the rest."""
 
     name = ''
     incremental = False         # True: the agent calls step() at every transition
+    bound = 1e12                # state_bound (module docstring); make_critic sets it
 
     def begin_episode(self):
         """Prepare for a new episode."""
 
     def step(self, phi, psi, r, phi_next, psi_next, done, t, e):
-        """Learn from one transition (incremental critics only)."""
-        raise NotImplementedError(f'{self.name} critic takes whole episodes')
+        """Learn from one transition (incremental critics only); NumericsError: undone."""
+        if not self.incremental:
+            raise NotImplementedError(f'{self.name} critic takes whole episodes')
+        self._transaction(self._step, phi, psi, r, phi_next, psi_next, done, t, e)
 
     def end_episode(self, episode):
-        """Learn from a finished ``Episode`` (episodic critics; incremental ones ignore it)."""
+        """Learn from a finished ``Episode`` (episodic critics); NumericsError: undone."""
+        if not self.incremental:
+            self._transaction(self._end_episode, episode)
+
+    def _transaction(self, update, *args):
+        saved = self._snapshot()
+        try:
+            with np.errstate(over='ignore', invalid='ignore'):
+                update(*args)
+            reason = self.check()
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            reason = f'{type(exc).__name__}: {exc}'
+        if reason is not None:
+            self._restore(saved)
+            raise NumericsError(f'{self.name} critic update undone: {reason}')
+
+    def check(self):
+        """Return why the state is unusable (non-finite, or above bound), or None."""
+        for name, x, scale in self._state():
+            reason = exceeds(name, x, self.bound * scale)
+            if reason is not None:
+                return reason
+        return None
+
+    def _step(self, phi, psi, r, phi_next, psi_next, done, t, e):
+        raise NotImplementedError
+
+    def _end_episode(self, episode):
+        raise NotImplementedError
+
+    def _snapshot(self):
+        """Return what ``_restore`` needs to undo one update."""
+        raise NotImplementedError
+
+    def _restore(self, saved):
+        raise NotImplementedError
+
+    def _state(self):
+        """Return (name, array, scale) of every state array an update can change."""
+        raise NotImplementedError
 
     def estimate(self):
         """Return the Estimate (w, G), or None when the data do not define w yet."""
@@ -90,6 +139,14 @@ class FisherSums:
         """Add one episode's sums with weight c."""
         self.S += c * S_i
         self.N += c * N_i
+
+    def snapshot(self):
+        """Return a copy of (S, N)."""
+        return self.S.copy(), self.N
+
+    def restore(self, saved):
+        """Put back a ``snapshot``."""
+        self.S, self.N = saved
 
     def scale(self, beta):
         """Forget: S, N <- beta (S, N)."""

@@ -42,7 +42,7 @@ class EpisodicNAC(Critic):
         self.Phi0 = None                    # phi(s_0) of each episode, from the first one
         self.S, self.N = np.zeros((0, m, m)), np.zeros(0)
 
-    def end_episode(self, episode):
+    def _end_episode(self, episode):
         """Add the episode's (Psi_i, R_i) and Fisher sums to the window."""
         disc = self.gamma ** np.arange(episode.steps)
         S_i, N_i = self.sums.of(episode, disc if self.gamma < 1.0 else None)
@@ -53,6 +53,19 @@ class EpisodicNAC(Critic):
         self.R = np.append(self.R[old:], disc @ episode.r)
         self.S = np.concatenate([self.S[old:], S_i[None]])
         self.N = np.append(self.N[old:], N_i)
+
+    def _snapshot(self):
+        # By reference: _end_episode rebinds the window arrays, it never writes into them.
+        return self.Psi, self.R, self.Phi0, self.S, self.N
+
+    def _restore(self, saved):
+        self.Psi, self.R, self.Phi0, self.S, self.N = saved
+
+    def _state(self):
+        n = max(1.0, float(np.max(self.N))) if len(self.N) else 1.0
+        out = [('Psi', self.Psi, 1.0), ('R', self.R, 1.0), ('S', self.S, n),
+               ('N', self.N, 1.0)]
+        return out if self.Phi0 is None else out + [('Phi0', self.Phi0, 1.0)]
 
     def estimate(self):
         """Return (w, G) from the weighted regression, or None (too few episodes)."""

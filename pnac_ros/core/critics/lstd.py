@@ -38,7 +38,7 @@ class LSTDQNAC(Critic):
         self.sums = FisherSums(self.n, policy)
         self.episodes = 0.0
 
-    def end_episode(self, episode):
+    def _end_episode(self, episode):
         """Fold the episode into A, b and the Fisher sums."""
         X = np.hstack([episode.phi, episode.psi])
         Xt = np.zeros_like(X)
@@ -51,6 +51,18 @@ class LSTDQNAC(Critic):
         self.b += Z.T @ episode.r
         self.sums.add(*self.sums.of(episode))
         self.episodes += 1.0
+
+    def _snapshot(self):
+        return self.A.copy(), self.b.copy(), self.sums.snapshot(), self.episodes
+
+    def _restore(self, saved):
+        self.A, self.b, sums, self.episodes = saved
+        self.sums.restore(sums)
+
+    def _state(self):
+        n = max(1.0, self.sums.N)           # sums over N steps: checked per step
+        return (('A', self.A, n), ('b', self.b, n), ('fisher S', self.sums.S, n),
+                ('N', self.sums.N, 1.0), ('episodes', self.episodes, 1.0))
 
     def estimate(self):
         """Return (w, G) from the LSTD solve, or None before enough data."""

@@ -49,7 +49,7 @@ class NaturalPolicyGradient(Critic):
         self.YG = np.zeros(self.n)                        # sum psi G_t
         self.sums.scale(0.0)
 
-    def end_episode(self, episode):
+    def _end_episode(self, episode):
         """Fold the episode's sums into the batch (one product per sum)."""
         G_t = reward_to_go(episode.r, self.gamma)
         phi, psi = episode.phi, episode.psi
@@ -58,6 +58,19 @@ class NaturalPolicyGradient(Critic):
         self.YP += psi.T @ phi
         self.YG += psi.T @ G_t
         self.sums.add(*self.sums.of(episode))
+
+    def _snapshot(self):
+        return (self.PP.copy(), self.PG.copy(), self.YP.copy(), self.YG.copy(),
+                self.sums.snapshot())
+
+    def _restore(self, saved):
+        self.PP, self.PG, self.YP, self.YG, sums = saved
+        self.sums.restore(sums)
+
+    def _state(self):
+        n = max(1.0, self.sums.N)           # sums over N steps: checked per step
+        return (('PP', self.PP, n), ('PG', self.PG, n), ('YP', self.YP, n),
+                ('YG', self.YG, n), ('fisher S', self.sums.S, n), ('N', self.sums.N, 1.0))
 
     def estimate(self):
         """Return (w, G) of the batch, or None for an empty or uninformative one."""

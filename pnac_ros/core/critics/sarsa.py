@@ -6,12 +6,18 @@ pnac_ros.core.fisher.
 
 Kept to reproduce the paper: the unbiased gamma^t form climbs the discounted return from the
 episode's start state (G_gamma^-1 grad J_gamma), the biased form the unweighted one.
+
+One transaction covers both the TD step and the Fisher update (base.Critic): a TD step that
+succeeds is undone when the Fisher update after it fails, and either's result is checked
+for magnitude (a finite reward of 1e300 would otherwise leave c at ~1e298, and every later
+step would overflow).
 """
 
 import numpy as np
 from pnac_ros.core.critic import SarsaCritic
 from pnac_ros.core.critics.base import Critic, Estimate
 from pnac_ros.core.fisher import FisherEstimate
+from pnac_ros.core.numerics import magnitude
 
 __all__ = ['SarsaNAC']
 
@@ -36,10 +42,33 @@ class SarsaNAC(Critic):
         """Zero the trace, restart the episode clock."""
         self.td.begin_episode()
 
-    def step(self, phi, psi, r, phi_next, psi_next, done, t, e):
+    def _step(self, phi, psi, r, phi_next, psi_next, done, t, e):
         """One Sarsa(lambda) step and one Fisher update at episode time t."""
         self.td.step(phi, psi, r, phi_next, psi_next, done)
         self.fisher.update(psi=psi, t=t, e=e)
+
+    def _snapshot(self):
+        td, f = self.td, self.fisher
+        return (td.c.copy(), td.trace.copy(), td.t, td.rho, td.k, td.in_episode,
+                f._G.copy(), f.S.copy(), f._eig_bounds, f.k, f.n_regularised,
+                f.last_regularised)
+
+    def _restore(self, saved):
+        td, f = self.td, self.fisher
+        (td.c, td.trace, td.t, td.rho, td.k, td.in_episode, f._G, f.S, f._eig_bounds, f.k,
+         f.n_regularised, f.last_regularised) = saved
+
+    def check(self):
+        """Return why the state is unusable, or None (one reduction when it is usable)."""
+        td, f = self.td, self.fisher
+        if magnitude(np.concatenate((td.c, td.trace, f._G.ravel(), f.S.ravel()))) <= \
+                self.bound:
+            return None
+        return super().check()
+
+    def _state(self):
+        return (('c', self.td.c, 1.0), ('trace', self.td.trace, 1.0),
+                ('G', self.fisher._G, 1.0), ('fisher S', self.fisher.S, 1.0))
 
     def estimate(self):
         """Return (w, G): the TD critic's w and the running Fisher estimate."""
