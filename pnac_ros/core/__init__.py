@@ -8,6 +8,7 @@ from pnac_ros.core.critics import CRITICS, Estimate, make_critic
 from pnac_ros.core.episode import Episode, EpisodeBuffer
 from pnac_ros.core.fisher import FisherEstimate
 from pnac_ros.core.interior import chebyshev_centre, InfeasibleRegionError
+from pnac_ros.core.numerics import Door, Numerics, NumericsError
 from pnac_ros.core.policy import GaussianLinearPolicy
 from pnac_ros.core.projection import (check_metric, project, ProjectionCertificate,
                                       ProjectionError, Projector)
@@ -16,9 +17,9 @@ from pnac_ros.core.schedules import as_schedule, ConstantSchedule, DecayingSched
 
 __all__ = [
     'Actor', 'ActorStep', 'AgentConfig', 'as_schedule', 'chebyshev_centre', 'check_metric',
-    'ConstantSchedule', 'CRITICS', 'DecayingSchedule', 'Episode', 'EpisodeBuffer',
+    'ConstantSchedule', 'CRITICS', 'DecayingSchedule', 'Door', 'Episode', 'EpisodeBuffer',
     'Estimate', 'FisherEstimate', 'GaussianLinearPolicy', 'InfeasibleRegionError',
-    'make_critic', 'NACAgent', 'NORMALISATIONS', 'project',
+    'make_critic', 'NACAgent', 'NORMALISATIONS', 'Numerics', 'NumericsError', 'project',
     'ProjectionCertificate', 'ProjectionError', 'Projector', 'SafeRegion', 'SafeRegionBuilder',
     'SafeRegionError', 'Schedule', 'SarsaCritic', 'STATUSES', 'VARIANTS', 'W_AFTER_UPDATE',
 ]

@@ -42,8 +42,9 @@ class ActorStep:
 
     ``status`` is 'unconstrained' (nac), 'inside' (y already in Theta), 'projected',
     'projection_failed', 'verification_failed' or 'step_not_finite' (y overflowed), or,
-    from the agent, 'no_estimate' (the critic has no w yet) or 'not_settled' (w still
-    turning); theta_k is kept in all but the first three.
+    from the agent, 'no_estimate' (the critic has no w yet), 'not_settled' (w still
+    turning) or 'update_rejected' (w, G or the new theta non-finite or absurdly large,
+    pnac_ros.core.numerics); theta_k is kept in all but the first three.
     ``feasible`` is A theta_{k+1} <= b, or None when no region is set.
     """
 
@@ -59,7 +60,7 @@ class ActorStep:
     def kept(self):
         """Return True when theta_k was kept: no step, a failed projection or y not finite."""
         return self.status in ('projection_failed', 'verification_failed', 'step_not_finite',
-                               'no_estimate', 'not_settled')
+                               'no_estimate', 'not_settled', 'update_rejected')
 
 
 class Actor:

@@ -15,6 +15,17 @@ callbacks drive it identically. Usage:
     agent.begin_episode()
     for each step: agent.observe(phi, e, a, r, phi_next, e_next, a_next, done)
     agent.end_episode()       # also after a time-limit truncation (done=False)
+
+Numerics (pnac_ros.core.numerics; counters in ``agent.numerics``). A transition that fails
+the door (non-finite, or above ``reward_bound`` / ``feature_bound``), or whose Sarsa
+update is undone, is skipped: as if it had not been observed (no step of the episode
+clock t, of gamma^t or of the return; only ``done`` is taken), so the in-process runner
+and the ROS learner, which make the same calls, stay identical. An episodic critic's
+update that is undone drops that episode from learning: it neither feeds the critic nor
+counts toward ``update_episodes`` (its return is still recorded).
+An estimate (w, G) or a new theta that is non-finite or above ``state_bound`` gives no
+actor step ('update_rejected' or 'step_not_finite'): theta, the actor's step count and
+the critic's data are kept.
 """
 
 import math
@@ -23,14 +34,14 @@ import numpy as np
 from pnac_ros.core.actor import Actor, ActorStep
 from pnac_ros.core.agent_config import AgentConfig, check_config
 from pnac_ros.core.agent_state import agent_state, load_agent_state
-from pnac_ros.core.checks import all_finite
 from pnac_ros.core.critics import make_critic
 from pnac_ros.core.episode import EpisodeBuffer
+from pnac_ros.core.numerics import Door, exceeds, Numerics, NumericsError
 
 __all__ = ['AgentConfig', 'NACAgent', 'STATUSES']
 
 STATUSES = ('unconstrained', 'inside', 'projected', 'projection_failed', 'verification_failed',
-            'step_not_finite', 'no_estimate', 'not_settled')
+            'step_not_finite', 'no_estimate', 'not_settled', 'update_rejected')
 
 
 class NACAgent:
@@ -48,7 +59,10 @@ class NACAgent:
         self.actor = Actor(n, config.variant, config.actor_alpha, A, b, config.normalise,
                            config.trust_region)
         self.buffer = EpisodeBuffer(n_phi, policy.n_features, policy.n_actions)
-        self._shapes = ((n_phi,), (policy.n_features,), (policy.n_actions,))
+        self._shapes = {'phi': (n_phi,), 'e': (policy.n_features,),
+                        'a': (policy.n_actions,)}
+        self.numerics = Numerics(config.numerics_error_after)
+        self.door = Door(config.reward_bound, config.feature_bound, config.bound_multiple)
         theta0 = np.array(theta0, dtype=float)
         if theta0.shape != (n,) or not np.all(np.isfinite(theta0)):
             raise ValueError(f'theta0 must be a finite vector of shape ({n},)')
@@ -110,13 +124,25 @@ class NACAgent:
         if not self.in_episode or self.done:
             raise RuntimeError('observe() outside an episode: call begin_episode() first')
         r = float(r)
+        named = [('phi', phi), ('e', e), ('a', a)]
+        if self.critic.incremental and not done:
+            named.append(('phi_next', phi_next))
+            if a_next is not None:
+                named += [('e_next', e_next), ('a_next', a_next)]
+        reason, m = self.door.check(r, [(k, self._array(k, x)) for k, x in named])
+        if reason is not None:
+            return self._skip('transition', reason, done)
+        self.numerics.accept('transition')
         if self.critic.incremental:
-            self._step_incremental(phi, e, a, r, phi_next, e_next, a_next, done)
+            try:
+                with np.errstate(over='ignore', invalid='ignore'):
+                    self._step_incremental(phi, e, a, r, phi_next, e_next, a_next, done)
+            except NumericsError as exc:
+                return self._skip('update', str(exc), done)
+            self.numerics.accept('update')
         else:
-            for x, shape, name in zip((phi, e, a), self._shapes, ('phi', 'e', 'a')):
-                if np.shape(x) != shape:
-                    raise ValueError(f'{name} must have shape {shape}, got {np.shape(x)}')
             self.buffer.append(phi, e, a, r)
+        self.door.admit(r, m)
         self.ep_return += r
         self.ep_disc_return += self.rho * r
         self.rho *= self.config.gamma
@@ -127,6 +153,20 @@ class NACAgent:
         ue = self.config.update_every
         if ue != 'episode' and self.since_update >= ue:
             return self._policy_update()
+        return None
+
+    def _array(self, name, x):
+        """Return x as a float array of the shape of ``name`` (phi, e, a; or their _next)."""
+        x = np.asarray(x, dtype=float)
+        shape = self._shapes[name.split('_')[0]]
+        if x.shape != shape:
+            raise ValueError(f'{name} must have shape {shape}, got {x.shape}')
+        return x
+
+    def _skip(self, kind, reason, done):
+        """Count a rejected transition (or undone update); only ``done`` is taken from it."""
+        self.numerics.reject(kind, f'episode {self.episode} step {self.t}: {reason}')
+        self.done = bool(done)
         return None
 
     def _step_incremental(self, phi, e, a, r, phi_next, e_next, a_next, done):
@@ -146,16 +186,21 @@ class NACAgent:
         """Close the episode (terminal or truncated); returns the ActorStep or None."""
         if not self.in_episode:
             raise RuntimeError('end_episode() without begin_episode()')
+        learned = True
         if not self.critic.incremental and self.buffer.t:
-            ep = self.buffer.episode(self.policy, self._theta, self.done)
-            if not (all_finite(ep.psi) and all_finite(ep.phi) and all_finite(ep.r)):
-                raise ValueError('the episode has non-finite features, actions or rewards')
-            self.critic.end_episode(ep)
+            with np.errstate(over='ignore', invalid='ignore'):
+                ep = self.buffer.episode(self.policy, self._theta, self.done)
+            try:
+                self.critic.end_episode(ep)
+                self.numerics.accept('update')
+            except NumericsError as exc:
+                self.numerics.reject('update', f'episode {self.episode}: {exc}')
+                learned = False
         self.in_episode = False
         self._append(self.returns, self.ep_return)
         self._append(self.disc_returns, self.ep_disc_return)
         self.episode += 1
-        if self.config.update_every == 'episode':
+        if self.config.update_every == 'episode' and learned:
             self.episodes_since_update += 1
             if self.episodes_since_update >= self.config.update_episodes:
                 return self._policy_update()
@@ -197,21 +242,43 @@ class NACAgent:
         self.since_update = self.episodes_since_update = 0
         if self.episode < self.config.warmup_episodes:
             return None
-        est = self.critic.estimate()
-        if est is None or not self._settled(est.w):
-            res = ActorStep(self._theta.copy(), self._theta.copy(), self.actor.k, 0.0,
-                            'no_estimate' if est is None else 'not_settled',
-                            self.actor.is_feasible(self._theta) if self.actor.A is not None
-                            else None, 'no actor step: theta kept')
+        try:
+            est = self.critic.estimate()
+            reason = None if est is None else (exceeds('w', est.w, self.critic.bound) or
+                                               exceeds('G', est.G, self.critic.bound))
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            est, reason = None, f'{type(exc).__name__}: {exc}'
+        k, last_w = self.actor.k, self.last_w
+        if reason is not None:
+            res = self._kept('update_rejected', f'no actor step: {reason}')
+        elif est is None or not self._settled(est.w):
+            res = self._kept('no_estimate' if est is None else 'not_settled',
+                             'no actor step: theta kept')
         else:
             res = self.actor.step(self._theta, est.w, est.G)
-            self._theta = res.theta.copy()
-            self._next_score = None
-            self.critic.on_policy_update()
+            reason = res.message if res.status == 'step_not_finite' else \
+                exceeds('theta', res.theta, self.critic.bound)
+            if reason is not None:          # theta, k, last_w and the critic's data stay
+                self.actor.k, self.last_w = k, last_w
+                if res.status != 'step_not_finite':
+                    res = self._kept('update_rejected', f'theta kept: {reason}')
+            else:
+                self._theta = res.theta.copy()
+                self._next_score = None
+                self.critic.on_policy_update()
+                self.numerics.accept('update')
+        if reason is not None:
+            self.numerics.reject('update', f'actor step {self.actor.k}: {reason}')
         for key, item in (('theta', res.theta.copy()), ('status', res.status),
                           ('episode', self.episode), ('feasible', res.feasible)):
             self._append(self.history[key], item)
         return res
+
+    def _kept(self, status, message):
+        """Return the ActorStep of no step: theta_k kept."""
+        return ActorStep(self._theta.copy(), self._theta.copy(), self.actor.k, 0.0, status,
+                         self.actor.is_feasible(self._theta) if self.actor.A is not None
+                         else None, message)
 
     def state_dict(self):
         """Flat dict of numpy arrays and Python scalars (np.savez-friendly); no generators."""

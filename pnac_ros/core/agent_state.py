@@ -1,12 +1,20 @@
-"""The agent's checkpoint state: one flat dict of numpy arrays and Python scalars."""
+"""
+The agent's checkpoint state: one flat dict of numpy arrays and Python scalars.
 
-from dataclasses import asdict
+Checkpoints written before the numerics fields (NUMERICS_FIELDS of AgentConfig, the
+``numerics.*`` and ``door.*`` entries) existed still load when those fields have their
+defaults: the rejection counters and the door's data scales then start at zero.
+"""
+
+from dataclasses import asdict, fields
 
 import numpy as np
 
 __all__ = ['agent_state', 'load_agent_state']
 
-_PARTS = ('critic', 'actor', 'buffer', 'policy')
+_PARTS = ('critic', 'actor', 'buffer', 'policy', 'numerics', 'door')
+NUMERICS_FIELDS = ('reward_bound', 'feature_bound', 'bound_multiple', 'state_bound',
+                   'numerics_error_after')
 
 
 def agent_state(agent, statuses):
@@ -33,6 +41,16 @@ def agent_state(agent, statuses):
     return out
 
 
+def _config_reprs(config):
+    """Return the config reprs a checkpoint of this agent may carry (also pre-numerics)."""
+    d = asdict(config)
+    out = [repr(d)]
+    defaults = {f.name: f.default for f in fields(config)}
+    if all(d[k] == defaults[k] for k in NUMERICS_FIELDS):
+        out.append(repr({k: v for k, v in d.items() if k not in NUMERICS_FIELDS}))
+    return out
+
+
 def _part(state, part):
     p = f'{part}.'
     return {k[len(p):]: v for k, v in state.items() if k.startswith(p)}
@@ -40,9 +58,9 @@ def _part(state, part):
 
 def load_agent_state(agent, state, statuses):
     """Restore ``agent`` from ``agent_state`` output (config and policy must match)."""
-    if str(state['config']) != repr(asdict(agent.config)):
+    if str(state['config']) not in _config_reprs(agent.config):
         raise ValueError('state config does not match this agent')
-    for part in ('policy', 'critic', 'actor', 'buffer'):
+    for part in ('policy', 'critic', 'actor', 'buffer', 'numerics', 'door'):
         getattr(agent, part).load_state_dict(_part(state, part))
     theta = np.array(state['theta'], dtype=float)
     if theta.shape != agent._theta.shape or not np.all(np.isfinite(theta)):
