@@ -10,9 +10,10 @@ import time
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
-from pnac_ros.bags.reader import read_bag
+from pnac_ros.bags.reader import BagError, read_bag
 from pnac_ros.cli import main
-from processes import Bringup, gone
+from pnac_ros.nodes import qos
+from processes import Bringup, Deadline, gone
 import pytest
 import yaml
 
@@ -27,8 +28,8 @@ def recorded(tmp_path_factory):
     with domain_id() as domain:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1',
                    ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-        run = Bringup(['--episodes', str(EPISODES), '--out', str(out)], env)
-        assert run.wait(100) == 0, '\n'.join(run.lines)
+        with Bringup(['--episodes', str(EPISODES), '--out', str(out)], env) as run:
+            assert run.wait(100) == 0, '\n'.join(run.lines)
     summary = json.loads((out / 'summary.json').read_text())
     return out / 'run.mcap', summary
 
@@ -63,7 +64,12 @@ def test_bag_reads_with_the_plain_mcap_readers(recorded):
     assert info.statistics.message_count == sum(counts.values())
     # ... and with what the graph published (the bringup summary, from its own subscriber)
     steps = summary['steps']
-    assert counts['/pnac/step'] == steps + EPISODES and counts['/pnac/command'] == steps
+    assert counts['/pnac/step'] == steps + EPISODES
+    # one command per non-final state, and the controller's last act, the safe command
+    tags = [m.layout.dim[0].label for m in decoded['/pnac/command']]
+    assert sum(' step=' in t for t in tags) == steps
+    assert [t for t in tags if ' step=' not in t] == ['command safe=1 final=1']
+    assert tags[-1] == 'command safe=1 final=1'
     assert counts['/clock'] == counts['/joint_states'] == steps + EPISODES
     assert [list(m.data) for m in decoded['/pnac/gains']] == summary['published_gains']
     assert [list(m.data) for m in decoded['/pnac/applied_gains']] == summary['applied_gains']
@@ -197,14 +203,34 @@ def test_replay_reaches_a_subscriber_with_the_recorded_qos(recorded, ros_context
     assert _holds_a_round([bytes(d) for d in got['/clock']], recorded_bytes['/clock'])
 
 
-def test_replay_in_process_sends_the_gains_and_leaves_no_signal_handlers(recorded, ros_domain,
-                                                                         capsys):
+def test_replay_in_process_sends_the_gains_and_leaves_no_signal_handlers(recorded, ros_context,
+                                                                         capfd):
+    from graph_helpers import Spinner
+    from rclpy.node import Node
     from rclpy.signals import get_current_signal_handlers_options, SignalHandlerOptions
+    from std_msgs.msg import Float64MultiArray
     path, summary = recorded
-    assert main(['replay', str(path), '--topics', '/pnac/gains', '--no-clock', '--rate',
-                 '1000', '--delay', '0']) == 0
+    listener = Node('gains_listener', context=ros_context)
+    got = []
+    listener.create_subscription(Float64MultiArray, '/pnac/gains', got.append,
+                                 qos.LATCHED_LOG, raw=True)
+    spinner = Spinner(ros_context, [listener])
+    try:
+        assert main(['replay', str(path), '--topics', '/pnac/gains', '--no-clock', '--rate',
+                     '1000', '--delay', '1']) == 0
+        # the player waits until its reliable readers have each latched message before the
+        # next, and at the end until all are acknowledged: the listener holds the last one
+        recorded_gains = [m.data for m in read_bag(path).messages if m.topic == '/pnac/gains']
+        spinner.wait_for(lambda: got and bytes(got[-1]) == recorded_gains[-1], 10,
+                         'the last gains')
+    finally:
+        spinner.close()
     sent = len(summary['published_gains'])
-    assert f'replayed {sent} messages on 1 topics (/pnac/gains)' in capsys.readouterr().out
+    assert f'replayed {sent} messages on 1 topics (/pnac/gains)' in capfd.readouterr().out
+    # what arrived is the recorded sequence, byte for byte, from wherever the listener
+    # matched (a late match gets the latched latest first) to its end
+    received = [bytes(d) for d in got]
+    assert received == recorded_gains[len(recorded_gains) - len(received):]
     assert get_current_signal_handlers_options() == SignalHandlerOptions.NO
 
 
@@ -218,38 +244,46 @@ def _holds_a_round(received, recorded):
 @pytest.mark.timeout(120)
 def test_single_process_recording_to_a_given_file(ros_env, tmp_path):
     bag = tmp_path / 'elsewhere.mcap'
-    run = Bringup(['--single-process', '--task', 'arm', '--episodes', '2', '--record',
-                   str(bag), '--out', str(tmp_path / 'run')], ros_env)
-    assert run.wait(100) == 0, '\n'.join(run.lines)
+    with Bringup(['--single-process', '--task', 'arm', '--episodes', '2', '--record',
+                  str(bag), '--out', str(tmp_path / 'run')], ros_env) as run:
+        assert run.wait(50) == 0, '\n'.join(run.lines)
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     contents = read_bag(bag)
     assert contents.complete and summary['bag'] == str(bag)
     assert contents.counts['/pnac/step'] == summary['steps'] + 2
     assert contents.counts['/pnac/gains'] == len(summary['published_gains'])
     assert not (tmp_path / 'run' / 'run.mcap').exists()
-    again = Bringup(['--single-process', '--task', 'arm', '--episodes', '1', '--record',
-                     str(bag), '--out', str(tmp_path / 'run2')], ros_env)
     before = bag.read_bytes()
-    assert again.wait(60) == 1
+    with Bringup(['--single-process', '--task', 'arm', '--episodes', '1', '--record',
+                  str(bag), '--out', str(tmp_path / 'run2')], ros_env) as again:
+        assert again.wait(50) == 1
     assert any('the file exists; not overwritten' in x for x in again.lines)
     assert bag.read_bytes() == before
 
 
 @pytest.mark.timeout(150)
 def test_a_recorder_killed_hard_leaves_an_auditable_bag(ros_env, tmp_path, capsys):
-    run = Bringup(['--task', 'arm', '--episodes', '500', '--out', str(tmp_path / 'run')],
-                  ros_env)
-    try:
-        run.wait_for(r'episode 3/500', 60)
-        pid = run.pids()['recorder']
-        time.sleep(2.0)     # the recorder, a process of its own, may lag under load (CI)
-        os.kill(pid, signal.SIGKILL)                # a process this test started
-        assert run.wait(40) == 1
-    finally:
-        if run.process.poll() is None:
-            run.process.kill()
-    assert gone(pid)
     bag = tmp_path / 'run' / 'run.mcap'
+
+    def recorded_gains():
+        try:
+            return read_bag(bag, partial=True).counts.get('/pnac/gains', 0)
+        except BagError:                # not there yet
+            return 0
+    budget = Deadline(120)
+    with Bringup(['--task', 'arm', '--episodes', '500', '--out', str(tmp_path / 'run')],
+                 ros_env) as run:
+        run.wait_for(r'episode 3/500', budget.left())
+        pid = run.pids()['recorder']
+        # the recorder, a process of its own, may lag under load: kill it once the file
+        # holds what the audit below must find (gains are flushed as they arrive)
+        end = time.monotonic() + budget.left()
+        while recorded_gains() < 3:
+            assert time.monotonic() < end, 'the bag never held three gains messages'
+            time.sleep(0.1)
+        os.kill(pid, signal.SIGKILL)                # a process this test started
+        assert run.wait(budget.left()) == 1
+        assert gone(pid)
     assert main(['audit', str(bag)]) == 2
     assert 'truncated' in capsys.readouterr().err
     assert main(['audit', str(bag), '--partial', '--json']) == 0
