@@ -90,6 +90,18 @@ PARAMETERS = {
     'fisher_mu': Parameter(0.01, 'Fisher running-average step mu_0', 1e-12, 1.0),
     'fisher_mu_tau': Parameter(0.0, 'Fisher step decay; 0 = none', 0.0),
     'fisher_closed_form': Parameter(False, 'closed-form Fisher of the Gaussian linear policy'),
+    'reward_bound': Parameter(0.0, 'largest |reward| of a transition the learner admits; 0 = '
+                              'auto: bound_multiple x the largest admitted so far (>= 1)',
+                              0.0, 1e300),
+    'feature_bound': Parameter(0.0, 'largest |entry| of the features and action the learner '
+                               'admits; 0 = auto, as reward_bound', 0.0, 1e300),
+    'bound_multiple': Parameter(1e6, 'multiple of the data scale for the automatic bounds',
+                                1.0, 1e300),
+    'state_bound': Parameter(1e12, 'largest entry of a learner state after an update (per '
+                             'accumulated step for the least-squares sums); above it the '
+                             'update is undone', 1e-12, 1e300),
+    'numerics_error_after': Parameter(5, 'rejected transitions or updates in a row after '
+                                      'which the learner reports ERROR (WARN before)', 1),
     'episodes': Parameter(100, 'episodes to run', 1),
     # Node parameters of the ROS graph (pnac_ros.nodes); the in-process runner ignores them.
     'trial': Parameter(0, 'trial index: with seed, selects the episode seeds and the noise',
@@ -152,7 +164,9 @@ def agent_config(p):
         warmup_episodes=p['warmup_episodes'], w_after_update=p['w_after_update'],
         w_decay=p['w_decay'], fisher_beta=p['fisher_beta'],
         fisher_mu=_schedule(p['fisher_mu'], p['fisher_mu_tau']),
-        fisher_closed_form=p['fisher_closed_form'])
+        fisher_closed_form=p['fisher_closed_form'], reward_bound=p['reward_bound'],
+        feature_bound=p['feature_bound'], bound_multiple=p['bound_multiple'],
+        state_bound=p['state_bound'], numerics_error_after=p['numerics_error_after'])
 
 
 def load_parameters(name, nodes=('learner', 'controller'), overrides=None):

@@ -57,7 +57,8 @@ class LearnerNode(GraphNode):
         self.agent = self.stream = self.sigma = self.future = self.heard = None
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.steps = self.published = self.refused = self.dropped = self.rejected = 0
-        self.unacknowledged, self.seq = 0, 0
+        self.unacknowledged, self.seq, self.reported_rejections = 0, 0, 0
+        self.numerics_level = 'OK'
         self.key = self._key()
         self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
@@ -206,7 +207,15 @@ class LearnerNode(GraphNode):
 
     def _learn(self, rec):
         self.steps += 1
+        numerics = self.agent.numerics
+        before = numerics.rejected_transitions + numerics.rejected_updates
         label = self.stream.feed(rec)
+        if numerics.rejected_transitions + numerics.rejected_updates > before:
+            self.get_logger().warning(f'rejected by the learner numerics: '
+                                      f'{numerics.last_reason}', throttle_duration_sec=5.0)
+            if numerics.level != self.numerics_level:   # reported at once: WARN, ERROR
+                self.numerics_level = numerics.level
+                self.reporter.report()
         if label is None:
             return
         if rec.final and self.stream.skipping:
@@ -258,6 +267,10 @@ class LearnerNode(GraphNode):
             return ('ERROR' if self.exit_code else 'STALE'), self.message, values
         theta = self.agent.theta
         values['fisher regularised'] = self.agent.critic.n_regularised
+        values['authentication'] = 'on' if self.key is not None else 'off'
+        numerics = self.agent.numerics
+        values.update(numerics.summary())
+        rejected = numerics.rejected_transitions + numerics.rejected_updates
         values.update(episode=self.agent.episode, gains=theta.tolist(),
                       margin=float(np.min(self.region.margins(theta))),
                       **{'return': self.agent.returns[-1] if self.agent.returns else
@@ -267,6 +280,12 @@ class LearnerNode(GraphNode):
         if self.last_problem:
             message, self.last_problem = self.last_problem, ''
             return 'ERROR', message, values
+        if numerics.level == 'ERROR':
+            return 'ERROR', (f'{numerics.consecutive} rejected transitions or updates in a '
+                             f'row: {numerics.last_reason}'), values
+        if rejected > self.reported_rejections or numerics.level == 'WARN':
+            self.reported_rejections = rejected
+            return 'WARN', f'learner numerics: {numerics.last_reason}', values
         if not self.region.contains(theta):
             return 'WARN', 'gains outside the safe region (nac)', values
         return 'OK', self.message, values

@@ -28,7 +28,8 @@ _LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha
              'critic_alpha_tau', 'actor_alpha', 'actor_alpha_tau', 'normalise', 'trust_region',
              'update_every', 'update_episodes', 'warmup_episodes', 'window', 'forgetting',
              'ridge', 'settle_angle', 'w_after_update', 'w_decay', 'fisher_beta', 'fisher_mu',
-             'fisher_mu_tau', 'fisher_closed_form')
+             'fisher_mu_tau', 'fisher_closed_form', 'reward_bound', 'feature_bound',
+             'bound_multiple', 'state_bound', 'numerics_error_after')
 NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',
                             'start_timeout', 'step_timeout'),
