@@ -141,3 +141,11 @@ class Deadline:
     def left(self):
         """Return the remaining seconds (0 once the budget is spent)."""
         return max(0.0, self.end - time.monotonic())
+
+
+def wait_until(predicate, timeout, what='condition'):
+    """Wait until predicate() holds; AssertionError after `timeout` seconds."""
+    end = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < end, f'timed out after {timeout:g} s waiting for {what}'
+        time.sleep(0.05)

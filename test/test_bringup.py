@@ -4,12 +4,11 @@ import json
 import os
 import re
 import signal
-import time
 
 from pnac_ros.bags.reader import read_bag
 from pnac_ros.experiment.trial import run_trial
 from pnac_ros.params import load_parameters
-from processes import Bringup, Deadline, gone
+from processes import Bringup, Deadline, gone, wait_until
 import pytest
 
 
@@ -28,14 +27,6 @@ def recorded_counts(path):
         return dict(read_bag(path, partial=True).counts)
     except BagError:                    # not created yet, or no header written yet
         return {}
-
-
-def wait_until(predicate, timeout, what):
-    """Wait until predicate() holds; AssertionError after `timeout` seconds."""
-    end = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < end, f'timed out after {timeout:g} s waiting for {what}'
-        time.sleep(0.1)
 
 
 @pytest.mark.timeout(200)

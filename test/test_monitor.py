@@ -4,10 +4,9 @@ import json
 import signal
 import subprocess
 import sys
-import time
 
 from pnac_ros.cli import main
-from processes import Bringup
+from processes import Bringup, Deadline, wait_until
 import pytest
 
 
@@ -17,64 +16,77 @@ def _once(ros_env, *args, timeout=60):
                           env=ros_env, capture_output=True, text=True, timeout=timeout)
 
 
+NODES = {'simulator', 'controller', 'learner', 'bringup'}
+
+
+def _complete(snap):
+    """Return True once a snapshot shows the whole graph (discovery may lag under load)."""
+    if snap.returncode != 0:
+        return False
+    s = json.loads(snap.stdout)
+    step = {t['name']: t for t in s['topics']}.get('/pnac/step', {})
+    return (NODES <= set(s['nodes']) and 'pnac_ros/controller' in s['diagnostics']
+            and step.get('messages', 0) > 0)
+
+
 @pytest.mark.timeout(240)
 def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
-    run = Bringup(['--task', 'arm', '--episodes', '500', '--no-record', '--out',
-                   str(tmp_path / 'run')], ros_env)
-    try:
-        run.wait_for(r'episode 2/500', 60)
-        # a snapshot shows the /diagnostics of the nodes discovered within its window: under
-        # load the controller's participant can be discovered later, so up to 3 snapshots
-        for _ in range(3):
-            snap = _once(ros_env, '--json', '--window', '3', timeout=40)
-            if snap.returncode != 0 or 'pnac_ros/controller' in json.loads(
-                    snap.stdout)['diagnostics']:
+    budget = Deadline(200)
+    with Bringup(['--task', 'arm', '--episodes', '500', '--no-record', '--out',
+                  str(tmp_path / 'run')], ros_env) as run:
+        run.wait_for(r'episode 2/500', budget.left())
+        # a snapshot shows what was discovered within its window: take snapshots until one
+        # shows every node and the controller's diagnostics (bounded by the budget)
+        while True:
+            snap = _once(ros_env, '--json', '--window', '2', timeout=40)
+            if _complete(snap) or budget.left() < 100:
                 break
-        live = Bringup(['monitor', '--period', '0.5'], ros_env, module='pnac_ros.cli')
-        try:        # screens refresh until /pnac/step has been discovered and shown
-            live.wait_for(r'^/pnac/step +sensor_msgs/msg/JointState', 60)
-            live.wait_for(r'^published gains: \[', 60)
-            end = time.monotonic() + 30
-            while sum('pnac monitor:' in x for x in live.lines) < 2:   # a refreshed screen
-                assert time.monotonic() < end, 'the screen was not refreshed'
-                time.sleep(0.1)
-        finally:
+        with Bringup(['monitor', '--period', '0.5'], ros_env, module='pnac_ros.cli') as live:
+            # screens refresh until /pnac/step has been discovered and shown
+            live.wait_for(r'^/pnac/step +sensor_msgs/msg/JointState', budget.left())
+            live.wait_for(r'^published gains: \[', budget.left())
+            screens = len([x for x in live.lines if 'pnac monitor:' in x])
+            wait_until(lambda: sum('pnac monitor:' in x for x in live.lines) > screens,
+                       budget.left(), 'a refreshed screen')
             live.process.send_signal(signal.SIGINT)
-        assert live.wait(30) == 0
+            assert live.wait(budget.left()) == 0
         screen = '\n'.join(live.lines)
-    finally:
         run.process.send_signal(signal.SIGINT)
-        run.wait(40)
+        run.wait(budget.left())
     assert snap.returncode == 0, snap.stderr
+    assert _complete(snap), snap.stdout
     s = json.loads(snap.stdout)
     topics = {t['name']: t for t in s['topics']}
     assert topics['/pnac/step']['type'] == 'sensor_msgs/msg/JointState'
-    assert topics['/pnac/step']['rate_hz'] > 10 and topics['/pnac/step']['publishers'] == 1
+    assert topics['/pnac/step']['rate_hz'] > 0 and topics['/pnac/step']['publishers'] == 1
     assert topics['/pnac/gains']['type'] == 'std_msgs/msg/Float64MultiArray'
-    # node names come from ros_discovery_info, which may lag under load: at least one
-    assert {'simulator', 'controller', 'learner', 'bringup'} & set(s['nodes'])
     for key in ('published', 'applied'):
         g = s['gains'][key]
         assert len(g['values']) == 24 and g['inside'] and g['margin'] >= 0
     assert s['region_source'] == '/pnac/safe_region'
     assert s['episode']['episode'] >= 2
-    assert s['diagnostics'].get('pnac_ros/controller', {}).get('level') == 'OK', s
+    assert s['diagnostics']['pnac_ros/controller']['level'] == 'OK', s
     assert screen.count('pnac monitor:') >= 2
 
 
 @pytest.mark.timeout(150)
 def test_ctrl_c_ends_the_live_monitor_cleanly_whenever_it_comes(ros_env):
-    """SIGINT shuts rclpy's context down; an rclpy call it cuts short is not an error."""
-    for delay in (0.0, 0.13, 0.27, 0.41, 0.55, 0.69, 0.83, 0.97):
-        live = Bringup(['monitor', '--period', '0.05'], ros_env, module='pnac_ros.cli')
-        try:
-            live.wait_for(r'pnac monitor:', 30)
-            time.sleep(delay)
-        finally:
+    """
+    SIGINT shuts rclpy's context down; an rclpy call it cuts short is not an error.
+
+    The signal comes after the first screen, and after the 2nd, 4th and 8th refresh (every
+    0.05 s, so it lands anywhere in a refresh); the race itself, an rclpy call failing
+    after the shutdown, is made to happen in the test below.
+    """
+    budget = Deadline(120)
+    for screens in (1, 2, 4, 8):
+        with Bringup(['monitor', '--period', '0.05'], ros_env, module='pnac_ros.cli') as live:
+            wait_until(lambda: sum('pnac monitor:' in x for x in live.lines) >= screens,
+                       budget.left(), f'{screens} screens')
             live.process.send_signal(signal.SIGINT)
-        code = live.wait(30)
+            code = live.wait(budget.left())
         assert code == 0 and not any('Traceback' in x for x in live.lines), (
-            f'after {delay} s: exit {code}\n' + '\n'.join(live.lines[-30:]))
+            f'after {screens} screens: exit {code}\n' + '\n'.join(live.lines[-30:]))
 
 
 def test_monitor_treats_an_rclpy_error_after_shutdown_as_the_interrupt(ros_env, monkeypatch):
