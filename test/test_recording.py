@@ -7,8 +7,8 @@ import subprocess
 import sys
 import time
 
+from bag_helpers import copy_bag
 from mcap.reader import make_reader
-from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 from pnac_ros.bags.reader import BagError, read_bag
 from pnac_ros.cli import main
@@ -126,26 +126,13 @@ def test_relearn_reproduces_the_recorded_gains(recorded, capsys):
 
 def _copy_with_parameters(src, dst, change):
     """Rewrite a bag with its pnac_run parameters changed (everything else as recorded)."""
-    with open(src, 'rb') as f, open(dst, 'wb') as out:
-        reader = make_reader(f)
-        info = reader.get_summary()
-        writer = Writer(out)
-        writer.start(profile='ros2', library='test')
-        for m in reader.iter_metadata():
-            data = dict(m.metadata)
-            if m.name == 'pnac_run':
-                params = json.loads(data['parameters'])
-                params.update(change)
-                data['parameters'] = json.dumps(params)
-            writer.add_metadata(m.name, data)
-        ids = {s.id: writer.register_schema(s.name, s.encoding, s.data)
-               for s in info.schemas.values()}
-        chans = {c.id: writer.register_channel(c.topic, c.message_encoding, ids[c.schema_id],
-                                               c.metadata) for c in info.channels.values()}
-        for _, channel, message in reader.iter_messages(log_time_order=False):
-            writer.add_message(chans[channel.id], message.log_time, message.data,
-                               message.publish_time)
-        writer.finish()
+    def metadata(name, record):
+        if name == 'pnac_run':
+            params = json.loads(record['parameters'])
+            params.update(change)
+            record['parameters'] = json.dumps(params)
+        return record
+    return copy_bag(src, dst, metadata)
 
 
 def test_relearn_reports_the_first_divergence(recorded, tmp_path, capsys):
@@ -204,8 +191,9 @@ def test_replay_reaches_a_subscriber_with_the_recorded_qos(recorded, ros_context
 
 
 def test_replay_in_process_sends_the_gains_and_leaves_no_signal_handlers(recorded, ros_context,
-                                                                         capfd):
+                                                                         capfd, monkeypatch):
     from graph_helpers import Spinner
+    from pnac_ros.bags import replay
     from rclpy.node import Node
     from rclpy.signals import get_current_signal_handlers_options, SignalHandlerOptions
     from std_msgs.msg import Float64MultiArray
@@ -214,23 +202,29 @@ def test_replay_in_process_sends_the_gains_and_leaves_no_signal_handlers(recorde
     got = []
     listener.create_subscription(Float64MultiArray, '/pnac/gains', got.append,
                                  qos.LATCHED_LOG, raw=True)
+
+    class MatchedPlayer(replay.Player):
+        """The player, once its publishers have matched the listener (not after a delay)."""
+
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            spinner.wait_for(lambda: all(p.get_subscription_count() >= 1
+                                         for p in self.publishers.values()), 30,
+                             "the player's publisher to match the listener")
+    monkeypatch.setattr(replay, 'Player', MatchedPlayer)
     spinner = Spinner(ros_context, [listener])
+    recorded_gains = [m.data for m in read_bag(path).messages if m.topic == '/pnac/gains']
     try:
         assert main(['replay', str(path), '--topics', '/pnac/gains', '--no-clock', '--rate',
-                     '1000', '--delay', '1']) == 0
-        # the player waits until its reliable readers have each latched message before the
-        # next, and at the end until all are acknowledged: the listener holds the last one
-        recorded_gains = [m.data for m in read_bag(path).messages if m.topic == '/pnac/gains']
-        spinner.wait_for(lambda: got and bytes(got[-1]) == recorded_gains[-1], 10,
-                         'the last gains')
+                     '1000', '--delay', '0']) == 0
+        # it waits until its reliable readers have each latched message before the next
+        # (at most 1 s), and at the end until all are acknowledged
+        spinner.wait_for(lambda: len(got) >= len(recorded_gains), 10, 'every gains message')
     finally:
         spinner.close()
     sent = len(summary['published_gains'])
     assert f'replayed {sent} messages on 1 topics (/pnac/gains)' in capfd.readouterr().out
-    # what arrived is the recorded sequence, byte for byte, from wherever the listener
-    # matched (a late match gets the latched latest first) to its end
-    received = [bytes(d) for d in got]
-    assert received == recorded_gains[len(recorded_gains) - len(received):]
+    assert [bytes(d) for d in got] == recorded_gains           # byte for byte, in order
     assert get_current_signal_handlers_options() == SignalHandlerOptions.NO
 
 
