@@ -71,6 +71,20 @@ class Probe(Node):
         return [tagged[k] for k in sorted(tagged)]
 
 
+class StepPlayer:
+    """Publish synthetic /pnac/step records ((episode, t, r, flags, a, obs) tuples)."""
+
+    def __init__(self, node, n_actions, n_obs, task='ubot'):
+        self.pub = node.create_publisher(JointState, 'pnac/step', qos.STEP)
+        self.encoder = messages.StepEncoder(messages.step_names(n_actions, n_obs), task)
+
+    def play(self, records):
+        """Publish every record, stamped t x 10 ms."""
+        for episode, t, r, flags, a, obs in records:
+            self.pub.publish(self.encoder.encode(messages.time_msg(t * 10_000_000), episode,
+                                                 t, r, flags, a, obs))
+
+
 class Spinner:
     """Spin an executor on a background thread until stopped (every wait has a deadline)."""
 

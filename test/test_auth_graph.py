@@ -8,15 +8,16 @@ the run's summary, bag and audits are checked.
 import json
 import os
 
+from bag_helpers import copy_bag
 from graph_helpers import Spinner
-from mcap.writer import Writer
-from pnac_ros.bags.reader import decode, read_bag
+from pnac_ros.bags.reader import read_bag
 from pnac_ros.gains_auth import GainsKey, load_key
 from pnac_ros.nodes import messages, qos
 from pnac_ros.regions import load_safe_region
 from processes import Bringup, gone
 import pytest
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.timeout(240)
@@ -148,38 +149,28 @@ def test_audit_verifies_codes_and_completeness(attacked, capsys):
 
 
 def _copy_without(src, dst, drop):
-    """Write a copy of the bag `src` to `dst` without the messages for which drop(m) holds."""
-    contents = read_bag(src)
-    with open(dst, 'wb') as f:
-        w = Writer(f)
-        w.start(profile='ros2', library='test')
-        schemas = {sid: w.register_schema(s.name, s.encoding, s.data)
-                   for sid, s in contents.schemas.items()}
-        channels = {t: w.register_channel(t, c.message_encoding, schemas[c.schema_id],
-                                          dict(c.metadata))
-                    for t, c in contents.channels.items()}
-        for name, data in contents.metadata.items():
-            w.add_metadata(name, dict(data))
-        dropped = 0
-        for m in contents.messages:
-            if drop(m):
-                dropped += 1
-                continue
-            w.add_message(channels[m.topic], m.log_time, m.data, m.publish_time)
-        w.finish()
-    return dropped
+    """Write a copy of the bag `src` to `dst` without the messages for which drop() holds."""
+    dropped = []
+
+    def message(topic, i, data):
+        if drop(topic, data):
+            dropped.append(i)
+            return None
+        return data
+    copy_bag(src, dst, message=message)
+    return len(dropped)
 
 
 def test_audit_fails_a_bag_with_one_gains_message_removed(attacked, capsys, tmp_path):
     out = attacked['out']
     key, seen = GainsKey.from_file(out / 'gains.key'), []
 
-    def third_gains(m):                 # the learner's gains after 3 episodes (never replayed)
-        if m.topic == '/pnac/gains':
-            msg = decode(m)
+    def third_gains(topic, data):       # the learner's gains after 3 episodes (never replayed)
+        if topic == '/pnac/gains':
+            msg = deserialize_message(data, Float64MultiArray)
             label = msg.layout.dim[0].label
             if label.startswith('gains episode=3 ') and key.verify(label, list(msg.data)):
-                seen.append(m)
+                seen.append(label)
                 return True
         return False
     assert _copy_without(out / 'run.mcap', tmp_path / 'cut.mcap', third_gains) == 1

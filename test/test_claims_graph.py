@@ -13,9 +13,8 @@ from pathlib import Path
 import signal
 import time
 
-from graph_helpers import CONFIG, graph_nodes, GraphContext, Probe, Spinner
-from mcap.reader import make_reader
-from mcap.writer import Writer
+from bag_helpers import copy_bag
+from graph_helpers import CONFIG, graph_nodes, GraphContext, Probe, Spinner, StepPlayer
 import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.bags.reader import decode, read_bag
@@ -187,7 +186,6 @@ def test_a_learner_joining_mid_episode_learns_from_the_next_episode(ros_domain, 
     full = _synthetic_episode(rng, 2, 40, spec.n_actions, n_obs)
     _learn_explicitly(reference, spec, full)            # what learning from episode 2 gives
     assert reference.theta.tolist() != saved.tolist()
-    encoder = messages.StepEncoder(messages.step_names(spec.n_actions, n_obs), 'ubot')
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
         controller = ControllerNode(context=context)
         learner = LearnerNode(context=context, parameter_overrides=[
@@ -195,26 +193,23 @@ def test_a_learner_joining_mid_episode_learns_from_the_next_episode(ros_domain, 
             Parameter('gains_readers', value=['controller', 'probe'])])
         probe = Probe(context=context)
         plant = Node('plant', context=context)
-        steps = plant.create_publisher(JointState, 'pnac/step', qos.STEP)
+        player = StepPlayer(plant, spec.n_actions, n_obs)
+        steps = player.pub
         spinner = Spinner(context, [controller, learner, probe, plant])
 
-        def play(records):
-            for episode, t, r, flags, a, obs in records:
-                steps.publish(encoder.encode(messages.time_msg(t * 10_000_000), episode, t,
-                                             r, flags, a, obs))
         try:
             spinner.wait_for(lambda: _fields(probe.gains, episode=1, resumed=1), 20,
                              'the resumed gains')
             spinner.wait_for(lambda: steps.get_subscription_count() >= 3, 10,
                              'the learner, controller and probe to read /pnac/step')
-            play(joined)
+            player.play(joined)
             spinner.wait_for(lambda: _fields(probe.gains, episode=2), 15,
                              'the answer to the final state of episode 1')
             assert learner.stream.skipped_steps == len(joined)
             assert learner.agent.episode == 1 and learner.agent.steps == 40
             assert _fields(probe.gains, episode=2) == [saved.tolist()]   # nothing learned
             assert path.read_bytes() == before          # and no checkpoint of it
-            play(full)
+            player.play(full)
             spinner.wait_for(lambda: _fields(probe.gains, episode=3), 15,
                              'the gains after episode 2')
         finally:
@@ -403,32 +398,13 @@ def test_relearn_reproduces_a_run_with_updates_in_the_middle_of_episodes(sarsa_b
 
 
 def _copy_bag(src, dst, skip_metadata=(), skip_topics=(), change=None):
-    """Rewrite a bag: leave out metadata records or topics; change(i, msg) -> new data."""
-    with open(src, 'rb') as f, open(dst, 'wb') as out:
-        reader = make_reader(f)
-        info = reader.get_summary()
-        writer = Writer(out)
-        writer.start(profile='ros2', library='test')
-        for m in reader.iter_metadata():
-            if m.name not in skip_metadata:
-                writer.add_metadata(m.name, dict(m.metadata))
-        ids = {s.id: writer.register_schema(s.name, s.encoding, s.data)
-               for s in info.schemas.values()}
-        chans = {c.id: writer.register_channel(c.topic, c.message_encoding, ids[c.schema_id],
-                                               c.metadata)
-                 for c in info.channels.values() if c.topic not in skip_topics}
-        counter = {}
-        for _, channel, message in reader.iter_messages(log_time_order=False):
-            if channel.topic in skip_topics:
-                continue
-            data = message.data
-            if change is not None:
-                i = counter.setdefault(channel.topic, 0)
-                counter[channel.topic] += 1
-                data = change(channel.topic, i, data)
-            writer.add_message(chans[channel.id], message.log_time, data, message.publish_time)
-        writer.finish()
-    return dst
+    """Rewrite a bag: leave out metadata records or topics; change(topic, i, data) -> data."""
+    def message(topic, i, data):
+        if topic in skip_topics:
+            return None
+        return data if change is None else change(topic, i, data)
+    return copy_bag(src, dst, lambda name, record: None if name in skip_metadata else record,
+                    message)
 
 
 @pytest.mark.timeout(120)

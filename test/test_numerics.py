@@ -18,16 +18,10 @@ from pnac_ros.core.agent_state import NUMERICS_FIELDS
 from pnac_ros.nodes.messages import StepRecord
 from pnac_ros.transitions import TransitionLearner
 import pytest
+from test_critics import LEARNING
 
 REGION = SafeRegionBuilder(['kp', 'kd']).bounds('kp', -6, 0).bounds('kd', -3, 0).build()
-LEARNING = {      # as test_critics.py: each recovers >= 0.7 of the return in 60 episodes
-    'sarsa': {'critic': 'sarsa', 'gamma': 0.95, 'lam': 1.0, 'critic_alpha': 0.01,
-              'warmup_episodes': 2},
-    'enac': {'critic': 'enac', 'gamma': 1.0, 'window': 10},
-    'lstd': {'critic': 'lstd', 'gamma': 1.0, 'lam': 1.0, 'forgetting': 0.5,
-             'update_episodes': 2},
-    'npg': {'critic': 'npg', 'gamma': 1.0, 'update_episodes': 2},
-}
+# As test_critics.py: each critic recovers >= 0.7 of the return in 60 episodes.
 CRITICS = sorted(LEARNING)
 POISONS = ('huge reward', 'nan reward', 'huge feature', 'nan e', 'inf action')
 

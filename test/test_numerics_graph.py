@@ -1,15 +1,13 @@
 """The learner node under poisoned transitions: rejected, reported WARN then ERROR, learns on."""
 
-from graph_helpers import CONFIG, GraphContext, Probe, Spinner
+from graph_helpers import CONFIG, GraphContext, Probe, Spinner, StepPlayer
 import numpy as np
-from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.tasks import get_task
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
 from test_claims_graph import _fields, _synthetic_episode
 
 pytestmark = pytest.mark.timeout(90)
@@ -34,7 +32,6 @@ def test_poisoned_steps_are_rejected_reported_and_learning_goes_on(ros_domain):
         e, t, r, flags, a, obs = poisoned[k]
         poisoned[k] = (e, t, r, flags, a, np.where(np.arange(n_obs) == 0, 1e200, obs))
     clean = _synthetic_episode(rng, 1, 60, spec.n_actions, n_obs)
-    encoder = messages.StepEncoder(messages.step_names(spec.n_actions, n_obs), 'ubot')
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
         controller = ControllerNode(context=context)
         learner = LearnerNode(context=context, parameter_overrides=[
@@ -42,18 +39,15 @@ def test_poisoned_steps_are_rejected_reported_and_learning_goes_on(ros_domain):
             Parameter('diagnostics_period', value=60.0)])     # only the reports on change
         probe = Probe(context=context)
         plant = Node('plant', context=context)
-        steps = plant.create_publisher(JointState, 'pnac/step', qos.STEP)
+        player = StepPlayer(plant, spec.n_actions, n_obs)
+        steps = player.pub
         spinner = Spinner(context, [controller, learner, probe, plant])
 
-        def play(records):
-            for episode, t, r, flags, a, obs in records:
-                steps.publish(encoder.encode(messages.time_msg(t * 10_000_000), episode, t,
-                                             r, flags, a, obs))
         try:
             spinner.wait_for(lambda: _fields(probe.gains, episode=0), 20, 'the initial gains')
             spinner.wait_for(lambda: steps.get_subscription_count() >= 3, 10,
                              'the learner, controller and probe to read /pnac/step')
-            play(poisoned)
+            player.play(poisoned)
             spinner.wait_for(lambda: _fields(probe.gains, episode=1), 15,
                              'the gains after the poisoned episode')
             numerics = learner.agent.numerics
@@ -69,7 +63,7 @@ def test_poisoned_steps_are_rejected_reported_and_learning_goes_on(ros_domain):
             assert learner.aborted == 0 and learner.agent.episode == 1
             theta1 = _fields(probe.gains, episode=1)[0]
             assert np.all(np.isfinite(theta1))
-            play(clean)
+            player.play(clean)
             spinner.wait_for(lambda: _fields(probe.gains, episode=2), 15,
                              'the gains after the clean episode')
         finally:

@@ -26,10 +26,9 @@ import time
 
 import numpy as np
 from pnac_ros.core import GaussianLinearPolicy
-from pnac_ros.gains_auth import GainsKey
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.diagnostics import Reporter
-from pnac_ros.nodes.gate import GainsGate
+from pnac_ros.nodes.gate import GainsGate, node_key
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.regions import ConfigError, load_safe_region
@@ -70,7 +69,8 @@ class ControllerNode(GraphNode):
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.command_msg = messages.array_message(np.zeros(self.spec.n_actions))
         self.safe = self._safe_command(p['safe_command'])
-        self.gate = GainsGate(self.region, self.policy.n_params, p['gate'], self._key(),
+        self.gate = GainsGate(self.region, self.policy.n_params, p['gate'], node_key(
+            self, 'any publisher on /pnac/gains can set the gains'),
                               p['max_gains_rate'])
         self.safe_commands, self.fallback, self.foreign = 0, '', 0
         self.last_state = self.learner_seen = time.monotonic()
@@ -98,17 +98,6 @@ class ControllerNode(GraphNode):
         else:
             self.get_logger().warning('safety gate OFF (gate: false): gains outside the safe '
                                       'region will be applied')
-
-    def _key(self):
-        path = self.p['gains_key_file']
-        if not path:
-            self.get_logger().warning('gains authentication OFF (gains_key_file empty): any '
-                                      'publisher on /pnac/gains can set the gains')
-            return None
-        try:
-            return GainsKey.from_file(path)
-        except ValueError as exc:
-            raise ConfigError(f'controller: gains_key_file: {exc}') from None
 
     def _on_parameter(self, name, value):
         if name == 'diagnostics_period':

@@ -13,9 +13,28 @@ import time
 from typing import NamedTuple
 
 import numpy as np
-from pnac_ros.gains_auth import split_mac
+from pnac_ros.gains_auth import GainsKey, split_mac
+from pnac_ros.regions import ConfigError
 
-__all__ = ['GainsGate', 'Verdict']
+__all__ = ['GainsGate', 'Verdict', 'node_key']
+
+
+def node_key(node, off_consequence):
+    """
+    Return the GainsKey of a node's ``gains_key_file`` parameter, or None when it is empty.
+
+    Without a key the node logs that authentication is off and `off_consequence`; a file
+    that cannot be used is a ConfigError naming the node and the parameter.
+    """
+    path = node.p['gains_key_file']
+    if not path:
+        node.get_logger().warning(f'gains authentication OFF (gains_key_file empty): '
+                                  f'{off_consequence}')
+        return None
+    try:
+        return GainsKey.from_file(path)
+    except ValueError as exc:
+        raise ConfigError(f'{node.ROLE}: gains_key_file: {exc}') from None
 
 
 class Verdict(NamedTuple):

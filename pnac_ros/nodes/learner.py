@@ -17,10 +17,11 @@ import time
 import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.core import as_schedule, GaussianLinearPolicy, NACAgent
-from pnac_ros.gains_auth import GainsKey, next_seq
+from pnac_ros.gains_auth import next_seq
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import load_region
 from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.gate import node_key
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.params import agent_config
@@ -59,7 +60,7 @@ class LearnerNode(GraphNode):
         self.steps = self.published = self.refused = self.dropped = self.rejected = 0
         self.unacknowledged, self.seq, self.reported_rejections = 0, 0, 0
         self.numerics_level = 'OK'
-        self.key = self._key()
+        self.key = node_key(self, 'the gains go out without a code')
         self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.gains_pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
@@ -71,17 +72,6 @@ class LearnerNode(GraphNode):
         self.timer = self.create_timer(0.05, self._fetch_sigma,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
-
-    def _key(self):
-        path = self.p['gains_key_file']
-        if not path:
-            self.get_logger().warning('gains authentication OFF (gains_key_file empty): the '
-                                      'gains go out without a code')
-            return None
-        try:
-            return GainsKey.from_file(path)
-        except ValueError as exc:
-            raise ConfigError(f'learner: gains_key_file: {exc}') from None
 
     # -- startup: the controller's sigma, then the agent and the initial gains -----------
     def _fetch_sigma(self):

@@ -51,7 +51,8 @@ class SimulatorNode(GraphNode):
         self.next_clock = 0
         self.phase, self.episode, self.t, self.sim_steps = 'starting', 0, 0, 0
         self.applied_episode, self.stray, self.learner_timeouts = -1, 0, 0
-        self.command_writers = self.repeated = 0
+        self.command_writers = self.step_readers = self.repeated = 0
+        self.repeat_for = None      # the state published again, until its command comes
         self.ep_return, self.returns, self.falls = 0.0, [], 0
         self.hold = np.zeros(self.spec.n_actions)
         self.need_reset, self.message = False, 'waiting for the other nodes'
@@ -88,6 +89,7 @@ class SimulatorNode(GraphNode):
     def _watchdog(self):
         if self.phase == 'starting':
             self.command_writers = self.command_sub.get_publisher_count()
+            self.step_readers = self.step_pub.get_subscription_count()
             missing = self._missing()
             if not missing:
                 self._wall0 = time.monotonic()
@@ -113,17 +115,22 @@ class SimulatorNode(GraphNode):
         Publish the current state again when a new /pnac/command writer appears.
 
         A controller that restarts in the middle of an episode never received the state
-        whose command is due (/pnac/step is not latched); the repeated record has the same
-        episode and step, and readers that already have it skip it.
+        whose command is due (/pnac/step is not latched): it goes out again when the new
+        writer is seen, and once more whenever another /pnac/step reader matches before
+        the command arrives (the new controller's reader may match after its writer). The
+        repeated record has the same episode and step; readers that have it skip it.
         """
         writers = self.command_sub.get_publisher_count()
-        if writers > self.command_writers:
+        readers = self.step_pub.get_subscription_count()
+        if writers > self.command_writers or (self.repeat_for is not None
+                                              and readers > self.step_readers):
+            self.repeat_for = (self.episode, self.t)
             self.repeated += 1
             self.get_logger().warning(f'a new /pnac/command publisher: episode '
                                       f'{self.episode} step {self.t} published again')
             self.step_pub.publish(self.steps.msg)
             self.deadline = time.monotonic() + self.p['step_timeout']
-        self.command_writers = writers
+        self.command_writers, self.step_readers = writers, readers
 
     def _fail(self, message):
         self.get_logger().error(message)
@@ -183,6 +190,7 @@ class SimulatorNode(GraphNode):
             self._advance(self.hold)
 
     def _advance(self, a):
+        self.repeat_for = None
         obs, r, terminated, truncated, info = self.env.step(a)
         self.t += 1
         self.sim_steps += 1
