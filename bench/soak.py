@@ -62,8 +62,10 @@ def audit_bag(bags, out=None):
         extra = ['--summary', str(Path(out) / 'summary.json')]
         if (Path(out) / 'gains.key').is_file():
             extra += ['--key', str(Path(out) / 'gains.key')]
+    # --partial: a segment whose recorder was killed ends without its summary section.
     audit = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'audit', '--json',
-                            *map(str, bags), *extra], capture_output=True, text=True, cwd=ROOT)
+                            '--partial', *map(str, bags), *extra], capture_output=True,
+                           text=True, cwd=ROOT)
     verdict = json.loads(audit.stdout) if audit.stdout.strip() else {'error': audit.stderr}
     return audit.returncode, verdict
 
@@ -71,8 +73,9 @@ def audit_bag(bags, out=None):
 class Run:
     """bringup as a child process; its output is parsed as it comes."""
 
-    def __init__(self, args, env):
+    def __init__(self, args, env, log):
         cmd = [sys.executable, '-m', 'pnac_ros.bringup'] + args
+        self.log = open(log, 'x')           # every line of bringup's output, kept whole
         self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                         text=True, env=env, cwd=ROOT)
         self.pids, self.episode, self.lines = {}, 0, []
@@ -81,6 +84,8 @@ class Run:
 
     def _read(self):
         for line in self.process.stdout:
+            self.log.write(line)
+            self.log.flush()
             line = line.rstrip('\n')
             with self.lock:
                 self.lines.append(line)
@@ -109,8 +114,14 @@ def main(argv=None):
     parser.add_argument('--trace-every', type=int, default=500)
     parser.add_argument('--no-record', action='store_true',
                         help='run without the recorder (no bag, no audit)')
+    parser.add_argument('--log', default=None,
+                        help="bringup's whole output (default: OUT.bringup.log, never "
+                             'overwritten)')
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args(argv)
+    log = Path(args.log or f'{args.out}.bringup.log')
+    if log.exists():
+        log = log.with_name(f'{log.stem}.{os.getpid()}{log.suffix}')
     rng = random.Random(args.seed)
     kills = args.episodes // args.kill_every + 1
     if args.kill_recorder_every:
@@ -119,7 +130,7 @@ def main(argv=None):
     env.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 40))
     run = Run(['--task', args.task, '--episodes', str(args.episodes), '--respawn',
                str(kills), '--out', args.out, '--if-exists', 'new']
-              + (['--no-record'] if args.no_record else []), env)
+              + (['--no-record'] if args.no_record else []), env, log)
     start_rss, end_rss = {}, {}
     every = {'learner': args.kill_every, 'recorder': args.kill_recorder_every}
     every = {r: n for r, n in every.items() if n and not (r == 'recorder' and args.no_record)}
@@ -176,7 +187,7 @@ def main(argv=None):
               'rss_kib_start': start_rss,
               'rss_kib_end': end_rss, 'rss_growth': growth,
               'rss_kib_trace': trace,
-              'wall_seconds': time.monotonic() - t0, 'out': out}
+              'wall_seconds': time.monotonic() - t0, 'out': out, 'log': str(log)}
     if args.json:
         print(json.dumps(report))
     else:

@@ -157,3 +157,42 @@ def test_an_interrupted_run_has_the_same_gains_in_its_bag_and_its_summary(ros_en
     assert check['passed'] and check['record']['complete'], check
     assert len(summary['published_gains']) >= 3 and check['record']['expected'] == len(
         summary['published_gains']) + len(summary['applied_gains'])
+
+
+def test_the_learner_holds_its_gains_while_bringup_holds_the_run(ros_domain):
+    """Gains due while /pnac/hold is true go out on release (a recorder joins meanwhile)."""
+    from graph_helpers import StepPlayer
+    from pnac_ros.nodes import qos
+    from pnac_ros.tasks import get_task
+    from rclpy.node import Node
+    from std_msgs.msg import Bool
+    from test_claims_graph import _fields, _synthetic_episode
+    import numpy as np
+    spec = get_task('ubot')
+    env = spec.make_env()
+    n_obs = env.observation_space.shape[0]
+    env.close()
+    episode = _synthetic_episode(np.random.default_rng(5), 0, 30, spec.n_actions, n_obs)
+    with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
+        controller = _nodes(context, 'controller')
+        learner = _nodes(context, 'learner', gains_readers=['controller', 'probe'])
+        probe = Probe(context=context)
+        plant = Node('plant', context=context)
+        player = StepPlayer(plant, spec.n_actions, n_obs)
+        hold = plant.create_publisher(Bool, 'pnac/hold', qos.LATCHED)
+        spinner = Spinner(context, [controller, learner, probe, plant])
+        try:
+            spinner.wait_for(lambda: _fields(probe.gains, episode=0), 20, 'the initial gains')
+            spinner.wait_for(lambda: player.pub.get_subscription_count() >= 3, 10,
+                             'the readers of /pnac/step')
+            hold.publish(Bool(data=True))
+            spinner.wait_for(lambda: learner.held, 10, 'the learner to hear the hold')
+            player.play(episode)
+            spinner.wait_for(lambda: learner.pending is not None, 10, 'gains due')
+            assert not _fields(probe.gains, episode=1) and learner.published == 1
+            hold.publish(Bool(data=False))
+            spinner.wait_for(lambda: _fields(probe.gains, episode=1), 10, 'the held gains')
+        finally:
+            spinner.close()
+    assert learner.published == 2 and learner.pending is None
+    assert _fields(probe.gains, episode=1) == [learner.agent.theta.tolist()]

@@ -187,7 +187,9 @@ def _record_lines(r):
     if a is not None:
         lines.append(f'authentication: {a["learner_gains"]} gains messages from the learner, '
                      f'{a["foreign_gains"]} foreign, {a["applied_not_from_learner"]} applied '
-                     'gains not from the learner')
+                     'gains not from the learner'
+                     + (f', {a["applied_without_gains_in_bag"]} applied gains whose gains '
+                        'message the bag lacks' if a['applied_without_gains_in_bag'] else ''))
         if not a['ok']:
             x = a['first_applied_not_from_learner']
             lines.append(f'UNAUTHENTICATED: applied at {x["time"]} {x["tag"]!r} {x["gains"]} '

@@ -4,7 +4,9 @@ The two record checks of `pnac audit`: who sent the gains, and whether the bag h
 ``authentication(gains, key)``: every /pnac/gains message whose code verifies with the run's
 key is the learner's; every /pnac/applied_gains answer with ``seq=S > 0`` must repeat the
 values of the learner's gains with that sequence number (the controller applied nothing
-else). ``completeness(gains, summary)``: the bag's learner gains and applied gains against
+else). An applied answer whose gains message the bag lacks cannot be checked: it is counted apart
+(``applied_without_gains_in_bag``; the completeness check names the missing message).
+``completeness(gains, summary)``: the bag's learner gains and applied gains against
 summary.json's lists (``published_gains_tags`` / ``applied_gains_tags`` with their values),
 message by message; a message the summary lists and the bag lacks is missing (the record
 is incomplete), one the bag holds and the summary lacks is extra. Gains are compared by
@@ -43,13 +45,18 @@ def authentication(gains, key):
                 learner[_seq(m['label'])] = tuple(float(v) for v in m['values'])
             else:
                 foreign.append(m)
+    unheard = []            # applied gains whose gains message is not in the bag
     for m in gains:
         seq = _seq(m['label'])
-        if m['topic'] == APPLIED and seq > 0 and learner.get(seq) != tuple(
-                float(v) for v in m['values']):
+        if m['topic'] != APPLIED or seq == 0:
+            continue
+        if seq not in learner:
+            unheard.append(m)
+        elif learner[seq] != tuple(float(v) for v in m['values']):
             unmatched.append(m)
     return {'learner_gains': len(learner), 'foreign_gains': len(foreign),
             'applied_not_from_learner': len(unmatched),
+            'applied_without_gains_in_bag': len(unheard),
             'first_foreign': _brief(foreign[0]) if foreign else None,
             'first_applied_not_from_learner': _brief(unmatched[0]) if unmatched else None,
             'ok': not unmatched}

@@ -7,7 +7,8 @@ bag). The gains go out on /pnac/gains (tag ``episode=k``: after k episodes) at s
 after every episode; with pnac and pnac-e only gains inside the safe region are ever
 published (pnac_ros.transitions.publishable). The
 exploration sigma is the controller's own parameter, read from its parameter service at
-startup (``controller_node``), so that both use one value.
+startup (``controller_node``), so that both use one value. While bringup holds the run
+(``/pnac/hold``: a respawned recorder is joining) new gains wait and go out on release.
 """
 
 from pathlib import Path
@@ -32,7 +33,7 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray
 
 __all__ = ['LearnerNode', 'main']
 
@@ -64,6 +65,8 @@ class LearnerNode(GraphNode):
         self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.gains_pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
+        self.held, self.pending = False, None
+        self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
         self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
                                                  qos.STEP)
         self.sigma_client = self.create_client(GetParameters,
@@ -222,8 +225,17 @@ class LearnerNode(GraphNode):
                                 rec.episode + 1)
         self._publish_gains(label)
 
+    def _on_hold(self, msg):
+        self.held = bool(msg.data)
+        if not self.held and self.pending is not None:
+            label, self.pending = self.pending, None
+            self._publish_gains(label)
+
     def _publish_gains(self, label):
         theta = self.agent.theta
+        if self.held:           # a recorder is joining: these gains go out once it has
+            self.pending = label    # the last ones (a later label replaces this one)
+            return
         if not publishable(self.region, self.p['algorithm'], theta):
             self.refused += 1
             self.message = f'refused to publish gains outside the safe region: {theta}'

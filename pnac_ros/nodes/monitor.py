@@ -32,7 +32,7 @@ class MonitorNode(GraphNode):
         self.decoder = messages.StepDecoder()
         self.returns, self.fell, self.lengths, self.steps = [], [], [], 0
         self.ep_return, self.start, self.end = 0.0, None, None
-        self.last_key = None
+        self.last_key, self.other_messages = None, 0
         self.gains, self.applied = [], []   # (tag fields, values, tag) in arrival order
         self.foreign = []                   # gains messages without a valid code (with a key)
         self.last_seq = 0                   # of the learner's latest gains
@@ -63,6 +63,7 @@ class MonitorNode(GraphNode):
                                                      qos.STEP)
 
     def _on_step(self, msg):
+        self.other_messages += 1
         rec = self.decoder.decode(msg)
         if (rec.episode, rec.step) == self.last_key:
             return                      # a state published again for a new controller
@@ -106,9 +107,11 @@ class MonitorNode(GraphNode):
             self._ready()
 
     def _on_region(self, msg):
+        self.other_messages += 1
         self.published_region = messages.region_from_message(msg)
 
     def _on_diagnostics(self, msg):
+        self.other_messages += 1
         for status in msg.status:
             self.statuses[status.name] = status_values(status)
             if level_name(status.level) == 'ERROR' and self.on_error is not None:
@@ -123,8 +126,8 @@ class MonitorNode(GraphNode):
 
     @property
     def handled(self):
-        """Return how many step and gains messages this node has handled."""
-        return self.steps + len(self.gains) + len(self.applied) + len(self.foreign)
+        """Return how many messages this node has handled (of every topic)."""
+        return len(self.gains) + len(self.applied) + len(self.foreign) + self.other_messages
 
     @property
     def controller_status(self):
