@@ -126,7 +126,7 @@ class MonitorNode(GraphNode):
 
     @property
     def handled(self):
-        """Return how many messages this node has handled (of every topic)."""
+        """Return the number of messages this node has taken in, on every topic."""
         return len(self.gains) + len(self.applied) + len(self.foreign) + self.other_messages
 
     @property
