@@ -195,3 +195,28 @@ def test_audit_names_a_bad_summary(attacked, capsys, tmp_path):
     bad.write_text(json.dumps({'published_gains': []}))
     code, text = _audit(capsys, attacked['out'] / 'run.mcap', '--summary', bad)
     assert code == 2 and f'{bad}: published_gains_tags: missing' in text
+
+
+def test_with_the_key_foreign_gains_of_any_shape_do_not_spoil_the_audit(attacked, capsys,
+                                                                        tmp_path):
+    """A foreign /pnac/gains message of the wrong length: unusable without --key, counted with."""
+    from rclpy.serialization import serialize_message
+    out = attacked['out']
+    key = GainsKey.from_file(out / 'gains.key')
+    changed = []
+
+    def shorten(topic, i, data):
+        if topic == '/pnac/gains' and not changed:
+            msg = deserialize_message(data, Float64MultiArray)
+            if not key.verify(msg.layout.dim[0].label, list(msg.data)):
+                changed.append(i)
+                return serialize_message(messages.array_message([21.0, 2.0], 'gains'))
+        return data
+    copy_bag(out / 'run.mcap', tmp_path / 'odd.mcap', message=shorten)
+    assert changed
+    code, text = _audit(capsys, tmp_path / 'odd.mcap')
+    assert code == 2 and '2 gains, the region has 24' in text
+    code, text = _audit(capsys, tmp_path / 'odd.mcap', '--key', out / 'gains.key',
+                        '--summary', out / 'summary.json')
+    assert code == 0, text
+    assert 'SAFE' in text and '0 applied gains not from the learner' in text

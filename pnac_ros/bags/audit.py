@@ -2,8 +2,10 @@
 `pnac audit BAG`: prove from a bag that no unsafe gain was published or applied.
 
 With --key (the run's gains key) it also checks that every applied gain is one the learner
-sent; with --summary (the run's summary.json) that the bag holds exactly the run's gains
-messages: a missing one is an incomplete record and fails the audit (exit 1).
+sent (foreign /pnac/gains messages are then counted, not checked against the region: the
+applied gains say what reached the plant); with --summary (the run's summary.json) that
+the bag holds exactly the run's gains messages: a missing one is an incomplete record and
+fails the audit (exit 1).
 
 Every /pnac/gains and /pnac/applied_gains message is decoded with the bag's own schema
 (mcap_ros2, independent of the nodes' code) and checked against the safe region: the
@@ -111,6 +113,9 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
     checked = dict.fromkeys(GAIN_TOPICS, 0)
     worst = first = None
     for m in gains:
+        if key is not None and m['topic'] == '/pnac/gains' and not key.verify(m['label'],
+                                                                              m['values']):
+            continue    # foreign: never applied (counted in the authentication section)
         theta = np.array(m['values'], dtype=float)
         label = split_mac(m['label'])[0]
         if theta.shape != (region.n,):

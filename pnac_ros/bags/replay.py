@@ -126,12 +126,19 @@ def run_command(args):
             rounds += 1
             if not (args.loop and rclpy.ok()):
                 break
+        if not rclpy.ok():
+            raise KeyboardInterrupt
         player.wait_for_acks(5.0)
         print(f'replayed {sent} messages on {len(player.publishers)} topics '
               f'({", ".join(sorted(player.publishers))}) in {time.monotonic() - start:.2f} s, '
               f'rate {args.rate:g}, {rounds} round(s)')
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):
+        print('replay: interrupted')
+        return 130
+    except Exception:               # noqa: B902 - a call cut short by Ctrl-C's shutdown
+        if rclpy.ok():
+            raise
         print('replay: interrupted')
         return 130
     finally:
