@@ -85,6 +85,28 @@ class StepPlayer:
                                                  t, r, flags, a, obs))
 
 
+def learner_bench(context, n_actions, n_obs, **learner_parameters):
+    """
+    Start a controller, a learner, a probe and a synthetic plant on one spinner.
+
+    The learner's first gains wait for the controller and the probe; the plant publishes
+    /pnac/step through its StepPlayer. Returns them all as attributes.
+    """
+    from types import SimpleNamespace
+    from pnac_ros.nodes.controller import ControllerNode
+    from pnac_ros.nodes.learner import LearnerNode
+    values = dict({'gains_readers': ['controller', 'probe']}, **learner_parameters)
+    controller = ControllerNode(context=context)
+    learner = LearnerNode(context=context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in values.items()])
+    probe = Probe(context=context)
+    plant = Node('plant', context=context)
+    player = StepPlayer(plant, n_actions, n_obs)
+    spinner = Spinner(context, [controller, learner, probe, plant])
+    return SimpleNamespace(controller=controller, learner=learner, probe=probe, plant=plant,
+                           player=player, spinner=spinner)
+
+
 class Spinner:
     """Spin an executor on a background thread until stopped (every wait has a deadline)."""
 

@@ -14,7 +14,7 @@ import signal
 import time
 
 from bag_helpers import copy_bag
-from graph_helpers import CONFIG, graph_nodes, GraphContext, Probe, Spinner, StepPlayer
+from graph_helpers import CONFIG, graph_nodes, GraphContext, learner_bench, Probe, Spinner
 import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.bags.reader import decode, read_bag
@@ -187,15 +187,9 @@ def test_a_learner_joining_mid_episode_learns_from_the_next_episode(ros_domain, 
     _learn_explicitly(reference, spec, full)            # what learning from episode 2 gives
     assert reference.theta.tolist() != saved.tolist()
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
-        controller = ControllerNode(context=context)
-        learner = LearnerNode(context=context, parameter_overrides=[
-            Parameter('checkpoint_file', value=str(path)),
-            Parameter('gains_readers', value=['controller', 'probe'])])
-        probe = Probe(context=context)
-        plant = Node('plant', context=context)
-        player = StepPlayer(plant, spec.n_actions, n_obs)
+        bench = learner_bench(context, spec.n_actions, n_obs, checkpoint_file=str(path))
+        learner, probe, player, spinner = bench.learner, bench.probe, bench.player, bench.spinner
         steps = player.pub
-        spinner = Spinner(context, [controller, learner, probe, plant])
 
         try:
             spinner.wait_for(lambda: _fields(probe.gains, episode=1, resumed=1), 20,

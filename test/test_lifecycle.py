@@ -161,10 +161,9 @@ def test_an_interrupted_run_has_the_same_gains_in_its_bag_and_its_summary(ros_en
 
 def test_the_learner_holds_its_gains_while_bringup_holds_the_run(ros_domain):
     """Gains due while /pnac/hold is true go out on release (a recorder joins meanwhile)."""
-    from graph_helpers import StepPlayer
+    from graph_helpers import learner_bench
     from pnac_ros.nodes import qos
     from pnac_ros.tasks import get_task
-    from rclpy.node import Node
     from std_msgs.msg import Bool
     from test_claims_graph import _fields, _synthetic_episode
     import numpy as np
@@ -174,13 +173,9 @@ def test_the_learner_holds_its_gains_while_bringup_holds_the_run(ros_domain):
     env.close()
     episode = _synthetic_episode(np.random.default_rng(5), 0, 30, spec.n_actions, n_obs)
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
-        controller = _nodes(context, 'controller')
-        learner = _nodes(context, 'learner', gains_readers=['controller', 'probe'])
-        probe = Probe(context=context)
-        plant = Node('plant', context=context)
-        player = StepPlayer(plant, spec.n_actions, n_obs)
-        hold = plant.create_publisher(Bool, 'pnac/hold', qos.LATCHED)
-        spinner = Spinner(context, [controller, learner, probe, plant])
+        bench = learner_bench(context, spec.n_actions, n_obs)
+        learner, probe, player, spinner = bench.learner, bench.probe, bench.player, bench.spinner
+        hold = bench.plant.create_publisher(Bool, 'pnac/hold', qos.LATCHED)
         try:
             spinner.wait_for(lambda: _fields(probe.gains, episode=0), 20, 'the initial gains')
             spinner.wait_for(lambda: player.pub.get_subscription_count() >= 3, 10,

@@ -26,7 +26,8 @@ def _complete(snap):
     s = json.loads(snap.stdout)
     step = {t['name']: t for t in s['topics']}.get('/pnac/step', {})
     return (NODES <= set(s['nodes']) and 'pnac_ros/controller' in s['diagnostics']
-            and step.get('messages', 0) > 0)
+            and step.get('messages', 0) > 0 and s.get('region_source') == '/pnac/safe_region'
+            and all('inside' in (s['gains'].get(k) or {}) for k in ('published', 'applied')))
 
 
 @pytest.mark.timeout(240)

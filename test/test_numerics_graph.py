@@ -1,13 +1,9 @@
 """The learner node under poisoned transitions: rejected, reported WARN then ERROR, learns on."""
 
-from graph_helpers import CONFIG, GraphContext, Probe, Spinner, StepPlayer
+from graph_helpers import CONFIG, GraphContext, learner_bench
 import numpy as np
-from pnac_ros.nodes.controller import ControllerNode
-from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.tasks import get_task
 import pytest
-from rclpy.node import Node
-from rclpy.parameter import Parameter
 from test_claims_graph import _fields, _synthetic_episode
 
 pytestmark = pytest.mark.timeout(90)
@@ -33,15 +29,10 @@ def test_poisoned_steps_are_rejected_reported_and_learning_goes_on(ros_domain):
         poisoned[k] = (e, t, r, flags, a, np.where(np.arange(n_obs) == 0, 1e200, obs))
     clean = _synthetic_episode(rng, 1, 60, spec.n_actions, n_obs)
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
-        controller = ControllerNode(context=context)
-        learner = LearnerNode(context=context, parameter_overrides=[
-            Parameter('gains_readers', value=['controller', 'probe']),
-            Parameter('diagnostics_period', value=60.0)])     # only the reports on change
-        probe = Probe(context=context)
-        plant = Node('plant', context=context)
-        player = StepPlayer(plant, spec.n_actions, n_obs)
+        bench = learner_bench(context, spec.n_actions, n_obs,
+                              diagnostics_period=60.0)      # only the reports on change
+        learner, probe, player, spinner = bench.learner, bench.probe, bench.player, bench.spinner
         steps = player.pub
-        spinner = Spinner(context, [controller, learner, probe, plant])
 
         try:
             spinner.wait_for(lambda: _fields(probe.gains, episode=0), 20, 'the initial gains')

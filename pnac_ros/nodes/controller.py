@@ -35,6 +35,7 @@ from pnac_ros.regions import ConfigError, load_safe_region
 from pnac_ros.seeding import action_rng
 from pnac_ros.tasks import get_task
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -81,7 +82,7 @@ class ControllerNode(GraphNode):
         self.command_pub = self.create_publisher(Float64MultiArray, 'pnac/command',
                                                  qos.COMMAND)
         self.applied_pub = self.create_publisher(Float64MultiArray, 'pnac/applied_gains',
-                                                 qos.LATCHED)
+                                                 qos.APPLIED)
         self.region_pub = self.create_publisher(Float64MultiArray, 'pnac/safe_region',
                                                 qos.LATCHED)
         self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP)
@@ -218,6 +219,8 @@ class ControllerNode(GraphNode):
             self.command_pub.publish(messages.array_message(
                 self.safe, messages.tag('command', safe=1, final=1)))
             self.get_logger().info(f'stopping: safe command {self.safe.tolist()} sent')
+            for pub in (self.command_pub, self.applied_pub):    # delivered, bounded
+                pub.wait_for_all_acked(Duration(seconds=1.0))
         except Exception:               # noqa: B902 - the context may be gone already
             pass
         super().destroy_node()

@@ -292,6 +292,14 @@ class LearnerNode(GraphNode):
             return 'WARN', 'gains outside the safe region (nac)', values
         return 'OK', self.message, values
 
+    def destroy_node(self):
+        """Let every reader have the last gains (bounded), then destroy the node."""
+        try:
+            self.gains_pub.wait_for_all_acked(Duration(seconds=1.0))
+        except Exception:               # noqa: B902 - the context may be gone already
+            pass
+        super().destroy_node()
+
 
 def main(args=None):
     """Run the learner node (console script `learner`)."""

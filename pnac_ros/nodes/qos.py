@@ -2,8 +2,8 @@
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['CLOCK', 'COMMAND', 'DIAGNOSTICS', 'GAINS_IN', 'LATCHED', 'LATCHED_LOG', 'STATE',
-           'STEP', 'adapted']
+__all__ = ['APPLIED', 'CLOCK', 'COMMAND', 'DIAGNOSTICS', 'GAINS_IN', 'LATCHED', 'LATCHED_LOG',
+           'STATE', 'STEP', 'adapted']
 
 # The per-step topics keep the last DEEP samples for every reliable reader: a reader that
 # falls behind (the recorder, a monitor) may lag that far without losing a message. Not
@@ -20,6 +20,12 @@ COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The controller's applied gains: latched, and the last 100 for a reader that matches late
+# (a recorder or bringup meeting a respawned controller, whose startup answer is followed
+# at once by its answer to the learner's latched gains, would otherwise lose the first).
+APPLIED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Readers that record every latched message (monitor, tests): the writer's last sample on
 # joining, then a deep queue, so that a busy reader loses none (compatible with LATCHED).
 LATCHED_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -34,6 +40,7 @@ STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
 # /clock: reliable, so that both reliable and best-effort (rclpy's TimeSource) readers match.
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
                    reliability=ReliabilityPolicy.RELIABLE)
+
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
