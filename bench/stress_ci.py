@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -62,6 +63,10 @@ def one_run(index, args, log_dir):
             os.killpg(proc.pid, 9)
             proc.wait()
             code = 'timeout'
+        except KeyboardInterrupt:           # the session is stopped: so is this run
+            os.killpg(proc.pid, 9)
+            proc.wait()
+            raise
     seconds = time.monotonic() - start
     text = log.read_text(errors='replace')
     if not args.keep:
@@ -88,6 +93,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     log_dir = Path(args.logs or tempfile.mkdtemp(prefix='pnac-stress-logs-'))
     log_dir.mkdir(parents=True, exist_ok=True)
+    # SIGTERM ends the session like Ctrl-C: the busy loops and the run in progress go too.
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     loops = [subprocess.Popen([sys.executable, '-c', BUSY]) for _ in range(args.loops)]
     runs, t0 = [], time.monotonic()
     try:
