@@ -79,6 +79,7 @@ class ControllerNode(GraphNode):
         self.received = self.rejected = self.recent_rejections = self.draws = 0
         self.episode, self.last_rejection, self.bad_steps = 0, '', 0
         self.answered = None        # (episode, step) of the latest policy draw
+        self.readers_matched = False    # every known /pnac/command reader, before the first
         self.command_pub = self.create_publisher(Float64MultiArray, 'pnac/command',
                                                  qos.COMMAND)
         self.applied_pub = self.create_publisher(Float64MultiArray, 'pnac/applied_gains',
@@ -152,6 +153,8 @@ class ControllerNode(GraphNode):
         if (rec.episode, rec.step) == self.answered:    # the same state again: same answer
             self.command_pub.publish(self.command_msg)
             return
+        if not self.readers_matched:
+            self._wait_for_command_readers()
         label = messages.tag('command', episode=rec.episode, step=rec.step)
         if not (np.all(np.isfinite(rec.obs)) and np.all(np.isfinite(rec.action))):
             self._fall_back(f'non-finite state at episode {rec.episode} step {rec.step}',
@@ -162,6 +165,21 @@ class ControllerNode(GraphNode):
         self.draws += 1
         self.answered = (rec.episode, rec.step)
         self.command_pub.publish(messages.array_message(a, label, self.command_msg))
+
+    def _wait_for_command_readers(self, seconds=2.0):
+        """
+        Wait (bounded) until every /pnac/command reader the graph knows of is matched.
+
+        Called before the first command, so that a recorder whose reader matches late
+        misses none of the commands.
+        """
+        end = time.monotonic() + seconds
+        topic = self.command_pub.topic_name
+        while (self.command_pub.get_subscription_count()
+               < len(self.get_subscriptions_info_by_topic(topic))
+               and time.monotonic() < end):
+            time.sleep(0.005)
+        self.readers_matched = True
 
     def _fall_back(self, why, label):
         """Publish the safe command (tagged `label`) and report `why` at ERROR."""
