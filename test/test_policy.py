@@ -158,3 +158,53 @@ def test_schedules():
     assert d2(7) == d(7) and d2.to_dict() == d.to_dict()
     with pytest.raises(ValueError):
         c.load_state_dict(d.state_dict())
+
+
+def _structured(seed=0):
+    """Per-joint PD on 3 joints: action i sees error i (kp_i) and rate i (kd_i) only."""
+    rng = np.random.default_rng(seed)
+    n = 3
+    structure = [idx for i in range(n) for idx in (i * 2 * n + i, i * 2 * n + n + i)]
+    sigma = rng.uniform(0.3, 1.5, n)
+    return (GaussianLinearPolicy(n, 2 * n, sigma, structure=structure),
+            GaussianLinearPolicy(n, 2 * n, sigma), np.array(structure), rng)
+
+
+def test_structured_policy_is_the_full_policy_with_the_other_gains_zero():
+    pol, full, structure, rng = _structured(4)
+    theta = rng.uniform(1.0, 5.0, pol.n_params)
+    theta_full = np.zeros(full.n_params)
+    theta_full[structure] = theta
+    assert pol.n_params == 6 and full.n_params == 18
+    K = pol.gains(theta)
+    assert np.count_nonzero(K) == 6 and K[1, 1] == theta[2] and K[1, 4] == theta[3]
+    E = rng.normal(size=(50, 6))
+    A = np.array([full.sample(theta_full, e, rng) for e in E])
+    for e, a in zip(E[:5], A[:5]):
+        np.testing.assert_array_equal(pol.mean(theta, e), full.mean(theta_full, e))
+        assert pol.log_prob(theta, e, a) == pytest.approx(full.log_prob(theta_full, e, a))
+        np.testing.assert_allclose(pol.score(theta, e, a),
+                                   full.score(theta_full, e, a)[structure], rtol=1e-12)
+    np.testing.assert_allclose(pol.scores(theta, E, A),
+                               np.array([pol.score(theta, e, a) for e, a in zip(E, A)]),
+                               rtol=1e-12, atol=1e-15)
+    S = E.T @ E / len(E)
+    np.testing.assert_allclose(pol.fisher_closed_form(S),
+                               full.fisher_closed_form(S)[np.ix_(structure, structure)])
+    # The closed form is E[psi psi^T] of the structured scores (exact in expectation):
+    h = 1e-6
+    fd = np.array([(pol.log_prob(theta + h * d, E[0], A[0])
+                    - pol.log_prob(theta - h * d, E[0], A[0])) / (2 * h) for d in np.eye(6)])
+    np.testing.assert_allclose(pol.score(theta, E[0], A[0]), fd, rtol=1e-6, atol=1e-7)
+
+
+def test_structured_policy_checks_its_structure_and_state():
+    for bad in ([], [0, 0], [-1], [18], [0.5], [[0, 1]]):
+        with pytest.raises(ValueError, match='structure'):
+            GaussianLinearPolicy(3, 6, 1.0, structure=bad)
+    pol, full, _, _ = _structured()
+    pol.load_state_dict(pol.state_dict())
+    with pytest.raises(ValueError, match='structure'):
+        pol.load_state_dict(full.state_dict())
+    with pytest.raises(ValueError, match='structure'):
+        full.load_state_dict(pol.state_dict())

@@ -11,6 +11,11 @@ E[u u^T | s] = diag(sigma^2) the exact Fisher is
     E[psi psi^T] = kron(diag(sigma^-2), E[e e^T])        (row-major layout).
 The score must be evaluated at the action that was sampled, before any clipping that the
 plant applies.
+
+A gain structure (``structure``: flat indices into K, row-major) keeps only some entries of
+K as parameters (e.g. per-joint kp/kd: joint i's effort sees only its own error and rate):
+theta[j] = K.flat[structure[j]], the other entries are 0; the score and the Fisher are the
+full ones restricted to those entries (the rows and columns of ``structure``).
 """
 
 import math
@@ -32,10 +37,11 @@ class GaussianLinearPolicy:
     Gaussian policy with linear mean mu(s) = K e(s) (paper sec. 10, notes sec. 3).
 
     ``sigma`` is the exploration standard deviation: a scalar or one value per action,
-    each finite and > 0.
+    each finite and > 0. ``structure`` (optional): the flat row-major indices of K that are
+    parameters, in the order of theta; None means every entry (theta = vec_row(K)).
     """
 
-    def __init__(self, n_actions, n_features, sigma):
+    def __init__(self, n_actions, n_features, sigma, structure=None):
         for name, value in (('n_actions', n_actions), ('n_features', n_features)):
             if isinstance(value, bool) or int(value) != value or value < 1:
                 raise ValueError(f'{name} must be a positive integer, got {value!r}')
@@ -52,22 +58,42 @@ class GaussianLinearPolicy:
         self.sigma = sigma
         self._inv_var = 1.0 / sigma ** 2
         self._log_norm = float(np.sum(np.log(sigma)) + 0.5 * self.n_actions * _LOG_2PI)
+        self.structure = None if structure is None else self._structure(structure)
+
+    def _structure(self, structure):
+        idx = np.asarray(structure)
+        size = self.n_actions * self.n_features
+        if (idx.ndim != 1 or len(idx) == 0 or idx.dtype.kind not in 'iu'
+                or np.any(idx < 0) or np.any(idx >= size) or len(np.unique(idx)) != len(idx)):
+            raise ValueError(f'structure must be distinct indices in [0, {size}), got '
+                             f'{structure!r}')
+        return idx.astype(np.intp)
+
+    def _K(self, theta):
+        """Return K (n_actions x n_features) for a checked theta."""
+        if self.structure is None:
+            return theta.reshape(self.n_actions, self.n_features)
+        K = np.zeros(self.n_actions * self.n_features)
+        K[self.structure] = theta
+        return K.reshape(self.n_actions, self.n_features)
 
     @property
     def n_params(self):
-        """Return the number of policy parameters, n_actions * n_features."""
+        """Return the number of policy parameters: n_actions * n_features, or len(structure)."""
+        if self.structure is not None:
+            return len(self.structure)
         return self.n_actions * self.n_features
 
     def gains(self, theta):
         """Return K (n_actions x n_features) for the flattened theta (a reshaped copy)."""
         theta = _finite_vector('theta', theta, self.n_params)
-        return theta.reshape(self.n_actions, self.n_features).copy()
+        return self._K(theta).copy()
 
     def mean(self, theta, e):
         """Return mu(s) = K e(s)."""
         theta = _finite_vector('theta', theta, self.n_params)
         e = _finite_vector('e', e, self.n_features)
-        return theta.reshape(self.n_actions, self.n_features) @ e
+        return self._K(theta) @ e
 
     def sample(self, theta, e, rng):
         """Draw a ~ N(K e, diag(sigma^2)) with the caller's numpy Generator ``rng``."""
@@ -86,7 +112,8 @@ class GaussianLinearPolicy:
         a = _finite_vector('a', a, self.n_actions)
         e = np.asarray(e, dtype=float)
         u = (a - self.mean(theta, e)) * self._inv_var
-        return np.outer(u, e).ravel()
+        psi = np.outer(u, e).ravel()
+        return psi if self.structure is None else psi[self.structure]
 
     def scores(self, theta, E, A):
         """
@@ -94,10 +121,12 @@ class GaussianLinearPolicy:
 
         ``E`` is (T, n_features), ``A`` (T, n_actions); one vectorised pass (notes sec. 3).
         """
-        K = _finite_vector('theta', theta, self.n_params)
-        K = K.reshape(self.n_actions, self.n_features)
+        K = self._K(_finite_vector('theta', theta, self.n_params))
         E, A = np.asarray(E, dtype=float), np.asarray(A, dtype=float)
         U = (A - E @ K.T) * self._inv_var                       # (T, n_actions)
+        if self.structure is not None:          # only the structure's (action, feature) pairs
+            rows, cols = np.divmod(self.structure, self.n_features)
+            return U[:, rows] * E[:, cols]
         return (U[:, :, None] * E[:, None, :]).reshape(len(E), self.n_params)
 
     def fisher_closed_form(self, E_eeT):
@@ -114,16 +143,24 @@ class GaussianLinearPolicy:
             raise ValueError('E_eeT must be finite')
         if np.max(np.abs(S - S.T)) > 1e-12 * np.max(np.abs(S)):
             raise ValueError('E_eeT must be symmetric')
-        return np.kron(np.diag(self._inv_var), 0.5 * (S + S.T))
+        F = np.kron(np.diag(self._inv_var), 0.5 * (S + S.T))
+        return F if self.structure is None else F[np.ix_(self.structure, self.structure)]
 
     def state_dict(self):
         """Return the policy's configuration as plain numpy arrays and scalars."""
-        return {'n_actions': self.n_actions, 'n_features': self.n_features,
-                'sigma': self.sigma.copy()}
+        state = {'n_actions': self.n_actions, 'n_features': self.n_features,
+                 'sigma': self.sigma.copy()}
+        if self.structure is not None:
+            state['structure'] = self.structure.copy()
+        return state
 
     def load_state_dict(self, state):
         """Check that ``state`` matches this policy (the policy itself is immutable)."""
         if (int(state['n_actions']) != self.n_actions
                 or int(state['n_features']) != self.n_features
-                or not np.array_equal(np.asarray(state['sigma'], float), self.sigma)):
-            raise ValueError('state does not match this policy (n_actions, n_features, sigma)')
+                or not np.array_equal(np.asarray(state['sigma'], float), self.sigma)
+                or not np.array_equal(state.get('structure', np.arange(0)),
+                                      self.structure if self.structure is not None
+                                      else np.arange(0))):
+            raise ValueError('state does not match this policy (n_actions, n_features, sigma, '
+                             'structure)')
