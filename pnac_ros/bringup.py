@@ -25,8 +25,11 @@ def add_arguments(parser):
     """Options of `pnac bringup`."""
     from pnac_ros.cli import add_out_dir_arguments, positive_float, positive_int
     from pnac_ros.params import ALGORITHMS
-    from pnac_ros.tasks import TASKS
-    parser.add_argument('--task', choices=sorted(TASKS), default='ubot')
+    from pnac_ros.tasks import TASK_FILES, TASKS
+    parser.add_argument('--task', choices=sorted(TASKS) + sorted(TASK_FILES), default='ubot')
+    parser.add_argument('--task-file', default=None, metavar='FILE',
+                        help='a joint task file (your robot; a path or a name in config/): '
+                             'replaces --task; parameters default to config/joint.yaml')
     parser.add_argument('--algorithm', choices=ALGORITHMS, default=None,
                         help="pnac, nac or pnac-e (default: the parameter file's)")
     parser.add_argument('--episodes', type=positive_int, default=None, metavar='N',
@@ -65,19 +68,22 @@ def add_arguments(parser):
 
 def _settings(args):
     from pnac_ros.cli import CommandError
-    from pnac_ros.nodes.controller import load_region
+    from pnac_ros.run_config import load_region
     from pnac_ros.params import load_parameters
     from pnac_ros.regions import config_path, ConfigError
     try:
-        params_file = config_path(args.params or f'{args.task}.yaml')
+        task = 'file' if args.task_file else args.task
+        params_file = config_path(args.params or ('joint.yaml' if args.task_file
+                                                  else f'{args.task}.yaml'))
         p = load_parameters(params_file, overrides={
-            'task': args.task, 'seed': args.seed, 'algorithm': args.algorithm,
-            'episodes': args.episodes, 'trial': args.trial})
+            'task': task, 'task_file': args.task_file, 'seed': args.seed,
+            'algorithm': args.algorithm, 'episodes': args.episodes, 'trial': args.trial})
         _, region, _ = load_region(p)
     except (ConfigError, ValueError) as exc:
         raise CommandError(str(exc)) from None
     gate = {'on': True, 'off': False, 'auto': p['algorithm'] != 'nac'}[args.gate]
-    return {'task': p['task'], 'algorithm': p['algorithm'], 'seed': p['seed'],
+    return {'task': p['task'], 'task_file': p['task_file'], 'algorithm': p['algorithm'],
+            'seed': p['seed'],
             'trial': p['trial'], 'episodes_requested': p['episodes'], 'gate': gate,
             'mode': 'real-time' if args.real_time else 'lock-step',
             'processes': 'single' if args.single_process else 'multi',

@@ -53,6 +53,8 @@ COMMANDS = [
             "the paper's Figure 1 problem: PSG, PNG and PNG-Euclid, table and figure"),
     Command('safe-region', 'pnac_ros.ubot_region',
             'derive, certify and simulation-check the uBot safe region (prints the polytope)'),
+    Command('joint-region', 'pnac_ros.joint_region_command',
+            "derive and simulation-check a joint task's per-joint PD region (task file)"),
     Command('experiment', 'pnac_ros.experiment.command',
             'train in-process (no ROS): many trials of pnac, nac, pnac-e; records and plots'),
     Command('bringup', 'pnac_ros.bringup',

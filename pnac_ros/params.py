@@ -12,6 +12,7 @@ import math
 
 from pnac_ros.core import AgentConfig, CRITICS, NORMALISATIONS, VARIANTS, W_AFTER_UPDATE
 from pnac_ros.regions import ConfigError, load_yaml
+from pnac_ros.tasks import NAMES as TASK_NAMES
 
 __all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS']
 
@@ -48,7 +49,10 @@ class Parameter:
 
 
 PARAMETERS = {
-    'task': Parameter('ubot', 'simulated task', choices=('ubot', 'arm')),
+    'task': Parameter('ubot', 'the task: built in (ubot, arm), a shipped task file by name '
+                      '(panda, two_joint) or file (task_file)', choices=TASK_NAMES),
+    'task_file': Parameter('', 'a joint task file (a path or a name in config/); when set it '
+                           'is the task and task is only its label'),
     'algorithm': Parameter('pnac', 'pnac (G-norm projection), pnac-e (Euclidean) or nac (none)',
                            choices=ALGORITHMS),
     'seed': Parameter(0, 'seed of the disturbances, targets and exploration noise', 0, 2**31),

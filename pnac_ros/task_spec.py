@@ -1,9 +1,10 @@
-"""What the learner and the PD controller need to know about a simulated task."""
+"""What the learner and the PD controller need to know about a task (no simulator here)."""
 
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
+from pnac_ros.core import GaussianLinearPolicy
 
 
 @dataclass(frozen=True)
@@ -15,6 +16,11 @@ class TaskSpec:
     matrix K of shape (n_actions, n_features) flattened row-major into theta, in the order
     of gain_names. `features(obs)` is e(s) (errors and error rates, signed so that the
     action is K e); `baseline_features(obs)` is phi(s), the critic's state features.
+    ``structure`` (optional) keeps only some entries of K as gains (flat row-major indices,
+    in the order of gain_names; core.policy); the policy's sigma is the ``sigma`` parameter
+    times ``sigma_weights`` (one per action; 1 by default). ``make_env`` is called only in
+    the simulator's process (it may import the simulator). ``command_topic`` and
+    ``command_order`` are the plant's command interface (a Float64MultiArray per step).
     """
 
     name: str
@@ -30,8 +36,39 @@ class TaskSpec:
     safe_region_file: str          # a file name in the package's config/ folder
     dt: float = 0.01               # s, the control period
     notes: dict = field(default_factory=dict)
+    structure: tuple = None
+    sigma_weights: tuple = None
+    source: str = ''               # the task file it came from, '' for a built-in task
+    command_topic: str = 'pnac/command'     # where the plant takes its commands
+    command_order: tuple = None    # command data[k] = action[command_order[k]]; None: same
+    joint_names: tuple = None      # a joint task's joints (the effort order of the action)
 
     def __post_init__(self):
-        if len(self.gain_names) != self.n_actions * self.n_features:
+        if self.structure is not None:
+            if len(self.gain_names) != len(self.structure):
+                raise ValueError(f'task {self.name}: {len(self.gain_names)} gain names for '
+                                 f'{len(self.structure)} gains of the structure')
+        elif len(self.gain_names) != self.n_actions * self.n_features:
             raise ValueError(f'task {self.name}: {len(self.gain_names)} gain names for a '
                              f'{self.n_actions} x {self.n_features} gain matrix')
+
+    def make_policy(self, sigma):
+        """Return the task's GaussianLinearPolicy with exploration sigma (the parameter)."""
+        weights = np.ones(self.n_actions) if self.sigma_weights is None else np.asarray(
+            self.sigma_weights, dtype=float)
+        return GaussianLinearPolicy(self.n_actions, self.n_features, float(sigma) * weights,
+                                    structure=self.structure)
+
+    def command_data(self, action):
+        """Return the plant's command data (the layout of command_order) for an action."""
+        action = np.asarray(action, dtype=float)
+        return action if self.command_order is None else action[list(self.command_order)]
+
+    def action_from_command(self, data):
+        """Return the action (task order) of the plant's command data; inverse of above."""
+        data = np.asarray(data, dtype=float)
+        if self.command_order is None or data.shape != (len(self.command_order),):
+            return data             # a wrong length stays wrong: the caller rejects it
+        action = np.empty_like(data)
+        action[list(self.command_order)] = data
+        return action

@@ -1,19 +1,42 @@
-"""The task registry: task names used on the command line and in parameter files."""
+"""
+The task registry: task names used on the command line and in parameter files.
+
+A task is built in (its simulator and features in pnac_ros.sims) or a joint task file
+(pnac_ros.task_file): the shipped ones by name (``panda``), any other through the
+parameter ``task_file``, which, when set, is the task (``task`` is then only its label).
+"""
 
 import importlib
 
-__all__ = ['TASKS', 'get_task']
+__all__ = ['TASK_FILES', 'TASKS', 'get_task', 'task_spec']
 
-# name -> (module, TaskSpec attribute); modules are imported on first use (pybullet is heavy).
+# name -> (module, TaskSpec attribute); no simulator is imported to read a spec.
 TASKS = {
-    'ubot': ('pnac_ros.sims.ubot', 'UBOT_TASK'),
-    'arm': ('pnac_ros.sims.arm', 'ARM_TASK'),
+    'ubot': ('pnac_ros.builtin_tasks', 'UBOT_TASK'),
+    'arm': ('pnac_ros.builtin_tasks', 'ARM_TASK'),
 }
+# name -> task file in config/ (no simulator module is imported to read one)
+TASK_FILES = {'panda': 'panda_task.yaml', 'two_joint': 'two_joint_task.yaml'}
+NAMES = tuple(TASKS) + tuple(TASK_FILES) + ('file',)
 
 
 def get_task(name):
     """Return the TaskSpec of a task name, or raise ValueError listing the known names."""
+    if name in TASK_FILES:
+        from pnac_ros.task_file import load_task_file
+        return load_task_file(TASK_FILES[name]).spec()
     if name not in TASKS:
-        raise ValueError(f'unknown task {name!r}; known tasks: {", ".join(sorted(TASKS))}')
+        raise ValueError(f'unknown task {name!r}; known tasks: '
+                         f'{", ".join(sorted(TASKS) + sorted(TASK_FILES))}')
     module, attribute = TASKS[name]
     return getattr(importlib.import_module(module), attribute)
+
+
+def task_spec(p):
+    """Return the TaskSpec of a run's parameters: its task_file if set, else its task."""
+    if p.get('task_file'):
+        from pnac_ros.task_file import load_task_file
+        return load_task_file(p['task_file']).spec()
+    if p['task'] == 'file':
+        raise ValueError('task: file needs the parameter task_file (the joint task file)')
+    return get_task(p['task'])

@@ -215,7 +215,12 @@ def test_episode_is_two_seconds_and_task_spec_is_consistent(env):
     s = np.array([0.5, 1.0, 0.3, -0.4, 0.9, 0.8])
     np.testing.assert_allclose(ARM_TASK.features(s), [0.4, -0.2, -0.3, 0.4])
     assert ARM_TASK.baseline_features(s).shape == (ARM_TASK.n_baseline,)
-    assert ARM_TASK.make_env is FESArmEnv and ARM_TASK.env_id == arm.ENV_ID
+    made = ARM_TASK.make_env()          # the spec builds this simulator (lazily imported)
+    try:
+        assert isinstance(made, FESArmEnv) and ARM_TASK.env_id == arm.ENV_ID
+        assert ARM_TASK.dt == ARM.dt
+    finally:
+        made.close()
 
 
 def test_safe_region_file_loads_with_l1_rows_and_initial_gains_inside():

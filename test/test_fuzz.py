@@ -69,7 +69,7 @@ def test_region_files_that_do_not_fit_the_task_are_errors(tmp_path):
                      '    - {bounds: a, lower: 0, upper: 1}\n    - {bounds: b, lower: 0, '
                      'upper: 1}\n    - {bounds: c, lower: 0, upper: 1}\n'
                      '  initial_gains: {a: 0.5, b: 0.5, c: 0.5}\n')
-    from pnac_ros.nodes.controller import load_region
+    from pnac_ros.run_config import load_region
     p = load_parameters('ubot.yaml', overrides={'safe_region_file': str(wrong)})
     with pytest.raises(ConfigError, match=r'three.yaml: gains \[.a., .b., .c.\] do not match'):
         load_region(p)

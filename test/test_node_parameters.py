@@ -66,7 +66,8 @@ def test_descriptors_come_from_the_table(ros_context):
             assert d.read_only == (name not in RUNTIME['controller'])
         sigma = node.describe_parameter('sigma')
         assert sigma.floating_point_range[0].from_value == PARAMETERS['sigma'].low
-        assert node.describe_parameter('task').additional_constraints == 'one of: ubot, arm'
+        assert node.describe_parameter('task').additional_constraints == \
+            'one of: ubot, arm, panda, two_joint, file'
         assert node.describe_parameter('seed').integer_range[0].to_value == 2**31
     finally:
         node.destroy_node()

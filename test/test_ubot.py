@@ -138,3 +138,13 @@ def test_gymnasium_registration_make_and_checker():
     finally:
         made.close()
         made.close()                                # idempotent
+
+
+def test_the_spec_matches_the_simulator():
+    from pnac_ros.sims.ubot import ENV_ID
+    assert UBOT_TASK.dt == UBOT.dt and UBOT_TASK.env_id == ENV_ID
+    env = UBOT_TASK.make_env()
+    try:
+        assert isinstance(env, UBotBalanceEnv)
+    finally:
+        env.close()

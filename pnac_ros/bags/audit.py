@@ -32,7 +32,7 @@ def _stamp(ns):
 
 
 def _region_from_config(path):
-    from pnac_ros.nodes.controller import load_region
+    from pnac_ros.run_config import load_region
     from pnac_ros.params import load_parameters
     from pnac_ros.regions import load_yaml, parse_safe_region
     found, data = load_yaml(path)

@@ -31,8 +31,12 @@ def _counts(text):
 def add_arguments(parser):
     """Options of `pnac experiment`."""
     from pnac_ros.cli import add_out_dir_arguments, positive_int
-    from pnac_ros.tasks import TASKS
-    parser.add_argument('task', choices=sorted(TASKS))
+    from pnac_ros.tasks import TASK_FILES, TASKS
+    parser.add_argument('task', nargs='?', choices=sorted(TASKS) + sorted(TASK_FILES),
+                        default=None, help='a task by name (or give --task-file)')
+    parser.add_argument('--task-file', default=None, metavar='FILE',
+                        help='a joint task file (your robot): replaces the task; parameters '
+                             'default to config/joint.yaml')
     parser.add_argument('--algorithms', type=_algorithms, default=['pnac', 'nac'],
                         help='comma-separated: pnac, nac, pnac-e (default pnac,nac)')
     parser.add_argument('--trials', type=positive_int, default=1, metavar='N')
@@ -99,12 +103,18 @@ def run_command(args):
     from pnac_ros.experiment.run import run_experiment, summarise
     from pnac_ros.params import load_parameters
     from pnac_ros.regions import ConfigError, load_reference, load_safe_region
-    from pnac_ros.tasks import get_task
+    from pnac_ros.tasks import task_spec
+    if (args.task is None) == (args.task_file is None):
+        raise CommandError('give a task or --task-file (one of them)')
     try:
-        params = load_parameters(args.params or f'{args.task}.yaml',
-                                 overrides={'seed': args.seed, 'task': args.task})
+        task = args.task or 'file'
+        params = load_parameters(args.params or ('joint.yaml' if args.task_file
+                                                 else f'{task}.yaml'),
+                                 overrides={'seed': args.seed, 'task': task,
+                                            'task_file': args.task_file})
+        args.task = task_spec(params).name if args.task_file else task
         episodes = args.episodes or params['episodes']
-        region_file = params['safe_region_file'] or get_task(args.task).safe_region_file
+        region_file = params['safe_region_file'] or task_spec(params).safe_region_file
         region, theta0 = load_safe_region(region_file)     # fail early if bad
         reference, _ = load_reference(region_file)
     except (ConfigError, ValueError) as exc:

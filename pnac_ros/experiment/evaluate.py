@@ -11,8 +11,7 @@ training.
 """
 
 import numpy as np
-from pnac_ros.core import GaussianLinearPolicy
-from pnac_ros.tasks import get_task
+from pnac_ros.tasks import task_spec
 
 __all__ = ['evaluate_gains', 'evaluation_rng', 'evaluation_seed', 'improvement']
 
@@ -46,8 +45,8 @@ def evaluate_gains(params, gains, episodes, noise=True):
 
     Result: a list of {'returns': [...], 'falls': int, 'mean': float} in the order given.
     """
-    spec = get_task(params['task'])
-    policy = GaussianLinearPolicy(spec.n_actions, spec.n_features, params['sigma'])
+    spec = task_spec(params)
+    policy = spec.make_policy(params['sigma'])
     thetas = [np.asarray(g, dtype=float) for g in gains]
     out = [{'returns': [], 'falls': 0} for _ in thetas]
     env = spec.make_env()

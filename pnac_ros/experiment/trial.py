@@ -9,12 +9,12 @@ end of an episode the agent may update the gains (projected for pnac and pnac-e)
 import time
 
 import numpy as np
-from pnac_ros.core import GaussianLinearPolicy, NACAgent
+from pnac_ros.core import NACAgent
 from pnac_ros.experiment.evaluate import evaluate_gains
 from pnac_ros.params import agent_config
 from pnac_ros.regions import load_safe_region
 from pnac_ros.seeding import action_rng, episode_seed
-from pnac_ros.tasks import get_task
+from pnac_ros.tasks import task_spec
 
 __all__ = ['Trial', 'run_trial']
 
@@ -25,7 +25,7 @@ class Trial:
     def __init__(self, params, trial=0):
         self.params = params
         self.trial = trial
-        self.spec = get_task(params['task'])
+        self.spec = task_spec(params)
         self.region, theta0 = load_safe_region(params['safe_region_file']
                                                or self.spec.safe_region_file)
         if theta0 is None:
@@ -33,8 +33,7 @@ class Trial:
         if self.region.gain_names != list(self.spec.gain_names):
             raise ValueError(f'{self.region.source}: gains {self.region.gain_names} do not '
                              f'match task {self.spec.name} gains {list(self.spec.gain_names)}')
-        self.policy = GaussianLinearPolicy(self.spec.n_actions, self.spec.n_features,
-                                           params['sigma'])
+        self.policy = self.spec.make_policy(params['sigma'])
         self.agent = NACAgent(self.policy, theta0, self.spec.n_baseline,
                               agent_config(params), self.region.A, self.region.b)
         self.env = self.spec.make_env()

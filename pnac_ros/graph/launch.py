@@ -35,7 +35,8 @@ def roles(s):
 
 def node_overrides(s):
     """Return {role: {parameter: value}} for the run settings `s`."""
-    common = {'task': s['task'], 'seed': s['seed'], 'trial': s['trial']}
+    common = {'task': s['task'], 'task_file': s.get('task_file') or '', 'seed': s['seed'],
+              'trial': s['trial']}
     if s.get('start_timeout'):
         timeouts = {'start_timeout': s['start_timeout']}
     else:

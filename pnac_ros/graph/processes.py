@@ -38,7 +38,7 @@ def _value(value):
         return 'true' if value else 'false'
     if isinstance(value, (list, tuple)):
         return '[' + ','.join(str(v) for v in value) + ']'
-    return str(value)
+    return str(value) if value != '' else "''"      # YAML: the empty string
 
 
 def ros_arguments(params_file, overrides):

@@ -21,37 +21,25 @@ no /pnac/gains publisher is matched (the learner is down) the last safe gains st
 status is WARN, STALE after ``learner_timeout`` seconds.
 """
 
+from array import array
 import sys
 import time
 
 import numpy as np
-from pnac_ros.core import GaussianLinearPolicy
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gate import GainsGate, node_key
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
-from pnac_ros.regions import ConfigError, load_safe_region
+from pnac_ros.regions import ConfigError
+from pnac_ros.run_config import load_region
 from pnac_ros.seeding import action_rng
-from pnac_ros.tasks import get_task
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-__all__ = ['ControllerNode', 'load_region', 'main']
-
-
-def load_region(p):
-    """Return (task spec, safe region, initial gains) for validated parameters `p`."""
-    spec = get_task(p['task'])
-    region, theta0 = load_safe_region(p['safe_region_file'] or spec.safe_region_file)
-    if theta0 is None:
-        raise ConfigError(f'{region.source}: safe_region.initial_gains is required')
-    if region.gain_names != list(spec.gain_names):
-        raise ConfigError(f'{region.source}: gains {region.gain_names} do not match task '
-                          f'{p["task"]} gains {list(spec.gain_names)}')
-    return spec, region, theta0
+__all__ = ['ControllerNode', 'main']
 
 
 class ControllerNode(GraphNode):
@@ -64,8 +52,7 @@ class ControllerNode(GraphNode):
         self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta = load_region(p)
-        self.policy = GaussianLinearPolicy(self.spec.n_actions, self.spec.n_features,
-                                           p['sigma'])
+        self.policy = self.spec.make_policy(p['sigma'])
         self.rng = action_rng(p['seed'], p['trial'])
         self.decoder = messages.StepDecoder(self.spec.n_actions)
         self.command_msg = messages.array_message(np.zeros(self.spec.n_actions))
@@ -82,6 +69,11 @@ class ControllerNode(GraphNode):
         self.readers_matched = False    # every known /pnac/command reader, before the first
         self.command_pub = self.create_publisher(Float64MultiArray, 'pnac/command',
                                                  qos.COMMAND)
+        # A joint task's plant takes its efforts on its own topic, in its own joint order.
+        self.plant_pub, self.plant_msg = None, None
+        if self.spec.command_topic != 'pnac/command':
+            self.plant_pub = self.create_publisher(Float64MultiArray, self.spec.command_topic,
+                                                   qos.COMMAND)
         self.applied_pub = self.create_publisher(Float64MultiArray, 'pnac/applied_gains',
                                                  qos.APPLIED)
         self.region_pub = self.create_publisher(Float64MultiArray, 'pnac/safe_region',
@@ -151,7 +143,7 @@ class ControllerNode(GraphNode):
             self.armed, self.fallback = False, ''
             return
         if (rec.episode, rec.step) == self.answered:    # the same state again: same answer
-            self.command_pub.publish(self.command_msg)
+            self._send(self.command_msg)
             return
         if not self.readers_matched:
             self._wait_for_command_readers()
@@ -164,7 +156,17 @@ class ControllerNode(GraphNode):
         a = self.policy.sample(self.theta, self.spec.features(rec.obs), self.rng)
         self.draws += 1
         self.answered = (rec.episode, rec.step)
-        self.command_pub.publish(messages.array_message(a, label, self.command_msg))
+        self._send(messages.array_message(a, label, self.command_msg))
+
+    def _send(self, msg):
+        """Publish a command on /pnac/command and, for a joint task, on the plant's topic."""
+        self.command_pub.publish(msg)
+        if self.plant_pub is not None:
+            self.plant_msg = messages.array_message(
+                self.spec.command_data(np.frombuffer(msg.data, dtype=float)
+                                       if isinstance(msg.data, array) else msg.data),
+                msg.layout.dim[0].label, self.plant_msg)
+            self.plant_pub.publish(self.plant_msg)
 
     def _wait_for_command_readers(self, seconds=2.0):
         """
@@ -183,7 +185,7 @@ class ControllerNode(GraphNode):
 
     def _fall_back(self, why, label):
         """Publish the safe command (tagged `label`) and report `why` at ERROR."""
-        self.command_pub.publish(messages.array_message(self.safe, label))
+        self._send(messages.array_message(self.safe, label))
         self.safe_commands += 1
         if self.fallback != why:
             self.fallback = why
@@ -234,10 +236,11 @@ class ControllerNode(GraphNode):
     def destroy_node(self):
         """Publish the safe command as the last act (the plant is held), then destroy."""
         try:
-            self.command_pub.publish(messages.array_message(
-                self.safe, messages.tag('command', safe=1, final=1)))
+            self._send(messages.array_message(self.safe, messages.tag('command', safe=1,
+                                                                      final=1)))
             self.get_logger().info(f'stopping: safe command {self.safe.tolist()} sent')
-            for pub in (self.command_pub, self.applied_pub):    # delivered, bounded
+            pubs = (self.command_pub, self.applied_pub, self.plant_pub)
+            for pub in [pub for pub in pubs if pub is not None]:   # delivered, bounded
                 pub.wait_for_all_acked(Duration(seconds=1.0))
         except Exception:               # noqa: B902 - the context may be gone already
             pass

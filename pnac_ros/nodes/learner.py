@@ -17,16 +17,16 @@ import time
 
 import numpy as np
 from pnac_ros import checkpoint
-from pnac_ros.core import as_schedule, GaussianLinearPolicy, NACAgent
+from pnac_ros.core import as_schedule, NACAgent
 from pnac_ros.gains_auth import next_seq
 from pnac_ros.nodes import messages, qos
-from pnac_ros.nodes.controller import load_region
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gate import node_key
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.params import agent_config
 from pnac_ros.regions import ConfigError
+from pnac_ros.run_config import load_region
 from pnac_ros.transitions import publishable, TransitionLearner
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
@@ -97,8 +97,7 @@ class LearnerNode(GraphNode):
             return self._fail(f'{self.p["controller_node"]} has no double parameter sigma')
         self.sigma = values[0].double_value
         try:
-            policy = GaussianLinearPolicy(self.spec.n_actions, self.spec.n_features,
-                                          self.sigma)
+            policy = self.spec.make_policy(self.sigma)
             self.agent = NACAgent(policy, self.theta0, self.spec.n_baseline,
                                   agent_config(self.p), self.region.A, self.region.b)
             self.stream = TransitionLearner(self.agent, self.spec, self._begin_episode)

@@ -121,10 +121,17 @@ class StepDecoder:
 
 
 class JointStateEncoder:
-    """Fill one reusable /joint_states message of a task from observations."""
+    """
+    Fill one reusable /joint_states message of a task from observations.
 
-    def __init__(self, task):
+    A joint task (``joint_names``) observes (q, qdot, ...): positions first, then rates.
+    """
+
+    def __init__(self, task, joint_names=None):
         joints = JOINTS.get(task, ())
+        if joint_names:
+            n = len(joint_names)
+            joints = tuple((name, i, n + i) for i, name in enumerate(joint_names))
         self.msg = JointState()
         self.msg.name = [j[0] for j in joints]
         self._pos = [j[1] for j in joints]

@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter as RosParameter
 __all__ = ['NODE_PARAMETERS', 'RUNTIME', 'check', 'declare_parameters', 'describe',
            'use_sim_time_by_default']
 
-_COMMON = ('task', 'seed', 'trial', 'safe_region_file', 'diagnostics_period')
+_COMMON = ('task', 'task_file', 'seed', 'trial', 'safe_region_file', 'diagnostics_period')
 _LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha',
              'critic_alpha_tau', 'actor_alpha', 'actor_alpha_tau', 'normalise', 'trust_region',
              'update_every', 'update_episodes', 'warmup_episodes', 'window', 'forgetting',

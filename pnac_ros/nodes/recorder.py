@@ -19,13 +19,13 @@ import time
 from pnac_ros.bags import metadata, qos_yaml
 from pnac_ros.bags.schema import message_class
 from pnac_ros.bags.writer import BagWriter
-from pnac_ros.nodes.controller import load_region
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.qos import adapted
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.params import load_parameters
 from pnac_ros.regions import ConfigError
+from pnac_ros.run_config import load_region
 from rclpy.clock import Clock, ClockType
 
 __all__ = ['RecorderNode', 'main']
@@ -76,8 +76,8 @@ class RecorderNode(GraphNode):
     def _run_parameters(self):
         """Return the run nodes' parameters: the shared file plus this node's overrides."""
         given = getattr(self, '_parameter_overrides', {}) or {}
-        overrides = {k: self.p[k] for k in ('task', 'seed', 'trial', 'algorithm', 'gate',
-                                            'safe_region_file') if k in given}
+        overrides = {k: self.p[k] for k in ('task', 'task_file', 'seed', 'trial', 'algorithm',
+                                            'gate', 'safe_region_file') if k in given}
         path = self.p['params_file'] or params_file_from_argv(sys.argv)
         if not path:
             raise ConfigError('recorder: params_file: required (or --params-file): the '

@@ -26,7 +26,7 @@ from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.seeding import episode_seed
-from pnac_ros.tasks import get_task
+from pnac_ros.tasks import task_spec
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -43,13 +43,14 @@ class SimulatorNode(GraphNode):
     def __init__(self, **kwargs):
         super().__init__('simulator', **kwargs)
         self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
-        self.spec = get_task(p['task'])
+        self.spec = task_spec(p)
         self.env = self.spec.make_env()
         self.dt_ns = int(round(self.env.params.dt * 1e9))
         n_obs = self.env.observation_space.shape[0]
         self.steps = messages.StepEncoder(messages.step_names(self.spec.n_actions, n_obs),
                                           p['task'])
-        self.joints, self.clock_msg = messages.JointStateEncoder(p['task']), ClockMsg()
+        self.joints = messages.JointStateEncoder(p['task'], self.spec.joint_names)
+        self.clock_msg = ClockMsg()
         self.next_clock = 0
         self.phase, self.episode, self.t, self.sim_steps = 'starting', 0, 0, 0
         self.applied_episode, self.stray, self.learner_timeouts = -1, 0, 0
@@ -62,7 +63,7 @@ class SimulatorNode(GraphNode):
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
         self.step_pub = self.create_publisher(JointState, 'pnac/step', qos.STEP)
-        self.command_sub = self.create_subscription(Float64MultiArray, 'pnac/command',
+        self.command_sub = self.create_subscription(Float64MultiArray, self.spec.command_topic,
                                                     self._on_command, qos.COMMAND)
         self.create_subscription(Float64MultiArray, 'pnac/applied_gains', self._on_applied,
                                  qos.LATCHED)
@@ -75,7 +76,7 @@ class SimulatorNode(GraphNode):
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
         self._wall0 = self._wall1 = None
         mode = 'real time' if p['real_time'] else 'lock-step'
-        self.get_logger().info(f'{p["task"]}: {p["episodes"]} episodes, {mode}, seed '
+        self.get_logger().info(f'{self.spec.name}: {p["episodes"]} episodes, {mode}, seed '
                                f'{p["seed"]}, trial {p["trial"]}')
 
     # -- startup and timeouts ------------------------------------------------------------
@@ -177,7 +178,7 @@ class SimulatorNode(GraphNode):
                 fields.get('episode') != self.episode or fields.get('step') != self.t)):
             self.stray += 1         # not the answer to the current state: ignore it
             return
-        a = np.array(msg.data, dtype=float)
+        a = self.spec.action_from_command(np.array(msg.data, dtype=float))
         if a.shape != (self.spec.n_actions,) or not np.all(np.isfinite(a)):
             self.get_logger().error(f'ignoring a bad command {list(msg.data)}')
             self.stray += 1

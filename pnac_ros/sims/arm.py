@@ -45,14 +45,14 @@ import time
 import gymnasium
 from gymnasium import spaces
 import numpy as np
-from pnac_ros.sims.muscles import MuscleModel, MuscleParams, MUSCLES, SHOULDER_MUSCLES
-from pnac_ros.sims.task import TaskSpec
+from pnac_ros.builtin_tasks import ARM_GAIN_NAMES as GAIN_NAMES, ARM_TASK, MUSCLES, \
+    SHOULDER_MUSCLES, W_ERROR, W_STIM
+from pnac_ros.sims.muscles import MuscleModel, MuscleParams
 import pybullet as p
 
 __all__ = ['ARM', 'ARM_TASK', 'ArmParams', 'ENV_ID', 'FESArmEnv', 'GAIN_NAMES', 'register']
 
 ENV_ID = 'pnac_ros/FESArm-v0'
-W_ERROR, W_STIM = 10.0, 1.0
 
 
 @dataclass(frozen=True)
@@ -222,34 +222,7 @@ class FESArmEnv(gymnasium.Env):
             self._client = None
 
 
-GAIN_NAMES = [f'{kind}_{m}_{joint}' for m in MUSCLES for kind in ('kp', 'kd')
-              for joint in ('shoulder', 'elbow')]
-_E = np.array([[-1.0, 0, 0, 0, 1, 0], [0, -1, 0, 0, 0, 1], [0, 0, -1, 0, 0, 0],
-               [0, 0, 0, -1, 0, 0]])
-_V = 5.0     # rad/s: the speed scale of the baseline features
-
-
-def _features(obs):
-    return np.dot(_E, obs)
-
-
-def _baseline(obs):
-    e1, e2, w1, w2 = obs[4] - obs[0], obs[5] - obs[1], obs[2] / _V, obs[3] / _V
-    return np.array((1.0, e1 * e1, e2 * e2, e1 * w1, e2 * w2, w1 * w1 + w2 * w2))
-
-
 def register():
     """Register ENV_ID with gymnasium (a repeated call does nothing)."""
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(ENV_ID, entry_point='pnac_ros.sims.arm:FESArmEnv')
-
-
-ARM_TASK = TaskSpec(
-    name='fes_arm', env_id=ENV_ID, make_env=FESArmEnv, gain_names=GAIN_NAMES,
-    n_actions=len(MUSCLES), n_features=4, features=_features, baseline_features=_baseline,
-    n_baseline=6, sigma=0.1, safe_region_file='arm_safe_region.yaml', dt=ArmParams.dt,
-    notes={'features': 'e = (phi1_target - phi1, phi2_target - phi2, -dphi1, -dphi2); '
-                       'u = clip(K e, 0, 1), K (6, 4) row-major over MUSCLES',
-           'baseline': f'(1, e1^2, e2^2, e1 w1, e2 w2, w1^2 + w2^2), w = dphi / {_V} rad/s',
-           'sigma': 'exploration std of each stimulation (10 % of its [0, 1] range)',
-           'reward': f'-dt ({W_ERROR} |angle error|^2 + {W_STIM} |u|^2)'})

@@ -63,12 +63,10 @@ from dataclasses import dataclass, field
 import math
 
 import numpy as np
+from pnac_ros.builtin_tasks import MUSCLES, SHOULDER_MUSCLES
 
 __all__ = ['MUSCLES', 'MuscleModel', 'MuscleParams', 'SHOULDER_MUSCLES', 'force_length',
            'force_velocity', 'passive_force']
-
-MUSCLES = ('delt_ant', 'delt_post', 'brachialis', 'tri_short', 'biceps', 'tri_long')
-SHOULDER_MUSCLES = ('delt_ant', 'delt_post', 'biceps', 'tri_long')   # cross the shoulder
 
 
 def _table(*rows):

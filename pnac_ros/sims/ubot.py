@@ -36,7 +36,7 @@ import time
 import gymnasium
 from gymnasium import spaces
 import numpy as np
-from pnac_ros.sims.task import TaskSpec
+from pnac_ros.builtin_tasks import UBOT_TASK
 import pybullet as p
 
 __all__ = ['ENV_ID', 'UBOT', 'UBOT_TASK', 'UBotBalanceEnv', 'UBotParams', 'register']
@@ -239,26 +239,8 @@ class UBotBalanceEnv(gymnasium.Env):
             self._client = None
 
 
-def _features(obs):
-    return np.array((obs[0], obs[1]))
-
-
-def _baseline(obs):
-    a, b = obs[0] / 0.1, obs[1]
-    return np.array((1.0, a * a, b * b, a * b, 1.0 - obs[5]))
-
-
 def register():
     """Register ENV_ID with gymnasium (a repeated call does nothing)."""
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(ENV_ID, entry_point='pnac_ros.sims.ubot:UBotBalanceEnv',
                            max_episode_steps=UBOT.steps)
-
-
-UBOT_TASK = TaskSpec(
-    name='ubot', env_id=ENV_ID, make_env=UBotBalanceEnv, gain_names=['kp', 'kd'],
-    n_actions=1, n_features=2, features=_features, baseline_features=_baseline,
-    n_baseline=5, sigma=1.0, safe_region_file='ubot_safe_region.yaml', dt=UBotParams.dt,
-    notes={'features': 'e = [pitch, pitch rate]; torque = kp e1 + kd e2',
-           'baseline': '[1, (pitch / 0.1 rad)^2, rate^2, (pitch / 0.1) rate, 1 - t / T]',
-           'sigma': 'exploration std of the wheel torque, N m (5 % of the 20 N m limit)'})

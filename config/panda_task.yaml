@@ -1,0 +1,46 @@
+# Franka Panda (pybullet_data franka_panda/panda.urdf): joint-space PD tuning of its seven
+# arm joints (14 gains, kp_<joint> N m/rad and kd_<joint> N m s/rad) tracking a sequence
+# of set-points, under gravity compensation (the Panda's torque interface adds g(q) itself;
+# the simulator does the same). The safe region: config/panda_safe_region.yaml.
+task:
+  name: panda
+  description: Panda arm, per-joint PD on seven joints, four set-points of one second.
+  joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5,
+           panda_joint6, panda_joint7]
+  command:
+    topic: /effort_controller/commands
+  control_period: 0.005
+  reference:
+    setpoints:
+      - positions: {panda_joint1: 0.0, panda_joint2: -0.785, panda_joint3: 0.0,
+                    panda_joint4: -2.356, panda_joint5: 0.0, panda_joint6: 1.571,
+                    panda_joint7: 0.785}
+        hold: 0.5
+      - positions: {panda_joint1: 0.4, panda_joint2: -0.485, panda_joint3: -0.3,
+                    panda_joint4: -2.056, panda_joint5: 0.4, panda_joint6: 1.871,
+                    panda_joint7: 0.385}
+        hold: 1.0
+      - positions: {panda_joint1: -0.3, panda_joint2: -1.035, panda_joint3: 0.3,
+                    panda_joint4: -2.656, panda_joint5: -0.3, panda_joint6: 1.271,
+                    panda_joint7: 1.185}
+        hold: 1.0
+      - positions: {panda_joint1: 0.0, panda_joint2: -0.785, panda_joint3: 0.0,
+                    panda_joint4: -2.356, panda_joint5: 0.0, panda_joint6: 1.571,
+                    panda_joint7: 0.785}
+        hold: 1.0
+  gains: per_joint
+  effort_limits: {panda_joint1: 87, panda_joint2: 87, panda_joint3: 87, panda_joint4: 87,
+                  panda_joint5: 12, panda_joint6: 12, panda_joint7: 12}
+  exploration_sigma: {panda_joint1: 1.0, panda_joint2: 1.0, panda_joint3: 1.0,
+                      panda_joint4: 1.0, panda_joint5: 0.15, panda_joint6: 0.15,
+                      panda_joint7: 0.15}
+  episode: {duration: 3.5, initial_noise: 0.02}
+  reward:
+    cost: {position_error: 1.0, velocity: 0.01, effort: 0.0001}
+    termination: {joint_limits: true, margin: 0.02, penalty: 50.0}
+  safe_region: panda_safe_region.yaml
+  robot:
+    urdf: franka_panda/panda.urdf
+    gravity_compensation: true
+    physics_substeps: 5
+    inertia_from_file: false    # the model's inertia tags are placeholders (0.1 kg m^2 each)

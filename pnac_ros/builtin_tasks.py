@@ -1,0 +1,70 @@
+"""
+The built-in tasks' TaskSpecs: features, gains and exploration, without their simulators.
+
+uBot balancing (pnac_ros.sims.ubot) and FES arm reaching (pnac_ros.sims.arm): the nodes
+and bag tools read these specs, and only ``make_env`` (called in the simulator's process)
+imports pybullet.
+"""
+
+import numpy as np
+from pnac_ros.task_spec import TaskSpec
+
+__all__ = ['ARM_GAIN_NAMES', 'ARM_TASK', 'MUSCLES', 'SHOULDER_MUSCLES', 'UBOT_TASK',
+           'W_ERROR', 'W_STIM']
+
+MUSCLES = ('delt_ant', 'delt_post', 'brachialis', 'tri_short', 'biceps', 'tri_long')
+SHOULDER_MUSCLES = ('delt_ant', 'delt_post', 'biceps', 'tri_long')   # cross the shoulder
+W_ERROR, W_STIM = 10.0, 1.0          # the arm's reward weights (pnac_ros.sims.arm)
+ARM_GAIN_NAMES = [f'{kind}_{m}_{joint}' for m in MUSCLES for kind in ('kp', 'kd')
+                  for joint in ('shoulder', 'elbow')]
+_E = np.array([[-1.0, 0, 0, 0, 1, 0], [0, -1, 0, 0, 0, 1], [0, 0, -1, 0, 0, 0],
+               [0, 0, 0, -1, 0, 0]])
+_V = 5.0     # rad/s: the speed scale of the arm's baseline features
+
+
+def _ubot_env(**kwargs):
+    from pnac_ros.sims.ubot import UBotBalanceEnv
+    return UBotBalanceEnv(**kwargs)
+
+
+def _arm_env(**kwargs):
+    from pnac_ros.sims.arm import FESArmEnv
+    return FESArmEnv(**kwargs)
+
+
+def _ubot_features(obs):
+    return np.array((obs[0], obs[1]))
+
+
+def _ubot_baseline(obs):
+    a, b = obs[0] / 0.1, obs[1]
+    return np.array((1.0, a * a, b * b, a * b, 1.0 - obs[5]))
+
+
+def _arm_features(obs):
+    return np.dot(_E, obs)
+
+
+def _arm_baseline(obs):
+    e1, e2, w1, w2 = obs[4] - obs[0], obs[5] - obs[1], obs[2] / _V, obs[3] / _V
+    return np.array((1.0, e1 * e1, e2 * e2, e1 * w1, e2 * w2, w1 * w1 + w2 * w2))
+
+
+UBOT_TASK = TaskSpec(
+    name='ubot', env_id='pnac_ros/UBotBalance-v0', make_env=_ubot_env, gain_names=['kp', 'kd'],
+    n_actions=1, n_features=2, features=_ubot_features, baseline_features=_ubot_baseline,
+    n_baseline=5, sigma=1.0, safe_region_file='ubot_safe_region.yaml', dt=0.01,
+    notes={'features': 'e = [pitch, pitch rate]; torque = kp e1 + kd e2',
+           'baseline': '[1, (pitch / 0.1 rad)^2, rate^2, (pitch / 0.1) rate, 1 - t / T]',
+           'sigma': 'exploration std of the wheel torque, N m (5 % of the 20 N m limit)'})
+
+ARM_TASK = TaskSpec(
+    name='fes_arm', env_id='pnac_ros/FESArm-v0', make_env=_arm_env, gain_names=ARM_GAIN_NAMES,
+    n_actions=len(MUSCLES), n_features=4, features=_arm_features,
+    baseline_features=_arm_baseline, n_baseline=6, sigma=0.1,
+    safe_region_file='arm_safe_region.yaml', dt=0.01,
+    notes={'features': 'e = (phi1_target - phi1, phi2_target - phi2, -dphi1, -dphi2); '
+                       'u = clip(K e, 0, 1), K (6, 4) row-major over MUSCLES',
+           'baseline': f'(1, e1^2, e2^2, e1 w1, e2 w2, w1^2 + w2^2), w = dphi / {_V} rad/s',
+           'sigma': 'exploration std of each stimulation (10 % of its [0, 1] range)',
+           'reward': f'-dt ({W_ERROR} |angle error|^2 + {W_STIM} |u|^2)'})

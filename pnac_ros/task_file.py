@@ -1,0 +1,304 @@
+"""
+A joint-space PD tuning task described in YAML (``task_file``): no code, no simulator.
+
+The file format (every key is checked; errors name the file and the key)::
+
+    task:
+      name: panda_setpoints
+      joints: [joint1, joint2]            # names as in /joint_states; the effort order
+      command:                            # std_msgs/Float64MultiArray, one entry per joint
+        topic: /effort_controller/commands
+        joints: [joint1, joint2]          # the layout; default: joints
+      control_period: 0.005               # s
+      reference:                          # one of:
+        setpoints:                        #   a sequence of set-points with hold times
+          - {positions: {joint1: 0.0, joint2: 0.5}, hold: 1.0}
+        # fixed: {joint1: 0.0, joint2: 0.5}   a fixed set-point
+      gains: per_joint                    # kp_<joint>, kd_<joint>; or full (every pair)
+      effort_limits: {joint1: 87, joint2: 87}        # N m, the command is clipped to them
+      exploration_sigma: {joint1: 1.0, joint2: 1.0}  # N m, per joint (or one number)
+      episode: {duration: 4.0, initial_noise: 0.02}  # s; start at the first set-point
+      reward:                             # a declared cost, per step (times the period)
+        cost: {position_error: 1.0, velocity: 0.01, effort: 0.0001}
+        termination: {joint_limits: true, margin: 0.05, penalty: 100.0}
+      safe_region: my_robot_safe_region.yaml
+      robot:                              # read only by the simulator (robot: urdf)
+        urdf: franka_panda/panda.urdf     # a path, or a model in pybullet_data
+        gravity_compensation: true        # the robot's torque interface adds g(q)
+        physics_substeps: 5
+
+The policy is a = K e + noise with e = (r - q, -qdot): the per-joint structure makes joint
+i's effort kp_i (r_i - q_i) - kd_i qdot_i (rate feedback on the measurement, no kick at a
+set-point change). The observation a node sees on /pnac/step is (q, qdot, r, t / T).
+"""
+
+import math
+
+import numpy as np
+from pnac_ros.regions import ConfigError, load_yaml
+from pnac_ros.task_spec import TaskSpec
+
+__all__ = ['JointTask', 'load_task_file', 'parse_task']
+
+_KEYS = {'name', 'joints', 'command', 'control_period', 'reference', 'gains',
+         'effort_limits', 'exploration_sigma', 'episode', 'reward', 'safe_region', 'robot',
+         'description', 'feature_scales'}
+_COSTS = ('position_error', 'velocity', 'effort')
+
+
+class JointTask:
+    """A validated task file: layout, reference, cost and the TaskSpec the nodes use."""
+
+    def __init__(self, data, source):
+        where = f'{source}: task'
+        if not isinstance(data, dict) or not isinstance(data.get('task'), dict):
+            raise ConfigError(f'{source}: missing top-level mapping task')
+        t = data['task']
+        _unknown(t, _KEYS, where)
+        self.source = str(source)
+        self.name = _text(_need(t, 'name', where), f'{where}.name')
+        self.description = str(t.get('description', ''))
+        self.joints = _names(_need(t, 'joints', where), f'{where}.joints')
+        self.n = n = len(self.joints)
+        self._command(_need(t, 'command', where), f'{where}.command')
+        self.dt = _positive(_need(t, 'control_period', where), f'{where}.control_period')
+        self._reference(_need(t, 'reference', where), f'{where}.reference')
+        self.coupling = t.get('gains', 'per_joint')
+        if self.coupling not in ('per_joint', 'full'):
+            raise ConfigError(f'{where}.gains: expected per_joint or full, got '
+                              f'{self.coupling!r}')
+        self.effort_limits = self._per_joint(_need(t, 'effort_limits', where),
+                                             f'{where}.effort_limits')
+        self.sigma = self._per_joint(_need(t, 'exploration_sigma', where),
+                                     f'{where}.exploration_sigma', scalar=True)
+        self._episode(_need(t, 'episode', where), f'{where}.episode')
+        self._reward(_need(t, 'reward', where), f'{where}.reward')
+        self.safe_region_file = _text(_need(t, 'safe_region', where), f'{where}.safe_region')
+        scales = t.get('feature_scales', {'position': 0.1, 'velocity': 1.0})
+        _unknown(scales, {'position', 'velocity'}, f'{where}.feature_scales')
+        self.scale_e = _positive(scales.get('position', 0.1), f'{where}.feature_scales.position')
+        self.scale_v = _positive(scales.get('velocity', 1.0), f'{where}.feature_scales.velocity')
+        self.robot = t.get('robot', {})
+        if not isinstance(self.robot, dict):
+            raise ConfigError(f'{where}.robot: expected a mapping')
+        self.n_obs = 3 * n + 1
+
+    # -- parsing ---------------------------------------------------------------------------
+    def _command(self, c, where):
+        if not isinstance(c, dict):
+            raise ConfigError(f'{where}: expected a mapping with topic (and joints)')
+        _unknown(c, {'topic', 'joints', 'type'}, where)
+        self.command_topic = _text(_need(c, 'topic', where), f'{where}.topic')
+        if c.get('type', 'std_msgs/msg/Float64MultiArray') != 'std_msgs/msg/Float64MultiArray':
+            raise ConfigError(f'{where}.type: only std_msgs/msg/Float64MultiArray (one effort '
+                              f'per joint) is supported, got {c["type"]!r}')
+        order = _names(c.get('joints', self.joints), f'{where}.joints')
+        if sorted(order) != sorted(self.joints):
+            missing = sorted(set(self.joints) - set(order))
+            extra = sorted(set(order) - set(self.joints))
+            raise ConfigError(f'{where}.joints: the layout must list every joint once '
+                              f'(missing {missing}, not a task joint {extra})')
+        self.command_joints = order
+        # command[k] = effort of joint command_order[k] (an index into joints)
+        self.command_order = np.array([self.joints.index(j) for j in order])
+
+    def _reference(self, r, where):
+        if not isinstance(r, dict) or len(r) != 1:
+            raise ConfigError(f'{where}: expected exactly one of setpoints, fixed, topic')
+        kind, value = next(iter(r.items()))
+        if kind == 'fixed':
+            self.setpoints = self._positions(value, f'{where}.fixed')[None, :]
+            self.holds = np.array([math.inf])
+        elif kind == 'setpoints':
+            if not isinstance(value, list) or not value:
+                raise ConfigError(f'{where}.setpoints: expected a non-empty list')
+            points, holds = [], []
+            for i, item in enumerate(value):
+                w = f'{where}.setpoints[{i}]'
+                if not isinstance(item, dict):
+                    raise ConfigError(f'{w}: expected a mapping with positions and hold')
+                _unknown(item, {'positions', 'hold'}, w)
+                points.append(self._positions(_need(item, 'positions', w), f'{w}.positions'))
+                holds.append(_positive(_need(item, 'hold', w), f'{w}.hold'))
+            self.setpoints, self.holds = np.array(points), np.array(holds)
+        elif kind == 'topic':
+            raise ConfigError(f'{where}.topic: a reference topic is not supported by this '
+                              'version; use setpoints or fixed')
+        else:
+            raise ConfigError(f'{where}.{kind}: unknown key; expected setpoints, fixed or topic')
+        self.switch_times = np.concatenate(([0.0], np.cumsum(self.holds)[:-1]))
+
+    def _episode(self, e, where):
+        if not isinstance(e, dict):
+            raise ConfigError(f'{where}: expected a mapping with duration')
+        _unknown(e, {'duration', 'initial_noise'}, where)
+        self.duration = _positive(_need(e, 'duration', where), f'{where}.duration')
+        self.steps = int(round(self.duration / self.dt))
+        if self.steps < 1:
+            raise ConfigError(f'{where}.duration: shorter than one control period')
+        self.initial_noise = _number(e.get('initial_noise', 0.0), f'{where}.initial_noise')
+        if self.initial_noise < 0:
+            raise ConfigError(f'{where}.initial_noise: must be >= 0')
+
+    def _reward(self, r, where):
+        if not isinstance(r, dict):
+            raise ConfigError(f'{where}: expected a mapping with cost (and termination)')
+        _unknown(r, {'cost', 'termination', 'topic'}, where)
+        if 'topic' in r:
+            raise ConfigError(f'{where}.topic: a reward topic is not supported by this '
+                              'version; declare the cost')
+        cost = _need(r, 'cost', where)
+        if not isinstance(cost, dict) or not cost:
+            raise ConfigError(f'{where}.cost: expected weights of {list(_COSTS)}')
+        _unknown(cost, set(_COSTS), f'{where}.cost')
+        self.weights = {}
+        for k in _COSTS:
+            w = _number(cost.get(k, 0.0), f'{where}.cost.{k}')
+            if w < 0:
+                raise ConfigError(f'{where}.cost.{k}: a cost weight must be >= 0, got {w!r}')
+            self.weights[k] = w
+        if not any(self.weights.values()):
+            raise ConfigError(f'{where}.cost: at least one weight must be > 0')
+        term = r.get('termination', {})
+        if not isinstance(term, dict):
+            raise ConfigError(f'{where}.termination: expected a mapping')
+        _unknown(term, {'joint_limits', 'margin', 'penalty'}, f'{where}.termination')
+        self.terminate_at_limits = term.get('joint_limits', False)
+        if not isinstance(self.terminate_at_limits, bool):
+            raise ConfigError(f'{where}.termination.joint_limits: expected true or false')
+        self.limit_margin = _number(term.get('margin', 0.0), f'{where}.termination.margin')
+        self.penalty = _number(term.get('penalty', 0.0), f'{where}.termination.penalty')
+        if self.limit_margin < 0 or self.penalty < 0:
+            raise ConfigError(f'{where}.termination: margin and penalty must be >= 0')
+
+    def _positions(self, value, where):
+        if not isinstance(value, dict):
+            raise ConfigError(f'{where}: expected a mapping of joint to position')
+        _unknown(value, set(self.joints), where, 'not a task joint')
+        missing = [j for j in self.joints if j not in value]
+        if missing:
+            raise ConfigError(f'{where}: no position for joint {missing[0]!r}')
+        return np.array([_number(value[j], f'{where}.{j}') for j in self.joints])
+
+    def _per_joint(self, value, where, scalar=False):
+        if scalar and not isinstance(value, dict):
+            return np.full(self.n, _positive(value, where))
+        if not isinstance(value, dict):
+            raise ConfigError(f'{where}: expected a mapping of joint to value')
+        _unknown(value, set(self.joints), where, 'not a task joint')
+        missing = [j for j in self.joints if j not in value]
+        if missing:
+            raise ConfigError(f'{where}: no value for joint {missing[0]!r}')
+        return np.array([_positive(value[j], f'{where}.{j}') for j in self.joints])
+
+    # -- the task's functions (used by every node; pure numpy) ----------------------------
+    def reference(self, t):
+        """Return the set-point at time t (a sequence holds its last point after its end)."""
+        return self.setpoints[int(np.searchsorted(self.switch_times, t, side='right')) - 1]
+
+    def observation(self, q, qdot, t):
+        """Return the observation: q, qdot, the set-point at t, and t / T."""
+        return np.concatenate((q, qdot, self.reference(t), (t / self.duration,)))
+
+    def features(self, obs):
+        """Return e(s) = (r - q, -qdot)."""
+        n = self.n
+        return np.concatenate((obs[2 * n:3 * n] - obs[:n], -obs[n:2 * n]))
+
+    def baseline_features(self, obs):
+        """Return phi(s) = (1, 1 - t / T, (e/s_e)^2, (qdot/s_v)^2, (e/s_e)(qdot/s_v))."""
+        n = self.n
+        e = (obs[2 * n:3 * n] - obs[:n]) / self.scale_e
+        v = obs[n:2 * n] / self.scale_v
+        return np.concatenate(((1.0, 1.0 - obs[-1]), e * e, v * v, e * v))
+
+    def reward(self, obs, effort):
+        """Return the declared cost's reward of one step: -dt (w_e |e|^2 + ...)."""
+        n, w = self.n, self.weights
+        e = obs[2 * n:3 * n] - obs[:n]
+        return -self.dt * (w['position_error'] * float(e @ e)
+                           + w['velocity'] * float(obs[n:2 * n] @ obs[n:2 * n])
+                           + w['effort'] * float(np.dot(effort, effort)))
+
+    def gain_layout(self):
+        """Return (gain names, structure or None) in the order of theta."""
+        n = self.n
+        if self.coupling == 'full':
+            names = [f'{kind}_{j}_{src}' for j in self.joints for kind in ('kp', 'kd')
+                     for src in self.joints]          # row j of K: errors, then rates
+            return names, None
+        names = [f'{kind}_{j}' for j in self.joints for kind in ('kp', 'kd')]
+        structure = tuple(idx for i in range(n) for idx in (i * 2 * n + i, i * 2 * n + n + i))
+        return names, structure
+
+    def spec(self):
+        """Return the TaskSpec of this task (make_env loads the URDF simulator lazily)."""
+        names, structure = self.gain_layout()
+        return TaskSpec(
+            name=self.name, env_id='pnac_ros/URDFJoints-v0', make_env=self._make_env,
+            gain_names=names, n_actions=self.n, n_features=2 * self.n,
+            features=self.features, baseline_features=self.baseline_features,
+            n_baseline=2 + 3 * self.n, sigma=1.0, safe_region_file=self.safe_region_file,
+            dt=self.dt, structure=structure, sigma_weights=tuple(self.sigma),
+            source=self.source, command_topic=self.command_topic,
+            command_order=tuple(int(i) for i in self.command_order),
+            joint_names=tuple(self.joints),
+            notes={'features': 'e = (r - q, -qdot)', 'source': self.source})
+
+    def _make_env(self, **kwargs):
+        from pnac_ros.sims.urdf import URDFJointEnv     # only the simulator's process
+        return URDFJointEnv(self, **kwargs)
+
+
+def parse_task(data, source):
+    """Return the JointTask of parsed YAML `data` read from `source`."""
+    return JointTask(data, source)
+
+
+def load_task_file(name):
+    """Load a task file (a path, or a name in config/) and return its JointTask."""
+    path, data = load_yaml(name)
+    return JointTask(data, path)
+
+
+def _need(mapping, key, where):
+    if key not in mapping:
+        raise ConfigError(f'{where}.{key}: missing')
+    return mapping[key]
+
+
+def _unknown(mapping, allowed, where, why='unknown key'):
+    if not isinstance(mapping, dict):
+        raise ConfigError(f'{where}: expected a mapping')
+    extra = sorted(set(mapping) - set(allowed), key=str)
+    if extra:
+        raise ConfigError(f'{where}.{extra[0]}: {why}')
+
+
+def _text(value, where):
+    if not isinstance(value, str) or not value:
+        raise ConfigError(f'{where}: expected a non-empty string, got {value!r}')
+    return value
+
+
+def _names(value, where):
+    if not isinstance(value, list) or not value or not all(
+            isinstance(v, str) and v for v in value):
+        raise ConfigError(f'{where}: expected a non-empty list of joint names')
+    if len(set(value)) != len(value):
+        raise ConfigError(f'{where}: a joint is listed twice')
+    return list(value)
+
+
+def _number(value, where):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
+            float(value)):
+        raise ConfigError(f'{where}: expected a finite number, got {value!r}')
+    return float(value)
+
+
+def _positive(value, where):
+    x = _number(value, where)
+    if x <= 0:
+        raise ConfigError(f'{where}: must be > 0, got {value!r}')
+    return x

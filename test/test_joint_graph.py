@@ -1,0 +1,87 @@
+"""Joint tasks from task files through the ROS graph: the Panda and a second URDF."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+from pnac_ros.cli import main
+from pnac_ros.experiment.trial import run_trial
+from pnac_ros.params import load_parameters
+from pnac_ros.regions import config_path
+from processes import Bringup
+import pytest
+import yaml
+
+EPISODES = 3
+FAST = {'update_episodes': 1, 'actor_alpha': 1.0, 'actor_alpha_tau': 0.0}
+
+
+def _params(path, base, **learner):
+    data = yaml.safe_load(config_path(base).read_text())
+    data['learner']['ros__parameters'].update(FAST, **learner)
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.timeout(180)
+def test_panda_lockstep_bringup_equals_the_in_process_run(ros_env, tmp_path, capsys):
+    params = _params(tmp_path / 'panda.yaml', 'panda.yaml')
+    run = Bringup(['--task', 'panda', '--episodes', str(EPISODES), '--params', str(params),
+                   '--out', str(tmp_path / 'run')], ros_env)
+    assert run.wait(150) == 0, '\n'.join(run.lines)
+    record = run_trial(load_parameters(params), 0, EPISODES)
+    assert [s for s in record['statuses'] if s in ('inside', 'projected')], 'no actor step'
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['published_gains'] == record['gains'] + [record['final_gains']]
+    assert summary['returns'] == record['returns']
+    assert summary['all_published_inside_region'] and summary['falls'] == 0
+    bag = str(tmp_path / 'run' / 'run.mcap')
+    run_dir = tmp_path / 'run'
+    assert main(['audit', bag, '--json', '--key', str(run_dir / 'gains.key'), '--summary',
+                 str(run_dir / 'summary.json')]) == 0
+    audit = json.loads(capsys.readouterr().out)
+    assert audit['passed'] and audit['safe'] and audit['record']['complete'], audit
+    assert audit['checked_by_topic']['/pnac/gains'] == EPISODES + 1, audit
+    assert main(['relearn', bag, '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['equal'] and result['compared'] == EPISODES + 1
+
+
+@pytest.mark.timeout(120)
+def test_a_second_urdf_runs_from_its_task_file_alone(ros_env, tmp_path):
+    """A user's task file outside the package (its region by name in config/)."""
+    task_file = tmp_path / 'my_robot.yaml'
+    shutil.copy(config_path('two_joint_task.yaml'), task_file)
+    params = _params(tmp_path / 'joint.yaml', 'joint.yaml')
+    run = Bringup(['--task-file', str(task_file), '--episodes', str(EPISODES), '--params',
+                   str(params), '--single-process', '--out', str(tmp_path / 'run')], ros_env)
+    assert run.wait(100) == 0, '\n'.join(run.lines)
+    p = load_parameters(params, overrides={'task_file': str(task_file)})
+    record = run_trial(p, 0, EPISODES)
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['published_gains'] == record['gains'] + [record['final_gains']]
+    assert summary['returns'] == record['returns'] and len(record['returns']) == EPISODES
+    assert summary['all_published_inside_region']
+
+
+CHECK = """
+import sys
+from pnac_ros.params import load_parameters
+from pnac_ros.run_config import load_region
+import pnac_ros.bags.audit, pnac_ros.nodes.controller, pnac_ros.nodes.learner
+for task in ('ubot', 'arm', 'panda', 'two_joint'):
+    spec, region, theta0 = load_region(load_parameters('joint.yaml', overrides={'task': task}))
+    policy = spec.make_policy(1.0)
+    assert policy.n_params == len(theta0) == region.n
+loaded = sorted(m for m in sys.modules if m.startswith(('pybullet', 'pnac_ros.sims')))
+print(loaded)
+sys.exit(1 if loaded else 0)
+"""
+
+
+def test_learner_controller_and_audit_import_no_simulator():
+    out = subprocess.run([sys.executable, '-c', CHECK], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.strip() == '[]'
