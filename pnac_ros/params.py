@@ -140,7 +140,7 @@ PARAMETERS = {
     'bag': Parameter('', 'recorder: the MCAP file to write (it must not exist yet)'),
     'record_topics': Parameter(['/clock', '/joint_states', '/diagnostics', '/pnac/step',
                                 '/pnac/command', '/pnac/gains', '/pnac/applied_gains',
-                                '/pnac/safe_region'],
+                                '/pnac/safe_region', '/pnac/operator'],
                                'recorder: topics to record (every other /pnac/ topic that '
                                'appears is recorded too)'),
     'params_file': Parameter('', 'recorder: the parameter file the run uses (empty: the '

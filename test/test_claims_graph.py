@@ -236,7 +236,7 @@ def test_the_learner_node_fails_at_start_up_on_a_foreign_checkpoint(ros_domain, 
     assert learner.exit_code == 1
     assert learner.message.startswith(f'{path}: {field} is ') and 'another run' in \
         learner.message, learner.message
-    assert learner.published == 0 and probe.gains == []
+    assert learner.writer.published == 0 and probe.gains == []
     assert path.read_bytes() == before
 
 

@@ -111,8 +111,8 @@ def test_learner_refuses_to_publish_gains_outside_the_region(ros_domain):
     try:
         spinner.wait_for(lambda: probe.gains, 20.0, "the learner's initial gains")
         learner.agent._theta = np.array([500.0, 6.0])     # as if a projection had failed
-        learner._publish_gains('gains episode=1')
-        assert learner.refused == 1 and learner.published == 1
+        learner.publish_gains('gains episode=1')
+        assert learner.refused == 1 and learner.writer.published == 1
         spinner.wait_for(lambda: any(d[0] == 'pnac_ros/learner' and d[1] == 'ERROR'
                                      for d in probe.diagnostics), 10.0, 'an ERROR status')
     finally:

@@ -92,8 +92,8 @@ def test_the_bag_has_the_initial_gains_whoever_starts_first(ros_domain, tmp_path
                 spinner.nodes.append(recorder)
             if learner_first:
                 start_learner()
-                spinner.wait_for(lambda: learner.published == 1, 30, 'the initial gains')
-                spinner.wait_for(lambda: controller.gate.last_seq == learner.seq, 30,
+                spinner.wait_for(lambda: learner.writer.published == 1, 30, 'the initial gains')
+                spinner.wait_for(lambda: controller.gate.last_seq == learner.writer.seq, 30,
                                  'the controller to apply them')
                 start_recorder()
             else:
@@ -181,13 +181,13 @@ def test_the_learner_holds_its_gains_while_bringup_holds_the_run(ros_domain):
             spinner.wait_for(lambda: player.pub.get_subscription_count() >= 3, 10,
                              'the readers of /pnac/step')
             hold.publish(Bool(data=True))
-            spinner.wait_for(lambda: learner.held, 10, 'the learner to hear the hold')
+            spinner.wait_for(lambda: learner.writer.held, 10, 'the learner to hear the hold')
             player.play(episode)
-            spinner.wait_for(lambda: learner.pending is not None, 10, 'gains due')
-            assert not _fields(probe.gains, episode=1) and learner.published == 1
+            spinner.wait_for(lambda: learner.writer.pending is not None, 10, 'gains due')
+            assert not _fields(probe.gains, episode=1) and learner.writer.published == 1
             hold.publish(Bool(data=False))
             spinner.wait_for(lambda: _fields(probe.gains, episode=1), 10, 'the held gains')
         finally:
             spinner.close()
-    assert learner.published == 2 and learner.pending is None
+    assert learner.writer.published == 2 and learner.writer.pending is None
     assert _fields(probe.gains, episode=1) == [learner.agent.theta.tolist()]

@@ -139,7 +139,7 @@ def test_the_first_gains_wait_until_every_named_reader_is_matched(ros_domain):
         try:
             spinner.wait_for(lambda: learner.agent is not None and learner._waiting_for() == [
                 'late subscribed to /pnac/gains'], 20.0, 'the learner to wait for late')
-            assert learner.published == 0 and probe.gains == []
+            assert learner.writer.published == 0 and probe.gains == []
             node = Node('late', context=context)
             node.create_subscription(Float64MultiArray, 'pnac/gains', lambda msg: None,
                                      qos.LATCHED)
@@ -150,4 +150,4 @@ def test_the_first_gains_wait_until_every_named_reader_is_matched(ros_domain):
             if late is not None:
                 late.close()
     assert probe.gains[0][0]['episode'] == 0 and 'seq' in probe.gains[0][0] \
-        and learner.published == 1
+        and learner.writer.published == 1

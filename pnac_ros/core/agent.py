@@ -101,6 +101,25 @@ class NACAgent:
         self.actor.alpha = actor_alpha
         self.critic.set_alpha(critic_alpha)
 
+    def set_theta(self, theta):
+        """
+        Move to theta at once (an operator's roll-back): theta_k := theta.
+
+        For pnac and pnac-e theta must lie inside A theta <= b. The episode in progress is
+        discarded and the critic forgets what it gathered for the old theta (as after an
+        actor step), so the next natural-gradient estimate is of theta alone.
+        """
+        theta = np.array(theta, dtype=float)
+        if theta.shape != self._theta.shape or not np.all(np.isfinite(theta)):
+            raise ValueError(f'theta must be a finite vector of shape {self._theta.shape}')
+        if self.config.variant != 'nac' and not self.actor.is_feasible(theta):
+            raise ValueError('theta is outside the safe region A theta <= b')
+        if self.in_episode:
+            self.abort_episode()
+        self._theta, self._next_score = theta, None
+        self.since_update = self.episodes_since_update = 0
+        self.critic.on_policy_update()
+
     def begin_episode(self):
         """Start an episode: restart the episode clock t and the critic's trace."""
         if self.in_episode:

@@ -18,10 +18,11 @@ import time
 import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.core import as_schedule, NACAgent
-from pnac_ros.gains_auth import next_seq
 from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.gains_writer import GainsWriter
 from pnac_ros.nodes.gate import node_key
+from pnac_ros.nodes.operator_commands import Operator
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.params import agent_config
@@ -31,14 +32,12 @@ from pnac_ros.transitions import publishable, TransitionLearner
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool
 
 __all__ = ['LearnerNode', 'main']
 
 _STEP_SIZES = ('actor_alpha', 'actor_alpha_tau', 'critic_alpha', 'critic_alpha_tau')
-ACK_TIMEOUT = Duration(seconds=2.0)   # for the previous gains, before the next go out
 
 
 class LearnerNode(GraphNode):
@@ -58,14 +57,14 @@ class LearnerNode(GraphNode):
         self.spec, self.region, self.theta0 = load_region(p)
         self.agent = self.stream = self.sigma = self.future = self.heard = None
         self.decoder = messages.StepDecoder(self.spec.n_actions)
-        self.steps = self.published = self.refused = self.dropped = self.rejected = 0
-        self.unacknowledged, self.seq, self.reported_rejections = 0, 0, 0
-        self.numerics_level = 'OK'
+        self.steps = self.refused = self.dropped = self.rejected = 0
+        self.reported_rejections, self.numerics_level = 0, 'OK'
         self.key = node_key(self, 'the gains go out without a code')
         self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
-        self.gains_pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
-        self.held, self.pending = False, None
+        self.writer = GainsWriter(self, self.key, self._problem)
+        self.gains_pub = self.writer.pub
+        self.operator = Operator(self)
         self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
         self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
                                                  qos.STEP)
@@ -146,7 +145,7 @@ class LearnerNode(GraphNode):
         if self.resumed and now - self.heard < 0.2 and now < self.deadline:
             return                          # let the simulator's step writer match us too
         self.timer.cancel()
-        self._publish_gains(self.first_label)
+        self.publish_gains(self.first_label)
 
     def _fail(self, message):
         self.get_logger().error(message)
@@ -182,6 +181,11 @@ class LearnerNode(GraphNode):
         except ValueError as exc:           # not a step record (another publisher?): ignore
             self.rejected += 1
             self._problem(f'rejected a /pnac/step message: {exc}')
+            return
+        self.operator.observe(rec, self.operator.gains_in_effect())
+        if self.operator.frozen:            # no learning; every episode end is answered
+            if rec.final:
+                self.publish_gains(messages.tag('gains', episode=rec.episode + 1, frozen=1))
             return
         try:
             self._learn(rec)
@@ -222,19 +226,13 @@ class LearnerNode(GraphNode):
             if self.p['checkpoint_file']:       # saved before the gains go out
                 checkpoint.save(self.p['checkpoint_file'], self.agent, self.p, self.region,
                                 rec.episode + 1)
-        self._publish_gains(label)
+        self.publish_gains(label)
 
     def _on_hold(self, msg):
-        self.held = bool(msg.data)
-        if not self.held and self.pending is not None:
-            label, self.pending = self.pending, None
-            self._publish_gains(label)
+        self.writer.hold(msg.data)
 
-    def _publish_gains(self, label):
+    def publish_gains(self, label):
         theta = self.agent.theta
-        if self.held:           # a recorder is joining: these gains go out once it has
-            self.pending = label    # the last ones (a later label replaces this one)
-            return
         if not publishable(self.region, self.p['algorithm'], theta):
             self.refused += 1
             self.message = f'refused to publish gains outside the safe region: {theta}'
@@ -243,26 +241,16 @@ class LearnerNode(GraphNode):
             return
         if not self.region.contains(theta):
             self.get_logger().warning(f'nac: gains outside the safe region {theta.tolist()}')
-        # The gains writer keeps one sample: a reader that has not acknowledged the previous
-        # gains yet (a recorder still matching a respawned learner, a busy one) would lose
-        # them to these. Wait for that, bounded; a reader that never answers is reported.
-        if self.published and not self.gains_pub.wait_for_all_acked(ACK_TIMEOUT):
-            self.unacknowledged += 1
-            self._problem(f'the previous gains were not acknowledged by every reader of '
-                          f'/pnac/gains within {ACK_TIMEOUT.nanoseconds / 1e9:g} s')
-        self.seq = next_seq(self.seq)
-        label = f'{label} seq={self.seq}'
-        if self.key is not None:
-            label = self.key.sign(label, theta)
-        self.gains_pub.publish(messages.array_message(theta, label))
-        self.published += 1
+        self.writer.publish(theta, label)
 
     def _diagnose(self):
         values = {'steps': self.steps, 'loop rate (steps/s)': self.reporter.rate(self.steps),
-                  'gains published': self.published, 'gains refused': self.refused,
+                  'gains published': self.writer.published, 'gains refused': self.refused,
                   'dropped messages': self.dropped, 'algorithm': self.p['algorithm'],
                   'rejected step messages': self.rejected, 'dropped episodes': self.aborted,
-                  'gains not acknowledged in time': self.unacknowledged,
+                  'gains not acknowledged in time': self.writer.unacknowledged,
+                  'operator actions': self.operator.actions,
+                  'learning': 'frozen' if self.operator.frozen else 'on',
                   'last problem': self.last_problem or '-'}
         if self.agent is None:
             return ('ERROR' if self.exit_code else 'STALE'), self.message, values
@@ -294,7 +282,7 @@ class LearnerNode(GraphNode):
     def destroy_node(self):
         """Let every reader have the last gains (bounded), then destroy the node."""
         try:
-            self.gains_pub.wait_for_all_acked(Duration(seconds=1.0))
+            self.writer.flush(1.0)
         except Exception:               # noqa: B902 - the context may be gone already
             pass
         super().destroy_node()

@@ -2,8 +2,8 @@
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['APPLIED', 'CLOCK', 'COMMAND', 'DIAGNOSTICS', 'GAINS_IN', 'LATCHED', 'LATCHED_LOG',
-           'STATE', 'STEP', 'adapted']
+__all__ = ['APPLIED', 'CLOCK', 'COMMAND', 'DIAGNOSTICS', 'EVENTS', 'GAINS_IN', 'LATCHED',
+           'LATCHED_LOG', 'STATE', 'STEP', 'adapted']
 
 # The per-step topics keep the last DEEP samples for every reliable reader: a reader that
 # falls behind (the recorder, a monitor) may lag that far without losing a message. Not
@@ -31,6 +31,8 @@ APPLIED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 LATCHED_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Operator actions (/pnac/operator): each one kept for a reader that joins later.
+EVENTS = APPLIED
 # The controller's gains reader: every message is handled (a burst of foreign ones cannot
 # displace the learner's gains from a one-sample queue), the writer's latest on joining.
 GAINS_IN = LATCHED_LOG

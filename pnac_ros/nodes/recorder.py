@@ -32,8 +32,9 @@ __all__ = ['RecorderNode', 'main']
 
 KNOWN_TYPES = {'/clock': 'rosgraph_msgs/msg/Clock', '/joint_states': 'sensor_msgs/msg/JointState',
                '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-               '/pnac/step': 'sensor_msgs/msg/JointState'}
-LATCHED_TOPICS = ('/pnac/gains', '/pnac/applied_gains', '/pnac/safe_region')
+               '/pnac/step': 'sensor_msgs/msg/JointState',
+               '/pnac/operator': 'std_msgs/msg/String'}
+LATCHED_TOPICS = ('/pnac/gains', '/pnac/applied_gains', '/pnac/safe_region', '/pnac/operator')
 FLUSHED_TOPICS = LATCHED_TOPICS
 
 

@@ -1,0 +1,57 @@
+"""
+The learner's /pnac/gains writer: sequence numbers, the authentication code, acknowledgements.
+
+Each message's tag gets a rising ``seq=`` (gains_auth.next_seq) and, with a key, the HMAC
+code. The writer keeps one sample, so a reader that has not acknowledged the previous gains
+yet (a recorder still matching a respawned learner, a busy one) would lose them to the next:
+before publishing, it waits for that, bounded (``ack_timeout``); a reader that never answers
+is reported through ``on_problem``. While bringup holds the run (``hold(True)``: a respawned
+recorder is joining) gains wait and the latest goes out on release.
+"""
+
+from pnac_ros.gains_auth import next_seq
+from pnac_ros.nodes import messages, qos
+from rclpy.duration import Duration
+from std_msgs.msg import Float64MultiArray
+
+__all__ = ['GainsWriter']
+
+
+class GainsWriter:
+    """Publish gains on /pnac/gains, signed and numbered; hold them while told to."""
+
+    def __init__(self, node, key, on_problem, ack_timeout=2.0):
+        self.pub = node.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
+        self.key, self.on_problem = key, on_problem
+        self.ack_timeout = Duration(seconds=ack_timeout)
+        self.seq = self.published = self.unacknowledged = 0
+        self.held, self.pending = False, None
+        self.last = None                # the gains of the latest message
+
+    def hold(self, held):
+        """Hold (True) or release (False); on release the pending gains go out."""
+        self.held = bool(held)
+        if not self.held and self.pending is not None:
+            (theta, label), self.pending = self.pending, None
+            self.publish(theta, label)
+
+    def publish(self, theta, label):
+        """Publish gains theta with tag `label` (or keep them pending while held)."""
+        if self.held:           # a recorder is joining: these go out once it has the last
+            self.pending = (theta, label)       # (later gains replace these)
+            return
+        if self.published and not self.pub.wait_for_all_acked(self.ack_timeout):
+            self.unacknowledged += 1
+            self.on_problem(f'the previous gains were not acknowledged by every reader of '
+                            f'/pnac/gains within {self.ack_timeout.nanoseconds / 1e9:g} s')
+        self.seq = next_seq(self.seq)
+        label = f'{label} seq={self.seq}'
+        if self.key is not None:
+            label = self.key.sign(label, theta)
+        self.pub.publish(messages.array_message(theta, label))
+        self.published += 1
+        self.last = theta.copy()
+
+    def flush(self, seconds=1.0):
+        """Wait (bounded) until every reader has the last gains."""
+        self.pub.wait_for_all_acked(Duration(seconds=seconds))
