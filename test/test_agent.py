@@ -172,3 +172,20 @@ def test_bad_use_raises():
     other = make_agent(gamma=0.9)
     with pytest.raises(ValueError, match='config'):
         other.load_state_dict(agent.state_dict())
+
+
+def test_set_theta_moves_inside_the_region_and_forgets_the_old_theta():
+    rng = np.random.default_rng(3)
+    agent = make_agent(warmup_episodes=0)
+    run(agent, rng, 5, stop_after_steps=7)          # stopped in the middle of an episode
+    assert agent.in_episode
+    agent.set_theta([0.4])
+    assert agent.theta.tolist() == [0.4] and not agent.in_episode
+    assert agent.episodes_since_update == 0 and agent.since_update == 0
+    with pytest.raises(ValueError, match='outside the safe region'):
+        agent.set_theta([0.7])                      # |K| <= 0.6
+    with pytest.raises(ValueError, match='finite vector'):
+        agent.set_theta([np.nan])
+    assert agent.theta.tolist() == [0.4]
+    run(agent, rng, 3)                              # and learning goes on from there
+    assert np.all(np.abs(agent.theta) <= 0.6)
