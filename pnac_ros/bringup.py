@@ -61,6 +61,9 @@ def add_arguments(parser):
     parser.add_argument('--gains-key', default=None, metavar='FILE',
                         help=f'key file of the gains authentication (default: a new random '
                              f'key in {KEY} in the run folder, mode 0600)')
+    parser.add_argument('--foxglove', type=positive_int, nargs='?', const=8765, default=None,
+                        metavar='PORT', help='serve the run to Foxglove on a WebSocket '
+                                             '(default port 8765; see pnac foxglove)')
     parser.add_argument('--no-auth', action='store_true',
                         help='gains authentication off: any publisher can set the gains')
     add_out_dir_arguments(parser, 'runs/bringup', ARTEFACTS)
@@ -88,6 +91,7 @@ def _settings(args):
             'mode': 'real-time' if args.real_time else 'lock-step',
             'processes': 'single' if args.single_process else 'multi',
             'params_file': str(params_file), 'start_timeout': args.start_timeout,
+            'foxglove': args.foxglove,
             'region': region}
 
 

@@ -65,6 +65,8 @@ COMMANDS = [
             "republish a bag's messages with their timing, QoS and /clock"),
     Command('relearn', 'pnac_ros.bags.relearn',
             "re-run the learner on a bag's transitions; compare with its recorded gains"),
+    Command('foxglove', 'pnac_ros.live.foxglove_command',
+            'serve the running graph to Foxglove (WebSocket): gains, returns, margins'),
     Command('monitor', 'pnac_ros.live.command',
             'live view of the running graph: topics and rates, gains, margin, diagnostics'),
 ]

@@ -261,6 +261,17 @@ def _single(ctx, executor, monitor, s, printer, signals):
     return status, codes
 
 
+def _foxglove(ctx, s, printer):
+    """Return the Foxglove bridge of ``--foxglove PORT`` (or None)."""
+    if not s.get('foxglove'):
+        return None
+    from pnac_ros.nodes.foxglove_bridge import FoxgloveBridge
+    bridge = FoxgloveBridge(s['region'], s['foxglove'], context=ctx)
+    printer.line('bringup', f'Foxglove WebSocket on ws://127.0.0.1:{bridge.port} '
+                            '(layout: docs/foxglove/pnac_layout.json)')
+    return bridge
+
+
 def run_graph(s, printer):
     """Run the graph for the settings `s`; return (status, exit codes, monitor, seconds)."""
     if s['processes'] == 'single':
@@ -274,6 +285,9 @@ def run_graph(s, printer):
     executor = make_executor(ctx)
     monitor = _monitor(ctx, s, printer)
     executor.add_node(monitor)
+    bridge = _foxglove(ctx, s, printer)
+    if bridge is not None:
+        executor.add_node(bridge)
     start = time.monotonic()
     try:
         with _Signals() as signals:
@@ -287,4 +301,6 @@ def run_graph(s, printer):
     finally:
         executor.shutdown()
         monitor.destroy_node()
+        if bridge is not None:
+            bridge.destroy_node()
         rclpy.try_shutdown(context=ctx)
