@@ -74,10 +74,10 @@ def _settings(args):
     from pnac_ros.run_config import load_region
     from pnac_ros.params import load_parameters
     from pnac_ros.regions import config_path, ConfigError
+    from pnac_ros.tasks import default_params
     try:
         task = 'file' if args.task_file else args.task
-        params_file = config_path(args.params or ('joint.yaml' if args.task_file
-                                                  else f'{args.task}.yaml'))
+        params_file = config_path(args.params or default_params(args.task, args.task_file))
         p = load_parameters(params_file, overrides={
             'task': task, 'task_file': args.task_file, 'seed': args.seed,
             'algorithm': args.algorithm, 'episodes': args.episodes, 'trial': args.trial})

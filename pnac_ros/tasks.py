@@ -8,7 +8,7 @@ parameter ``task_file``, which, when set, is the task (``task`` is then only its
 
 import importlib
 
-__all__ = ['TASK_FILES', 'TASKS', 'get_task', 'task_spec']
+__all__ = ['TASK_FILES', 'TASKS', 'default_params', 'get_task', 'task_spec']
 
 # name -> (module, TaskSpec attribute); no simulator is imported to read a spec.
 TASKS = {
@@ -40,3 +40,16 @@ def task_spec(p):
     if p['task'] == 'file':
         raise ValueError('task: file needs the parameter task_file (the joint task file)')
     return get_task(p['task'])
+
+
+def default_params(task=None, task_file=None):
+    """Return the parameter file of a task: config/TASK.yaml, config/joint.yaml for files."""
+    if task_file:
+        return 'joint.yaml'
+    if task in TASK_FILES:
+        from pnac_ros.regions import ConfigError, config_path
+        try:
+            config_path(f'{task}.yaml')
+        except ConfigError:
+            return 'joint.yaml'
+    return f'{task}.yaml'

@@ -103,13 +103,12 @@ def run_command(args):
     from pnac_ros.experiment.run import run_experiment, summarise
     from pnac_ros.params import load_parameters
     from pnac_ros.regions import ConfigError, load_reference, load_safe_region
-    from pnac_ros.tasks import task_spec
+    from pnac_ros.tasks import default_params, task_spec
     if (args.task is None) == (args.task_file is None):
         raise CommandError('give a task or --task-file (one of them)')
     try:
         task = args.task or 'file'
-        params = load_parameters(args.params or ('joint.yaml' if args.task_file
-                                                 else f'{task}.yaml'),
+        params = load_parameters(args.params or default_params(args.task, args.task_file),
                                  overrides={'seed': args.seed, 'task': task,
                                             'task_file': args.task_file})
         args.task = task_spec(params).name if args.task_file else task

@@ -27,9 +27,10 @@ def add_arguments(parser):
 def _region(args):
     from pnac_ros.params import load_parameters
     from pnac_ros.run_config import load_region
+    from pnac_ros.tasks import default_params
     if not (args.params or args.task or args.task_file):
         return None
-    name = args.params or ('joint.yaml' if args.task_file else f'{args.task}.yaml')
+    name = args.params or default_params(args.task, args.task_file)
     p = load_parameters(name, overrides={'task': args.task or ('file' if args.task_file
                                                                else None),
                                          'task_file': args.task_file})
