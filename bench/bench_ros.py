@@ -34,8 +34,8 @@ try:
 except ImportError:                 # a source checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     import pnac_ros
-from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.runner import make_executor, spin_nodes
+from pnac_ros.wire import messages, qos
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException

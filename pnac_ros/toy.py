@@ -152,7 +152,7 @@ ARTEFACTS = ('toy.png', 'toy.json')
 
 def add_arguments(parser):
     """Options of `pnac toy`."""
-    from pnac_ros.cli import add_out_dir_arguments, positive_float, positive_int
+    from pnac_ros.command_line import add_out_dir_arguments, positive_float, positive_int
     add_out_dir_arguments(parser, 'runs/toy', ARTEFACTS)
     parser.add_argument('--iterations', type=positive_int, default=ITERATIONS, metavar='N',
                         help=f'iterations of each algorithm (default {ITERATIONS})')
@@ -178,8 +178,8 @@ def format_table(result):
 
 def run_command(args):
     """`pnac toy`: run the three algorithms, write toy.png and toy.json, report."""
-    from pnac_ros.cli import (CommandError, open_out_dir, quiet_stdout,
-                              write_json_and_report, write_new_file)
+    from pnac_ros.command_line import (CommandError, open_out_dir, quiet_stdout,
+                                       write_json_and_report, write_new_file)
     from pnac_ros.toy_plot import plot_runs
     with quiet_stdout():            # solver chatter must not reach stdout (--json)
         try:

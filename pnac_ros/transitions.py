@@ -19,7 +19,7 @@ large, is rejected and counted inside ``NACAgent`` (``agent.numerics``), not her
 stream and the in-process trial, which make the same agent calls, stay identical.
 """
 
-from pnac_ros.nodes.messages import tag
+from pnac_ros.wire.messages import tag
 
 __all__ = ['TransitionLearner', 'publishable']
 

@@ -251,7 +251,7 @@ def yaml_text(d, command='pnac safe-region ubot --write config/ubot_safe_region.
 
 def add_arguments(parser):
     """Add the command's options to an argparse parser."""
-    from pnac_ros.cli import positive_int
+    from pnac_ros.command_line import positive_int
     parser.add_argument('task', choices=('ubot',),
                         help='the task whose region is derived (the arm region is designed '
                              'by hand: see config/arm_safe_region.yaml)')
@@ -269,7 +269,7 @@ def add_arguments(parser):
 
 def run(args):
     """Derive and check the region, print it, optionally write the YAML; 0 if safe."""
-    from pnac_ros.cli import CommandError
+    from pnac_ros.command_line import CommandError
     if args.write and Path(args.write).exists() and not args.force:
         raise CommandError(f'{args.write} exists; add --force to replace it')
     d = derive_ubot_region(quick=args.quick, workers=args.workers, seeds=args.seeds)

@@ -18,11 +18,11 @@ from pnac_ros.bags.writer import BagWriter
 from pnac_ros.cli import main
 from pnac_ros.core import GaussianLinearPolicy, NACAgent, project, ProjectionError
 from pnac_ros.core.fisher import spd_floor
-from pnac_ros.nodes import messages, qos
 from pnac_ros.params import agent_config, load_parameters
 from pnac_ros.regions import config_path, ConfigError, load_safe_region
 from pnac_ros.run_config import load_region
 from pnac_ros.tasks import get_task
+from pnac_ros.wire import messages, qos
 import pytest
 from rclpy.serialization import serialize_message
 import yaml

@@ -18,7 +18,6 @@ import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.cli import main
 from pnac_ros.core import GaussianLinearPolicy, NACAgent
-from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.nodes.simulator import SimulatorNode
@@ -26,6 +25,7 @@ from pnac_ros.params import agent_config, load_parameters
 from pnac_ros.regions import load_safe_region
 from pnac_ros.seeding import episode_seed
 from pnac_ros.tasks import get_task
+from pnac_ros.wire import messages, qos
 from processes import Bringup
 import pytest
 from rclpy.node import Node

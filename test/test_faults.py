@@ -10,11 +10,11 @@ from graph_helpers import CONFIG, graph_nodes, GraphContext, Probe, Spinner
 import numpy as np
 from pnac_ros.bags.reader import decode, read_bag
 from pnac_ros.cli import main
-from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.regions import load_safe_region
 from pnac_ros.run_config import load_region
 from pnac_ros.tasks import get_task
+from pnac_ros.wire import messages, qos
 from processes import Bringup, Deadline, gone
 import pytest
 from rclpy.node import Node

@@ -5,9 +5,9 @@ import functools
 from hypothesis import given, settings, strategies as st
 import numpy as np
 from pnac_ros.core import Actor
-from pnac_ros.nodes import messages
 from pnac_ros.params import load_parameters, PARAMETERS
 from pnac_ros.regions import ConfigError, load_safe_region, parse_safe_region
+from pnac_ros.wire import messages
 import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray

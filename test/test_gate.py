@@ -4,12 +4,12 @@ import math
 
 from graph_helpers import CONFIG, GraphContext, Probe, Spinner
 import numpy as np
-from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.regions import load_safe_region
 from pnac_ros.seeding import action_rng
 from pnac_ros.sims.ubot import UBOT_TASK
+from pnac_ros.wire import messages, qos
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter

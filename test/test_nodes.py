@@ -127,7 +127,7 @@ def test_startup_waits_are_bounded_with_a_clear_error(ros_domain, cls, waits_for
 
 @pytest.mark.timeout(60)
 def test_the_first_gains_wait_until_every_named_reader_is_matched(ros_domain):
-    from pnac_ros.nodes import qos
+    from pnac_ros.wire import qos
     from rclpy.node import Node
     from std_msgs.msg import Float64MultiArray
     readers = {'learner': {'gains_readers': ['controller', 'probe', 'late']}}

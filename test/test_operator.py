@@ -2,8 +2,8 @@
 
 from graph_helpers import CONFIG, graph_nodes, GraphContext, Spinner
 import numpy as np
-from pnac_ros.nodes import qos
 from pnac_ros.regions import load_safe_region
+from pnac_ros.wire import qos
 import pytest
 from std_msgs.msg import String
 from std_srvs.srv import Trigger

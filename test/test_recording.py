@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from pnac_ros.bags.reader import BagError, read_bag
 from pnac_ros.cli import main
-from pnac_ros.nodes import qos
+from pnac_ros.wire import qos
 from processes import Bringup, Deadline, gone
 import pytest
 import yaml

@@ -41,7 +41,7 @@ def _learner(contents):
 def _computed(contents, p, region, spec, agent):
     """Yield (tag, gains) the learner publishes while it reads the recorded stream."""
     from pnac_ros.bags.reader import decode
-    from pnac_ros.nodes.messages import StepDecoder, tag
+    from pnac_ros.wire.messages import StepDecoder, tag
     from pnac_ros.transitions import publishable, TransitionLearner
     stream, decoder = TransitionLearner(agent, spec), StepDecoder(spec.n_actions)
     yield tag('gains', episode=0), agent.theta.copy()
@@ -98,7 +98,7 @@ def relearn_bag(path, tolerance=1e-9, partial=False, key=None):
 
 def add_arguments(parser):
     """Options of `pnac relearn`."""
-    from pnac_ros.cli import positive_float
+    from pnac_ros.command_line import positive_float
     parser.add_argument('bag', metavar='BAG', help='an MCAP bag written by the recorder')
     parser.add_argument('--tolerance', type=positive_float, default=1e-9, metavar='TOL',
                         help='largest allowed absolute difference per gain (default 1e-9)')
@@ -128,7 +128,7 @@ def run_command(args):
     """Relearn; print the comparison; exit 0 equal, 1 diverged, 2 unusable bag."""
     import sys
     from pnac_ros.bags.reader import BagError
-    from pnac_ros.cli import quiet_stdout
+    from pnac_ros.command_line import quiet_stdout
     from pnac_ros.gains_auth import GainsKey
     try:
         key = GainsKey.from_file(args.key) if args.key else None

@@ -9,33 +9,17 @@ Python environment; a type whose file is absent is described from its generated 
 class instead (fields only, no comments or constants).
 """
 
-import importlib
 import os
 from pathlib import Path
 import sys
 
-__all__ = ['definition', 'message_class', 'type_name']
+from pnac_ros.wire.type_names import message_class, type_name
+
+__all__ = ['definition', 'message_class', 'type_name']   # the last two from pnac_ros.wire
 
 _SEPARATOR = '=' * 80
 _PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16',
                'uint16', 'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
-
-
-def type_name(msg_class):
-    """Return ``pkg/msg/Type`` of a generated message class."""
-    module = msg_class.__module__.split('.')
-    return f'{module[0]}/msg/{msg_class.__name__}'
-
-
-def message_class(name):
-    """Import and return the message class of ``pkg/msg/Type`` (ValueError if unknown)."""
-    parts = name.split('/')
-    if len(parts) != 3 or parts[1] != 'msg' or not all(parts):
-        raise ValueError(f'{name!r} is not a message type name (pkg/msg/Type)')
-    try:
-        return getattr(importlib.import_module(f'{parts[0]}.msg'), parts[2])
-    except (ImportError, AttributeError):
-        raise ValueError(f'message type {name} is not installed') from None
 
 
 def _share_dirs():

@@ -15,7 +15,7 @@ import time
 
 from pnac_ros.gains_auth import GainsKey
 from pnac_ros.nodes.monitor import MonitorNode
-from pnac_ros.nodes.runner import drain, make_executor
+from pnac_ros.rclpy_tools import drain, make_executor
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -265,7 +265,7 @@ def _foxglove(ctx, s, printer):
     """Return the Foxglove bridge of ``--foxglove PORT`` (or None)."""
     if not s.get('foxglove'):
         return None
-    from pnac_ros.nodes.foxglove_bridge import FoxgloveBridge
+    from pnac_ros.live.foxglove_bridge import FoxgloveBridge
     bridge = FoxgloveBridge(s['region'], s['foxglove'], context=ctx)
     printer.line('bringup', f'Foxglove WebSocket on ws://127.0.0.1:{bridge.port} '
                             '(layout: docs/foxglove/pnac_layout.json)')

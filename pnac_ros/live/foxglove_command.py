@@ -2,7 +2,7 @@
 `pnac foxglove`: serve a running graph to Foxglove (a WebSocket, foxglove-sdk).
 
 Attaches to the graph on this ROS domain and serves the gains, applied gains, per-episode
-returns, safety margins, diagnostics and the safe region (pnac_ros.nodes.foxglove_bridge)
+returns, safety margins, diagnostics and the safe region (pnac_ros.live.foxglove_bridge)
 until Ctrl-C. Open Foxglove, connect to ``ws://HOST:PORT`` (Foxglove WebSocket) and import
 the shipped layout ``docs/foxglove/pnac_layout.json`` once. The region's gain names and row
 labels come from the run's parameters (--params, --task or --task-file); without them,
@@ -14,7 +14,7 @@ __all__ = ['add_arguments', 'run_command']
 
 def add_arguments(parser):
     """Options of `pnac foxglove`."""
-    from pnac_ros.cli import positive_int
+    from pnac_ros.command_line import positive_int
     parser.add_argument('--port', type=positive_int, default=8765, help='WebSocket port (8765)')
     parser.add_argument('--host', default='127.0.0.1',
                         help='address to listen on (default 127.0.0.1; 0.0.0.0 for all)')
@@ -40,8 +40,8 @@ def _region(args):
 def run_command(args):
     """Serve until Ctrl-C (exit 0)."""
     import rclpy
-    from pnac_ros.cli import CommandError
-    from pnac_ros.nodes.foxglove_bridge import FoxgloveBridge
+    from pnac_ros.command_line import CommandError
+    from pnac_ros.live.foxglove_bridge import FoxgloveBridge
     from pnac_ros.regions import ConfigError
     try:
         region = _region(args)

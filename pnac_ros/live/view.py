@@ -17,10 +17,10 @@ from collections import deque
 import time
 
 import numpy as np
-from pnac_ros.bags.schema import message_class
-from pnac_ros.nodes import messages
-from pnac_ros.nodes.diagnostics import level_name
-from pnac_ros.nodes.qos import adapted
+from pnac_ros.wire import messages
+from pnac_ros.wire.diagnostics import level_name
+from pnac_ros.wire.qos import adapted
+from pnac_ros.wire.type_names import message_class
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy

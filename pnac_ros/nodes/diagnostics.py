@@ -12,24 +12,11 @@ counted. Levels are the names 'OK', 'WARN', 'ERROR', 'STALE' (in rclpy
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from pnac_ros.nodes import qos
+from pnac_ros.wire import qos
+from pnac_ros.wire.diagnostics import level_name, LEVELS, status_values
 from rclpy.clock import Clock, ClockType
 
-__all__ = ['LEVELS', 'Reporter', 'level_name', 'status_values']
-
-LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
-          'ERROR': DiagnosticStatus.ERROR, 'STALE': DiagnosticStatus.STALE}
-_NAMES = {v: k for k, v in LEVELS.items()}
-
-
-def level_name(level):
-    """Return 'OK', 'WARN', 'ERROR' or 'STALE' for a DiagnosticStatus level (bytes)."""
-    return _NAMES.get(level, repr(level))
-
-
-def status_values(status):
-    """Return a DiagnosticStatus's values as a dict of strings."""
-    return {kv.key: kv.value for kv in status.values}
+__all__ = ['LEVELS', 'Reporter', 'level_name', 'status_values']  # three from pnac_ros.wire
 
 
 def _text(value):

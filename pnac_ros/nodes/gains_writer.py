@@ -10,7 +10,7 @@ recorder is joining) gains wait and the latest goes out on release.
 """
 
 from pnac_ros.gains_auth import next_seq
-from pnac_ros.nodes import messages, qos
+from pnac_ros.wire import messages, qos
 from rclpy.duration import Duration
 from std_msgs.msg import Float64MultiArray
 

@@ -18,7 +18,6 @@ import time
 import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.core import as_schedule, NACAgent
-from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gains_writer import GainsWriter
 from pnac_ros.nodes.gate import node_key
@@ -29,6 +28,7 @@ from pnac_ros.params import agent_config
 from pnac_ros.regions import ConfigError
 from pnac_ros.run_config import load_region
 from pnac_ros.transitions import publishable, TransitionLearner
+from pnac_ros.wire import messages, qos
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType

@@ -16,8 +16,8 @@ transient local, the last 100 kept) and is recorded in the bag.
 """
 
 import numpy as np
-from pnac_ros.nodes import qos
-from pnac_ros.nodes.messages import tag
+from pnac_ros.wire import qos
+from pnac_ros.wire.messages import tag
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 

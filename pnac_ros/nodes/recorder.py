@@ -17,23 +17,19 @@ import sys
 import time
 
 from pnac_ros.bags import metadata, qos_yaml
-from pnac_ros.bags.schema import message_class
 from pnac_ros.bags.writer import BagWriter
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters
-from pnac_ros.nodes.qos import adapted
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.params import load_parameters
 from pnac_ros.regions import ConfigError
 from pnac_ros.run_config import load_region
+from pnac_ros.wire.qos import adapted
+from pnac_ros.wire.type_names import message_class, TOPIC_TYPES
 from rclpy.clock import Clock, ClockType
 
 __all__ = ['RecorderNode', 'main']
 
-KNOWN_TYPES = {'/clock': 'rosgraph_msgs/msg/Clock', '/joint_states': 'sensor_msgs/msg/JointState',
-               '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-               '/pnac/step': 'sensor_msgs/msg/JointState',
-               '/pnac/operator': 'std_msgs/msg/String'}
 LATCHED_TOPICS = ('/pnac/gains', '/pnac/applied_gains', '/pnac/safe_region', '/pnac/operator')
 FLUSHED_TOPICS = LATCHED_TOPICS
 
@@ -68,7 +64,7 @@ class RecorderNode(GraphNode):
         self.bag.add_metadata(metadata.RUN, metadata.run_record(run, region))
         self.subscriptions_by_topic, self.messages, self.last_flush = {}, 0, time.monotonic()
         for topic in p['record_topics']:
-            self._subscribe(topic, KNOWN_TYPES.get(topic, 'std_msgs/msg/Float64MultiArray'))
+            self._subscribe(topic, TOPIC_TYPES.get(topic, 'std_msgs/msg/Float64MultiArray'))
         self.create_timer(1.0, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
         self.get_logger().info(f'recording {len(self.subscriptions_by_topic)} topics to '

@@ -3,24 +3,22 @@ The uniform ``main`` of the pnac_ros nodes, and the executor loop they share.
 
 A node class sets ``exit_code`` (None while it runs) when it is done or has failed; the
 loop spins until then or until SIGINT / SIGTERM (which end the loop between callbacks;
-the node then exits 0). The executor is rclpy's EventsExecutor, driven by
-``spin_until_future_complete`` with a timeout: its ``spin()`` and the variant without a
-timeout busy-wait at full CPU and ignore Ctrl-C here. PNAC_EXECUTOR=single selects the
-SingleThreadedExecutor instead.
+the node then exits 0). The executor and its bounded spinning: pnac_ros.rclpy_tools
+(re-exported here for the nodes).
 """
 
 import os
 import signal
 import sys
-import time
 import traceback
 
 from pnac_ros.params import PARAMETERS
+from pnac_ros.rclpy_tools import drain, make_executor, shutdown
 from pnac_ros.regions import ConfigError
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions, uninstall_signal_handlers
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 __all__ = ['GraphNode', 'drain', 'make_executor', 'run_node', 'shutdown', 'spin_nodes']
@@ -121,33 +119,6 @@ class GraphNode(Node):
         if self.exit_code is None:
             self.exit_code = code
             self.done.set_result(code)
-
-
-def make_executor(context=None):
-    """Return the executor for a context (see the module docstring)."""
-    if os.environ.get('PNAC_EXECUTOR', 'events') == 'single':
-        return SingleThreadedExecutor(context=context)
-    from rclpy.experimental import EventsExecutor
-    return EventsExecutor(context=context)
-
-
-def drain(executor, seconds, until=None):
-    """Handle callbacks for `seconds` more (wall clock), or until `until()` is true."""
-    end = time.monotonic() + seconds
-    while time.monotonic() < end and not (until and until()):
-        executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
-
-
-def shutdown():
-    """
-    Shut rclpy's default context down (if up) and remove rclpy's signal handlers.
-
-    rclpy.try_shutdown() leaves the SIGINT/SIGTERM handlers of rclpy.init() installed: a
-    command run in-process (tests, scripts) would leave the caller catching SIGTERM, and
-    processes it forks after that (a multiprocessing pool) ignoring their terminate().
-    """
-    rclpy.try_shutdown()
-    uninstall_signal_handlers()
 
 
 def spin_nodes(executor, nodes, context=None, until=None, period=0.5):

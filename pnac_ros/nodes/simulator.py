@@ -21,12 +21,12 @@ import sys
 import time
 
 import numpy as np
-from pnac_ros.nodes import messages, qos
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.seeding import episode_seed
 from pnac_ros.tasks import task_spec
+from pnac_ros.wire import messages, qos
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState

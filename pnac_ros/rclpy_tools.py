@@ -1,0 +1,44 @@
+"""
+rclpy helpers of every process of the package: the executor, bounded spinning, shutdown.
+
+The executor is rclpy's EventsExecutor, driven by ``spin_until_future_complete`` or
+``spin_once`` with a timeout: its ``spin()`` and the variant without a timeout busy-wait at
+full CPU and ignore Ctrl-C here. PNAC_EXECUTOR=single selects the SingleThreadedExecutor.
+Nodes (pnac_ros.nodes.runner), bringup, the bag tools and the live views share these.
+"""
+
+import os
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import uninstall_signal_handlers
+
+__all__ = ['drain', 'make_executor', 'shutdown']
+
+
+def make_executor(context=None):
+    """Return the executor for a context (see the module docstring)."""
+    if os.environ.get('PNAC_EXECUTOR', 'events') == 'single':
+        return SingleThreadedExecutor(context=context)
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)
+
+
+def drain(executor, seconds, until=None):
+    """Handle callbacks for `seconds` more (wall clock), or until `until()` is true."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and not (until and until()):
+        executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
+
+
+def shutdown():
+    """
+    Shut rclpy's default context down (if up) and remove rclpy's signal handlers.
+
+    rclpy.try_shutdown() leaves the SIGINT/SIGTERM handlers of rclpy.init() installed: a
+    command run in-process (tests, scripts) would leave the caller catching SIGTERM, and
+    processes it forks after that (a multiprocessing pool) ignoring their terminate().
+    """
+    rclpy.try_shutdown()
+    uninstall_signal_handlers()
