@@ -32,7 +32,7 @@ from pnac_ros.bags.audit import audit_bag
 from pnac_ros.bags.metadata import SAFE_REGION, safe_region_record
 from pnac_ros.bags.reader import read_bag
 from pnac_ros.bags.schema import definition
-from pnac_ros.regions import load_safe_region
+from pnac_ros.config.regions import load_safe_region
 from pnac_ros.wire import messages
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock

@@ -25,8 +25,8 @@ try:
 except ImportError:                 # a source checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from pnac_ros.experiment.trial import Trial
-from pnac_ros.params import load_parameters
-from pnac_ros.seeding import episode_seed
+from pnac_ros.config.params import load_parameters
+from pnac_ros.config.seeding import episode_seed
 
 TASKS = {'ubot': (5, 20000), 'arm': (40, 10000)}
 

@@ -86,8 +86,8 @@ sys.path.insert(0, str(ROOT / 'bench'))
 
 from peer import report, trials  # noqa: E402
 from peer.settings import safeopt_settings, TASKS  # noqa: E402
+from pnac_ros.config.regions import load_safe_region  # noqa: E402
 from pnac_ros.experiment.evaluate import evaluate_gains  # noqa: E402
-from pnac_ros.regions import load_safe_region  # noqa: E402
 
 METHODS = TASKS['ubot']['methods']
 DEFAULT_PYTHON = ROOT / 'bench' / 'peer' / '.venv' / 'bin' / 'python'

@@ -32,10 +32,10 @@ except ImportError:                 # a source checkout that is not installed
     sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
+from pnac_ros.config.params import load_parameters  # noqa: E402
+from pnac_ros.config.regions import load_safe_region  # noqa: E402
+from pnac_ros.config.tasks import get_task  # noqa: E402
 from pnac_ros.experiment.evaluate import evaluate_gains  # noqa: E402
-from pnac_ros.params import load_parameters  # noqa: E402
-from pnac_ros.regions import load_safe_region  # noqa: E402
-from pnac_ros.tasks import get_task  # noqa: E402
 
 
 def _chunk(args):

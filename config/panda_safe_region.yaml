@@ -1,5 +1,6 @@
 # Per-joint PD gains of panda_task.yaml, kp N m/rad and kd N m s/rad.
-# Produced by `pnac joint-region panda_task.yaml --points 16 --seeds 3 --write config/panda_safe_region.yaml` (pnac_ros/joint_region.py, pnac_ros/sims/urdf_region.py).
+# Produced by `pnac joint-region panda_task.yaml --points 16 --seeds 3 --write config/panda_safe_region.yaml`
+# (pnac_ros/config/joint_region.py, pnac_ros/sims/urdf_region.py).
 # largest sampled pole radius over every box corner at M_min and M_max: 0.9996 (< 1: each joint alone is stable)
 # simulation of the coupled arm, 3 seeded episodes with exploration noise per point: 20 points (box corners and random interior points), 0 episodes ended at a joint limit
 # initial gains: mean return -1.3249; best sampled point -0.8627

@@ -1,5 +1,6 @@
 # Per-joint PD gains of two_joint_task.yaml, kp N m/rad and kd N m s/rad.
-# Produced by `pnac joint-region two_joint_task.yaml --points 8 --seeds 2 --write config/two_joint_safe_region.yaml` (pnac_ros/joint_region.py, pnac_ros/sims/urdf_region.py).
+# Produced by `pnac joint-region two_joint_task.yaml --points 8 --seeds 2 --write config/two_joint_safe_region.yaml`
+# (pnac_ros/config/joint_region.py, pnac_ros/sims/urdf_region.py).
 # largest sampled pole radius over every box corner at M_min and M_max: 0.9984 (< 1: each joint alone is stable)
 # simulation of the coupled arm, 2 seeded episodes with exploration noise per point: 12 points (box corners and random interior points), 0 episodes ended at a joint limit
 # initial gains: mean return -0.1488; best sampled point -0.0701

@@ -24,8 +24,8 @@ __all__ = ['add_arguments', 'main', 'run_command']
 def add_arguments(parser):
     """Options of `pnac bringup`."""
     from pnac_ros.command_line import add_out_dir_arguments, positive_float, positive_int
-    from pnac_ros.params import ALGORITHMS
-    from pnac_ros.tasks import TASK_FILES, TASKS
+    from pnac_ros.config.params import ALGORITHMS
+    from pnac_ros.config.tasks import TASK_FILES, TASKS
     parser.add_argument('--task', choices=sorted(TASKS) + sorted(TASK_FILES), default='ubot')
     parser.add_argument('--task-file', default=None, metavar='FILE',
                         help='a joint task file (your robot; a path or a name in config/): '
@@ -71,10 +71,10 @@ def add_arguments(parser):
 
 def _settings(args):
     from pnac_ros.command_line import CommandError
-    from pnac_ros.run_config import load_region
-    from pnac_ros.params import load_parameters
-    from pnac_ros.regions import config_path, ConfigError
-    from pnac_ros.tasks import default_params
+    from pnac_ros.config.run_config import load_region
+    from pnac_ros.config.params import load_parameters
+    from pnac_ros.config.regions import config_path, ConfigError
+    from pnac_ros.config.tasks import default_params
     try:
         task = 'file' if args.task_file else args.task
         params_file = config_path(args.params or default_params(args.task, args.task_file))
@@ -142,7 +142,7 @@ def run_command(args):
     from pnac_ros.graph.launch import run_graph
     from pnac_ros.graph.processes import Printer
     from pnac_ros.graph.summary import build_summary, write_outputs
-    from pnac_ros.regions import ConfigError
+    from pnac_ros.config.regions import ConfigError
     s = _settings(args)
     if args.record and not args.no_record and Path(args.record).exists():
         raise CommandError(f'--record {args.record}: the file exists; not overwritten')

@@ -17,7 +17,7 @@ from pathlib import Path
 import tempfile
 
 import numpy as np
-from pnac_ros.regions import ConfigError
+from pnac_ros.config.regions import ConfigError
 
 __all__ = ['load', 'save']
 

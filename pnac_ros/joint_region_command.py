@@ -23,7 +23,7 @@ def add_arguments(parser):
 def run_command(args):
     """Derive, check and print the region; write it with --write; 0 if no limit was hit."""
     from pnac_ros.command_line import CommandError
-    from pnac_ros.regions import ConfigError
+    from pnac_ros.config.regions import ConfigError
     if args.write and Path(args.write).exists() and not args.force:
         raise CommandError(f'{args.write} exists; add --force to replace it')
     from pnac_ros.sims.urdf_region import derive, yaml_text

@@ -282,7 +282,7 @@ def run(args):
                   f'   {row["label"]}')
         print('\n'.join(_figures(d)))
     if args.write:
-        from pnac_ros.regions import load_reference
+        from pnac_ros.config.regions import load_reference
         Path(args.write).write_text(yaml_text(d, reference=load_reference(SHIPPED)))
         print(f'wrote {args.write}')
     return 0 if d['certificate']['certified'] and d['inside']['falls'] == 0 else 1

@@ -5,7 +5,7 @@ import math
 import gymnasium
 from gymnasium.utils.env_checker import check_env
 import numpy as np
-from pnac_ros.regions import load_safe_region
+from pnac_ros.config.regions import load_safe_region
 from pnac_ros.sims import arm
 from pnac_ros.sims.arm import ARM, ARM_TASK, FESArmEnv, GAIN_NAMES, mass_matrix
 from pnac_ros.sims.muscles import (force_length, force_velocity, MuscleModel, MuscleParams,

@@ -11,8 +11,8 @@ import os
 from bag_helpers import copy_bag
 from graph_helpers import Spinner
 from pnac_ros.bags.reader import read_bag
+from pnac_ros.config.regions import load_safe_region
 from pnac_ros.gains_auth import GainsKey, load_key
-from pnac_ros.regions import load_safe_region
 from pnac_ros.wire import messages, qos
 from processes import Bringup, gone
 import pytest

@@ -11,7 +11,7 @@ from pnac_ros.bags.audit import audit_bag
 from pnac_ros.bags.reader import BagError, read_bag
 from pnac_ros.bags.writer import BagWriter
 from pnac_ros.cli import main
-from pnac_ros.regions import load_safe_region
+from pnac_ros.config.regions import load_safe_region
 from pnac_ros.wire import messages, qos
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy

@@ -88,7 +88,7 @@ def test_the_reference_search_finds_the_best_grid_point_inside_the_region(tmp_pa
                           text=True, cwd=ROOT, timeout=200)
     assert done.returncode == 0, done.stderr
     result = json.loads(out.read_text())
-    from pnac_ros.regions import load_safe_region
+    from pnac_ros.config.regions import load_safe_region
     region, _ = load_safe_region('ubot_safe_region.yaml')
     for stage in ('coarse', 'fine'):
         best = result[stage]

@@ -292,7 +292,7 @@ def test_bench_peer_arm_runs_every_method(tmp_path):
     text, data, recs, rows = _bench_peer(tmp_path, '--task', 'arm', '--seeds', '1',
                                          '--episodes', '2', '--eval-episodes', '2')
     assert sorted(recs) == sorted(['pnac', 'nac', 'safeopt-swarm', 'initial'])
-    from pnac_ros.params import load_parameters
+    from pnac_ros.config.params import load_parameters
     block = load_parameters('arm.yaml')['update_episodes']      # PNAC's reaches per update
     x0 = recs['initial']['gains'][0]
     assert len(x0) == 24 and data['initial_return']['block'] == block

@@ -6,8 +6,8 @@ import re
 import signal
 
 from pnac_ros.bags.reader import read_bag
+from pnac_ros.config.params import load_parameters
 from pnac_ros.experiment.trial import run_trial
-from pnac_ros.params import load_parameters
 from processes import Bringup, Deadline, gone, wait_until
 import pytest
 

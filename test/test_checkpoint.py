@@ -2,10 +2,10 @@
 
 import numpy as np
 from pnac_ros import checkpoint
+from pnac_ros.config.params import agent_config, load_parameters
+from pnac_ros.config.regions import ConfigError
+from pnac_ros.config.run_config import load_region
 from pnac_ros.core import GaussianLinearPolicy, NACAgent
-from pnac_ros.params import agent_config, load_parameters
-from pnac_ros.regions import ConfigError
-from pnac_ros.run_config import load_region
 import pytest
 
 

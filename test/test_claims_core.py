@@ -16,12 +16,12 @@ from pnac_ros import checkpoint
 from pnac_ros.bags import metadata, qos_yaml
 from pnac_ros.bags.writer import BagWriter
 from pnac_ros.cli import main
+from pnac_ros.config.params import agent_config, load_parameters
+from pnac_ros.config.regions import config_path, ConfigError, load_safe_region
+from pnac_ros.config.run_config import load_region
+from pnac_ros.config.tasks import get_task
 from pnac_ros.core import GaussianLinearPolicy, NACAgent, project, ProjectionError
 from pnac_ros.core.fisher import spd_floor
-from pnac_ros.params import agent_config, load_parameters
-from pnac_ros.regions import config_path, ConfigError, load_safe_region
-from pnac_ros.run_config import load_region
-from pnac_ros.tasks import get_task
 from pnac_ros.wire import messages, qos
 import pytest
 from rclpy.serialization import serialize_message

@@ -17,14 +17,14 @@ from graph_helpers import CONFIG, graph_nodes, GraphContext, learner_bench, Prob
 import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.cli import main
+from pnac_ros.config.params import agent_config, load_parameters
+from pnac_ros.config.regions import load_safe_region
+from pnac_ros.config.seeding import episode_seed
+from pnac_ros.config.tasks import get_task
 from pnac_ros.core import GaussianLinearPolicy, NACAgent
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.nodes.simulator import SimulatorNode
-from pnac_ros.params import agent_config, load_parameters
-from pnac_ros.regions import load_safe_region
-from pnac_ros.seeding import episode_seed
-from pnac_ros.tasks import get_task
 from pnac_ros.wire import messages, qos
 from processes import Bringup
 import pytest

@@ -6,7 +6,7 @@ import os
 from bag_helpers import copy_bag
 from pnac_ros.bags.reader import decode, read_bag
 from pnac_ros.cli import main
-from pnac_ros.regions import config_path
+from pnac_ros.config.regions import config_path
 from processes import Bringup
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message

@@ -3,9 +3,9 @@
 import json
 
 from pnac_ros.cli import main
+from pnac_ros.config.params import load_parameters
+from pnac_ros.config.regions import config_path
 from pnac_ros.experiment.trial import run_trial
-from pnac_ros.params import load_parameters
-from pnac_ros.regions import config_path
 from processes import Bringup
 import pytest
 import yaml

@@ -1,13 +1,13 @@
 """Evaluation at fixed gains: held-out seeds, common random numbers, the improvement figures."""
 
+from pnac_ros.config.params import load_parameters
 from pnac_ros.experiment.evaluate import evaluate_gains, improvement
-from pnac_ros.params import load_parameters
 import pytest
 
 
 def test_common_random_numbers_make_equal_gains_score_equally_whatever_the_company():
     params = load_parameters('arm.yaml', overrides={'seed': 4})
-    from pnac_ros.regions import load_safe_region
+    from pnac_ros.config.regions import load_safe_region
     _, theta0 = load_safe_region('arm_safe_region.yaml')
     alone = evaluate_gains(params, [theta0], 4)
     together = evaluate_gains(params, [0.5 * theta0, theta0], 4)

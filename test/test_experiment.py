@@ -3,8 +3,8 @@
 import json
 
 from pnac_ros.cli import main
+from pnac_ros.config.params import load_parameters
 from pnac_ros.experiment.run import run_experiment, summarise
-from pnac_ros.params import load_parameters
 import pytest
 
 
@@ -95,7 +95,7 @@ def test_arm_experiment_json_projected_variants_are_safe(tmp_path, capsys):
 def test_evaluation_on_held_out_seeds_reports_initial_final_and_reference(tmp_path, capsys):
     import numpy as np
     from pnac_ros.experiment.evaluate import evaluate_gains
-    from pnac_ros.regions import load_reference, load_safe_region
+    from pnac_ros.config.regions import load_reference, load_safe_region
     out = tmp_path / 'exp'
     rc = main(['experiment', 'ubot', '--algorithms', 'pnac', '--trials', '2', '--episodes',
                '4', '--evaluate', '3', '--evaluate-at', '2', '--seed', '5', '--workers', '2',
@@ -125,7 +125,7 @@ def test_evaluation_on_held_out_seeds_reports_initial_final_and_reference(tmp_pa
             float(np.median(ev[mode]['final']['fraction'])))
     # Held out: no evaluation episode replays a training episode's seed.
     from pnac_ros.experiment.evaluate import evaluation_seed
-    from pnac_ros.seeding import episode_seed
+    from pnac_ros.config.seeding import episode_seed
     training = {episode_seed(5, t, k) for t in range(2) for k in range(4)}
     assert not training & {evaluation_seed(5, j) for j in range(3)}
     assert (out / 'gain_trace.png').stat().st_size > 1000

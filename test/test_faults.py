@@ -10,10 +10,10 @@ from graph_helpers import CONFIG, graph_nodes, GraphContext, Probe, Spinner
 import numpy as np
 from pnac_ros.bags.reader import decode, read_bag
 from pnac_ros.cli import main
+from pnac_ros.config.regions import load_safe_region
+from pnac_ros.config.run_config import load_region
+from pnac_ros.config.tasks import get_task
 from pnac_ros.nodes.controller import ControllerNode
-from pnac_ros.regions import load_safe_region
-from pnac_ros.run_config import load_region
-from pnac_ros.tasks import get_task
 from pnac_ros.wire import messages, qos
 from processes import Bringup, Deadline, gone
 import pytest
@@ -40,7 +40,7 @@ def _uninterrupted_gains(bag, params, lost):
     resumed learner together should have computed, if the checkpoint kept everything.
     """
     from pnac_ros.core import GaussianLinearPolicy, NACAgent
-    from pnac_ros.params import agent_config
+    from pnac_ros.config.params import agent_config
     from pnac_ros.transitions import TransitionLearner
     spec, region, theta0 = load_region(params)
     agent = NACAgent(GaussianLinearPolicy(spec.n_actions, spec.n_features, params['sigma']),
@@ -60,7 +60,7 @@ def _uninterrupted_gains(bag, params, lost):
 @pytest.mark.timeout(300)
 def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_path, capsys):
     from pnac_ros.experiment.trial import run_trial
-    from pnac_ros.params import load_parameters
+    from pnac_ros.config.params import load_parameters
     out = tmp_path / 'run'
     # The simulator waits for the resumed gains as long as the respawn takes (under load
     # longer than the default step_timeout of 10 s, then it would go on without them).

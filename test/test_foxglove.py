@@ -5,8 +5,8 @@ import struct
 import threading
 
 from graph_helpers import CONFIG, graph_nodes, GraphContext, Spinner
+from pnac_ros.config.regions import load_safe_region
 from pnac_ros.live.foxglove_bridge import CHANNELS, FoxgloveBridge
-from pnac_ros.regions import load_safe_region
 import pytest
 from websockets.sync.client import connect
 

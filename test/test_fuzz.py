@@ -4,9 +4,9 @@ import functools
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
+from pnac_ros.config.params import load_parameters, PARAMETERS
+from pnac_ros.config.regions import ConfigError, load_safe_region, parse_safe_region
 from pnac_ros.core import Actor
-from pnac_ros.params import load_parameters, PARAMETERS
-from pnac_ros.regions import ConfigError, load_safe_region, parse_safe_region
 from pnac_ros.wire import messages
 import pytest
 from sensor_msgs.msg import JointState
@@ -69,7 +69,7 @@ def test_region_files_that_do_not_fit_the_task_are_errors(tmp_path):
                      '    - {bounds: a, lower: 0, upper: 1}\n    - {bounds: b, lower: 0, '
                      'upper: 1}\n    - {bounds: c, lower: 0, upper: 1}\n'
                      '  initial_gains: {a: 0.5, b: 0.5, c: 0.5}\n')
-    from pnac_ros.run_config import load_region
+    from pnac_ros.config.run_config import load_region
     p = load_parameters('ubot.yaml', overrides={'safe_region_file': str(wrong)})
     with pytest.raises(ConfigError, match=r'three.yaml: gains \[.a., .b., .c.\] do not match'):
         load_region(p)

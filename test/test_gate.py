@@ -4,10 +4,10 @@ import math
 
 from graph_helpers import CONFIG, GraphContext, Probe, Spinner
 import numpy as np
+from pnac_ros.config.regions import load_safe_region
+from pnac_ros.config.seeding import action_rng
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
-from pnac_ros.regions import load_safe_region
-from pnac_ros.seeding import action_rng
 from pnac_ros.sims.ubot import UBOT_TASK
 from pnac_ros.wire import messages, qos
 import pytest

@@ -6,9 +6,9 @@ import subprocess
 import sys
 
 from pnac_ros.cli import main
+from pnac_ros.config.params import load_parameters
+from pnac_ros.config.regions import config_path
 from pnac_ros.experiment.trial import run_trial
-from pnac_ros.params import load_parameters
-from pnac_ros.regions import config_path
 from processes import Bringup
 import pytest
 import yaml
@@ -66,10 +66,10 @@ def test_a_second_urdf_runs_from_its_task_file_alone(ros_env, tmp_path):
 
 
 CHECK = """
-import sys
-from pnac_ros.params import load_parameters
-from pnac_ros.run_config import load_region
 import pnac_ros.bags.audit, pnac_ros.nodes.controller, pnac_ros.nodes.learner
+from pnac_ros.config.params import load_parameters
+from pnac_ros.config.run_config import load_region
+import sys
 for task in ('ubot', 'arm', 'panda', 'two_joint'):
     spec, region, theta0 = load_region(load_parameters('joint.yaml', overrides={'task': task}))
     policy = spec.make_policy(1.0)

@@ -1,8 +1,8 @@
 """The per-joint region design: boxes, effort rows, the sampled-pole certificate."""
 
 import numpy as np
-from pnac_ros.joint_region import certificate, closed_loop_radius, design_joint_region
-from pnac_ros.regions import load_safe_region, parse_safe_region
+from pnac_ros.config.joint_region import certificate, closed_loop_radius, design_joint_region
+from pnac_ros.config.regions import load_safe_region, parse_safe_region
 import pytest
 
 DT = 0.005

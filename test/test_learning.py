@@ -1,9 +1,9 @@
 """Learning improves the gains: one short seeded PNAC trial per task, judged on held-out seeds."""
 
+from pnac_ros.config.params import load_parameters
+from pnac_ros.config.regions import load_reference, load_safe_region
 from pnac_ros.experiment.evaluate import evaluate_gains, improvement
 from pnac_ros.experiment.trial import run_trial
-from pnac_ros.params import load_parameters
-from pnac_ros.regions import load_reference, load_safe_region
 import pytest
 
 

@@ -163,7 +163,7 @@ def test_the_learner_holds_its_gains_while_bringup_holds_the_run(ros_domain):
     """Gains due while /pnac/hold is true go out on release (a recorder joins meanwhile)."""
     from graph_helpers import learner_bench
     from pnac_ros.wire import qos
-    from pnac_ros.tasks import get_task
+    from pnac_ros.config.tasks import get_task
     from std_msgs.msg import Bool
     from test_claims_graph import _fields, _synthetic_episode
     import numpy as np

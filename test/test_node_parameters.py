@@ -4,12 +4,12 @@ import subprocess
 import sys
 
 from graph_helpers import CONFIG, GraphContext, Spinner
+from pnac_ros.config.params import PARAMETERS
+from pnac_ros.config.regions import ConfigError
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.nodes.parameters import NODE_PARAMETERS, RUNTIME
 from pnac_ros.nodes.simulator import SimulatorNode
-from pnac_ros.params import PARAMETERS
-from pnac_ros.regions import ConfigError
 import pytest
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node

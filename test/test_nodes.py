@@ -2,11 +2,11 @@
 
 from graph_helpers import CONFIG, graph_nodes, GraphContext, Spinner
 import numpy as np
+from pnac_ros.config.params import load_parameters
+from pnac_ros.config.regions import load_safe_region
 from pnac_ros.experiment.trial import run_trial
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.nodes.simulator import SimulatorNode
-from pnac_ros.params import load_parameters
-from pnac_ros.regions import load_safe_region
 import pytest
 from rclpy.parameter import Parameter
 

@@ -2,7 +2,7 @@
 
 from graph_helpers import CONFIG, GraphContext, learner_bench
 import numpy as np
-from pnac_ros.tasks import get_task
+from pnac_ros.config.tasks import get_task
 import pytest
 from test_claims_graph import _fields, _synthetic_episode
 

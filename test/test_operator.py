@@ -2,7 +2,7 @@
 
 from graph_helpers import CONFIG, graph_nodes, GraphContext, Spinner
 import numpy as np
-from pnac_ros.regions import load_safe_region
+from pnac_ros.config.regions import load_safe_region
 from pnac_ros.wire import qos
 import pytest
 from std_msgs.msg import String

@@ -1,7 +1,7 @@
 """ROS parameter YAML: the shared table, the merge order and errors that name file and key."""
 
-from pnac_ros.params import agent_config, load_parameters, PARAMETERS
-from pnac_ros.regions import ConfigError
+from pnac_ros.config.params import agent_config, load_parameters, PARAMETERS
+from pnac_ros.config.regions import ConfigError
 import pytest
 
 BASE = """

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 import numpy as np
-from pnac_ros.regions import config_path, ConfigError, load_safe_region
+from pnac_ros.config.regions import config_path, ConfigError, load_safe_region
 import pytest
 
 VALID = """

@@ -3,8 +3,8 @@
 import copy
 
 import numpy as np
-from pnac_ros.regions import ConfigError, load_yaml
-from pnac_ros.task_file import load_task_file, parse_task
+from pnac_ros.config.regions import ConfigError, load_yaml
+from pnac_ros.config.task_file import load_task_file, parse_task
 import pytest
 
 SOURCE = 'my_robot.yaml'

@@ -3,7 +3,7 @@
 import gymnasium
 from gymnasium.utils.env_checker import check_env
 import numpy as np
-from pnac_ros.regions import load_safe_region
+from pnac_ros.config.regions import load_safe_region
 from pnac_ros.sims import ubot
 from pnac_ros.sims.ubot import ENV_ID, UBOT, UBOT_TASK, UBotBalanceEnv
 import pytest

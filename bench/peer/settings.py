@@ -17,7 +17,7 @@ import statistics
 
 import numpy as np
 from peer import trials
-from pnac_ros.regions import load_safe_region
+from pnac_ros.config.regions import load_safe_region
 from scipy.optimize import linprog
 
 POINTS = 100                       # grid points per side (SafeOpt on a grid)

@@ -24,7 +24,7 @@ sys.path.insert(0, str(BENCH))
 import numpy as np  # noqa: E402
 from peer import trials  # noqa: E402
 from peer.settings import safeopt_settings, TASKS  # noqa: E402
-from pnac_ros.regions import load_safe_region  # noqa: E402
+from pnac_ros.config.regions import load_safe_region  # noqa: E402
 
 PYTHON = BENCH / 'peer' / '.venv' / 'bin' / 'python'
 

@@ -18,8 +18,8 @@ import subprocess
 import time
 
 import numpy as np
+from pnac_ros.config.params import load_parameters
 from pnac_ros.experiment.trial import Trial
-from pnac_ros.params import load_parameters
 
 # the initial gains' measurement: a trial index no trial uses (20000, where the measurement
 # has always been: the uBot's SafeOpt settings are unchanged)

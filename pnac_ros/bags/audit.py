@@ -32,9 +32,9 @@ def _stamp(ns):
 
 
 def _region_from_config(path):
-    from pnac_ros.run_config import load_region
-    from pnac_ros.params import load_parameters
-    from pnac_ros.regions import load_yaml, parse_safe_region
+    from pnac_ros.config.run_config import load_region
+    from pnac_ros.config.params import load_parameters
+    from pnac_ros.config.regions import load_yaml, parse_safe_region
     found, data = load_yaml(path)
     if isinstance(data, dict) and 'safe_region' in data:
         return parse_safe_region(data, found)[0], f'--config {found}'

@@ -14,8 +14,8 @@ import json
 
 import numpy as np
 from pnac_ros import __version__
+from pnac_ros.config.params import PARAMETERS
 from pnac_ros.core import SafeRegion, SafeRegionError
-from pnac_ros.params import PARAMETERS
 
 __all__ = ['RUN', 'SAFE_REGION', 'parameters_from_metadata', 'region_from_metadata',
            'run_record', 'safe_region_record']

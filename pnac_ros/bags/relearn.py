@@ -21,8 +21,8 @@ def _learner(contents):
     from pnac_ros.bags.metadata import (parameters_from_metadata, region_from_metadata, RUN,
                                         SAFE_REGION)
     from pnac_ros.core import NACAgent
-    from pnac_ros.params import agent_config
-    from pnac_ros.tasks import task_spec
+    from pnac_ros.config.params import agent_config
+    from pnac_ros.config.tasks import task_spec
     where = str(contents.path)
     for name in (RUN, SAFE_REGION):
         if name not in contents.metadata:

@@ -11,7 +11,7 @@ __all__ = ['AgentConfig', 'check_config']
 @dataclass
 class AgentConfig:
     """
-    Hyper-parameters (schedules as numbers or dicts; see pnac_ros.params for meanings).
+    Hyper-parameters (schedules as numbers or dicts; see pnac_ros.config.params for meanings).
 
     ``critic`` picks the natural-gradient estimator (pnac_ros.core.critics); ``gamma`` is
     its discount (sarsa: gamma^t weighting when ``unbiased``; enac: of Psi and R; lstd: of

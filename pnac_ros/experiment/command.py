@@ -7,7 +7,7 @@ ARTEFACTS = ('results.json', 'summary.json', 'returns.png', 'gain_trace.png',
 def _algorithms(text):
     import argparse
 
-    from pnac_ros.params import ALGORITHMS
+    from pnac_ros.config.params import ALGORITHMS
     names = [a.strip() for a in text.split(',') if a.strip()]
     bad = [a for a in names if a not in ALGORITHMS]
     if not names or bad or len(set(names)) != len(names):
@@ -31,7 +31,7 @@ def _counts(text):
 def add_arguments(parser):
     """Options of `pnac experiment`."""
     from pnac_ros.command_line import add_out_dir_arguments, positive_int
-    from pnac_ros.tasks import TASK_FILES, TASKS
+    from pnac_ros.config.tasks import TASK_FILES, TASKS
     parser.add_argument('task', nargs='?', choices=sorted(TASKS) + sorted(TASK_FILES),
                         default=None, help='a task by name (or give --task-file)')
     parser.add_argument('--task-file', default=None, metavar='FILE',
@@ -101,9 +101,9 @@ def run_command(args):
     from pnac_ros.experiment.assessment import (baseline, paired_differences,
                                                 summarise_evaluation)
     from pnac_ros.experiment.run import run_experiment, summarise
-    from pnac_ros.params import load_parameters
-    from pnac_ros.regions import ConfigError, load_reference, load_safe_region
-    from pnac_ros.tasks import default_params, task_spec
+    from pnac_ros.config.params import load_parameters
+    from pnac_ros.config.regions import ConfigError, load_reference, load_safe_region
+    from pnac_ros.config.tasks import default_params, task_spec
     if (args.task is None) == (args.task_file is None):
         raise CommandError('give a task or --task-file (one of them)')
     try:

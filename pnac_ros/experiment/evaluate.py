@@ -3,7 +3,7 @@ Gains judged at fixed values on held-out seeds: the figure a tuner is judged by.
 
 Evaluation episode j resets the simulator with ``evaluation_seed(seed, j)`` and draws its
 exploration noise from ``evaluation_rng(seed, j)``: seeds no training episode uses (training
-draws from pnac_ros.seeding's streams 0 and 1, evaluation from 2 and 3), and the same for
+draws from pnac_ros.config.seeding's streams 0 and 1, evaluation from 2 and 3), and the same for
 every trial and every set of gains compared (common random numbers: two gains differ only
 in the gains, as long as their episodes last equally long). ``noise=False`` applies the
 mean action K e (the deployed controller); ``noise=True`` samples a ~ N(K e, sigma^2) as in
@@ -11,7 +11,7 @@ training.
 """
 
 import numpy as np
-from pnac_ros.tasks import task_spec
+from pnac_ros.config.tasks import task_spec
 
 __all__ = ['evaluate_gains', 'evaluation_rng', 'evaluation_seed', 'improvement']
 

@@ -9,18 +9,18 @@ end of an episode the agent may update the gains (projected for pnac and pnac-e)
 import time
 
 import numpy as np
+from pnac_ros.config.params import agent_config
+from pnac_ros.config.regions import load_safe_region
+from pnac_ros.config.seeding import action_rng, episode_seed
+from pnac_ros.config.tasks import task_spec
 from pnac_ros.core import NACAgent
 from pnac_ros.experiment.evaluate import evaluate_gains
-from pnac_ros.params import agent_config
-from pnac_ros.regions import load_safe_region
-from pnac_ros.seeding import action_rng, episode_seed
-from pnac_ros.tasks import task_spec
 
 __all__ = ['Trial', 'run_trial']
 
 
 class Trial:
-    """The objects of one trial, built from validated parameters (see pnac_ros.params)."""
+    """The objects of one trial, built from validated parameters (see pnac_ros.config.params)."""
 
     def __init__(self, params, trial=0):
         self.params = params

@@ -177,7 +177,7 @@ def _recorder_joined(monitor, bag):
 
 def _subscribed(monitor):
     """Return True once the recorder subscribes to every topic it records by default."""
-    from pnac_ros.params import PARAMETERS
+    from pnac_ros.config.params import PARAMETERS
     return all('recorder' in {i.node_name for i in monitor.get_subscriptions_info_by_topic(t)}
                for t in PARAMETERS['record_topics'].default)
 
@@ -207,7 +207,7 @@ _RECORDING_GATES = dict(_GATES, controller=(_recorder_has_startup, (
 
 def _wait_gate(executor, monitor, proc, s, condition):
     """Spin until condition(monitor) holds; False on start_timeout or if `proc` exits."""
-    from pnac_ros.params import PARAMETERS
+    from pnac_ros.config.params import PARAMETERS
     end = time.monotonic() + (s.get('start_timeout') or PARAMETERS['start_timeout'].default)
     while time.monotonic() < end and proc.poll() is None:
         if condition(monitor):

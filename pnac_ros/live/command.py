@@ -66,7 +66,7 @@ def render(snap):
 
 def _region(path):
     from pnac_ros.command_line import CommandError
-    from pnac_ros.regions import ConfigError, load_safe_region
+    from pnac_ros.config.regions import ConfigError, load_safe_region
     if path is None:
         return None
     try:

@@ -25,9 +25,9 @@ def add_arguments(parser):
 
 
 def _region(args):
-    from pnac_ros.params import load_parameters
-    from pnac_ros.run_config import load_region
-    from pnac_ros.tasks import default_params
+    from pnac_ros.config.params import load_parameters
+    from pnac_ros.config.run_config import load_region
+    from pnac_ros.config.tasks import default_params
     if not (args.params or args.task or args.task_file):
         return None
     name = args.params or default_params(args.task, args.task_file)
@@ -42,7 +42,7 @@ def run_command(args):
     import rclpy
     from pnac_ros.command_line import CommandError
     from pnac_ros.live.foxglove_bridge import FoxgloveBridge
-    from pnac_ros.regions import ConfigError
+    from pnac_ros.config.regions import ConfigError
     try:
         region = _region(args)
     except (ConfigError, ValueError) as exc:

@@ -26,13 +26,13 @@ import sys
 import time
 
 import numpy as np
+from pnac_ros.config.regions import ConfigError
+from pnac_ros.config.run_config import load_region
+from pnac_ros.config.seeding import action_rng
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gate import GainsGate, node_key
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
-from pnac_ros.regions import ConfigError
-from pnac_ros.run_config import load_region
-from pnac_ros.seeding import action_rng
 from pnac_ros.wire import messages, qos
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration

@@ -13,8 +13,8 @@ import time
 from typing import NamedTuple
 
 import numpy as np
+from pnac_ros.config.regions import ConfigError
 from pnac_ros.gains_auth import GainsKey, split_mac
-from pnac_ros.regions import ConfigError
 
 __all__ = ['GainsGate', 'Verdict', 'node_key']
 

@@ -17,6 +17,9 @@ import time
 
 import numpy as np
 from pnac_ros import checkpoint
+from pnac_ros.config.params import agent_config
+from pnac_ros.config.regions import ConfigError
+from pnac_ros.config.run_config import load_region
 from pnac_ros.core import as_schedule, NACAgent
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gains_writer import GainsWriter
@@ -24,9 +27,6 @@ from pnac_ros.nodes.gate import node_key
 from pnac_ros.nodes.operator_commands import Operator
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
-from pnac_ros.params import agent_config
-from pnac_ros.regions import ConfigError
-from pnac_ros.run_config import load_region
 from pnac_ros.transitions import publishable, TransitionLearner
 from pnac_ros.wire import messages, qos
 from rcl_interfaces.msg import ParameterType

@@ -1,5 +1,5 @@
 """
-Declare a node's parameters from the one table pnac_ros.params.PARAMETERS.
+Declare a node's parameters from the one table pnac_ros.config.params.PARAMETERS.
 
 Every parameter gets a descriptor: its description, FloatingPointRange / IntegerRange for
 scalars with limits, the allowed choices in ``additional_constraints`` and ``read_only``
@@ -13,8 +13,8 @@ is not in the table at all is an error (a typo must not fall back to a default).
 import math
 import sys
 
-from pnac_ros.params import PARAMETERS
-from pnac_ros.regions import ConfigError
+from pnac_ros.config.params import PARAMETERS
+from pnac_ros.config.regions import ConfigError
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -114,7 +114,7 @@ def declare_parameters(node, role, on_change=None):
     unknown = _unknown(node)
     if unknown:
         raise ConfigError(f'{where}: {unknown[0]}: unknown parameter (not in '
-                          'pnac_ros.params.PARAMETERS; a typo?)')
+                          'pnac_ros.config.params.PARAMETERS; a typo?)')
     values = {}
 
     def validate(params):

@@ -18,12 +18,12 @@ import time
 
 from pnac_ros.bags import metadata, qos_yaml
 from pnac_ros.bags.writer import BagWriter
+from pnac_ros.config.params import load_parameters
+from pnac_ros.config.regions import ConfigError
+from pnac_ros.config.run_config import load_region
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
-from pnac_ros.params import load_parameters
-from pnac_ros.regions import ConfigError
-from pnac_ros.run_config import load_region
 from pnac_ros.wire.qos import adapted
 from pnac_ros.wire.type_names import message_class, TOPIC_TYPES
 from rclpy.clock import Clock, ClockType

@@ -12,9 +12,9 @@ import signal
 import sys
 import traceback
 
-from pnac_ros.params import PARAMETERS
+from pnac_ros.config.params import PARAMETERS
+from pnac_ros.config.regions import ConfigError
 from pnac_ros.rclpy_tools import drain, make_executor, shutdown
-from pnac_ros.regions import ConfigError
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node

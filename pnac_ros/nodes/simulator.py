@@ -21,11 +21,11 @@ import sys
 import time
 
 import numpy as np
+from pnac_ros.config.seeding import episode_seed
+from pnac_ros.config.tasks import task_spec
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
-from pnac_ros.seeding import episode_seed
-from pnac_ros.tasks import task_spec
 from pnac_ros.wire import messages, qos
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg

@@ -45,8 +45,8 @@ import time
 import gymnasium
 from gymnasium import spaces
 import numpy as np
-from pnac_ros.builtin_tasks import ARM_GAIN_NAMES as GAIN_NAMES, ARM_TASK, MUSCLES, \
-    SHOULDER_MUSCLES, W_ERROR, W_STIM
+from pnac_ros.config.builtin_tasks import (ARM_GAIN_NAMES as GAIN_NAMES, ARM_TASK, MUSCLES,
+                                           SHOULDER_MUSCLES, W_ERROR, W_STIM)
 from pnac_ros.sims.muscles import MuscleModel, MuscleParams
 import pybullet as p
 

@@ -63,7 +63,7 @@ from dataclasses import dataclass, field
 import math
 
 import numpy as np
-from pnac_ros.builtin_tasks import MUSCLES, SHOULDER_MUSCLES
+from pnac_ros.config.builtin_tasks import MUSCLES, SHOULDER_MUSCLES
 
 __all__ = ['MUSCLES', 'MuscleModel', 'MuscleParams', 'SHOULDER_MUSCLES', 'force_length',
            'force_velocity', 'passive_force']

@@ -1,5 +1,5 @@
-"""The TaskSpec of a simulated task (defined in pnac_ros.task_spec, below the simulators)."""
+"""The TaskSpec of a simulated task (defined in pnac_ros.config.task_spec, below sims)."""
 
-from pnac_ros.task_spec import TaskSpec
+from pnac_ros.config.task_spec import TaskSpec
 
 __all__ = ['TaskSpec']

@@ -36,7 +36,7 @@ import time
 import gymnasium
 from gymnasium import spaces
 import numpy as np
-from pnac_ros.builtin_tasks import UBOT_TASK
+from pnac_ros.config.builtin_tasks import UBOT_TASK
 import pybullet as p
 
 __all__ = ['ENV_ID', 'UBOT', 'UBOT_TASK', 'UBotBalanceEnv', 'UBotParams', 'register']

@@ -1,5 +1,5 @@
 """
-Any URDF robot in pybullet, joint-effort controlled, for a task file (pnac_ros.task_file).
+Any URDF robot in pybullet, joint-effort controlled, for a task file (pnac_ros.config.task_file).
 
 The robot (``task.robot.urdf``: a path, or a model of pybullet_data such as
 ``franka_panda/panda.urdf``) is loaded with a fixed base. pybullet's default velocity
@@ -26,7 +26,7 @@ from types import SimpleNamespace
 import gymnasium
 from gymnasium import spaces
 import numpy as np
-from pnac_ros.regions import ConfigError
+from pnac_ros.config.regions import ConfigError
 import pybullet as p
 import pybullet_data
 

@@ -4,15 +4,15 @@ Derive and check a joint task's safe region on its URDF (``pnac joint-region TAS
 The inertia range of each joint is the diagonal of pybullet's mass matrix at the task's
 set-points and at points along the straight lines between consecutive ones; the set-point
 step e_max of each joint is the largest change between consecutive set-points (plus twice
-the initial noise); v_max is the URDF's velocity limit. pnac_ros.joint_region turns them
+the initial noise); v_max is the URDF's velocity limit. pnac_ros.config.joint_region turns them
 into boxes and effort rows; this module then simulates the coupled arm (all joints at once,
 with the task's exploration noise) at every box corner that the effort rows allow and at
 random points inside, and counts the episodes that end at a joint limit.
 """
 
 import numpy as np
-from pnac_ros.joint_region import certificate, design_joint_region
-from pnac_ros.task_file import load_task_file
+from pnac_ros.config.joint_region import certificate, design_joint_region
+from pnac_ros.config.task_file import load_task_file
 import pybullet as p
 
 __all__ = ['derive', 'inertia_range', 'simulate', 'yaml_text']
@@ -80,7 +80,7 @@ def _sample(rows, region, n, rng):
 
 def derive(task_file, points=8, seeds=3, design=None):
     """Return the derivation's figures: rows, constraints, initial gains and the checks."""
-    from pnac_ros.regions import parse_safe_region
+    from pnac_ros.config.regions import parse_safe_region
     task = load_task_file(task_file)
     env = task.spec().make_env()
     try:
@@ -114,7 +114,8 @@ def derive(task_file, points=8, seeds=3, design=None):
 def yaml_text(d, command):
     """Return the region as safe-region YAML with the derivation's figures in comments."""
     head = [f'Per-joint PD gains of {d["task_file"]}, kp N m/rad and kd N m s/rad.',
-            f'Produced by `{command}` (pnac_ros/joint_region.py, pnac_ros/sims/urdf_region.py).',
+            f'Produced by `{command}`',
+            '(pnac_ros/config/joint_region.py, pnac_ros/sims/urdf_region.py).',
             f'largest sampled pole radius over every box corner at M_min and M_max: '
             f'{d["radius"]:.4f} (< 1: each joint alone is stable)',
             f'simulation of the coupled arm, {d["seeds"]} seeded episodes with exploration '

@@ -2,7 +2,7 @@
 The task registry: task names used on the command line and in parameter files.
 
 A task is built in (its simulator and features in pnac_ros.sims) or a joint task file
-(pnac_ros.task_file): the shipped ones by name (``panda``), any other through the
+(pnac_ros.config.task_file): the shipped ones by name (``panda``), any other through the
 parameter ``task_file``, which, when set, is the task (``task`` is then only its label).
 """
 
@@ -12,8 +12,8 @@ __all__ = ['TASK_FILES', 'TASKS', 'default_params', 'get_task', 'task_spec']
 
 # name -> (module, TaskSpec attribute); no simulator is imported to read a spec.
 TASKS = {
-    'ubot': ('pnac_ros.builtin_tasks', 'UBOT_TASK'),
-    'arm': ('pnac_ros.builtin_tasks', 'ARM_TASK'),
+    'ubot': ('pnac_ros.config.builtin_tasks', 'UBOT_TASK'),
+    'arm': ('pnac_ros.config.builtin_tasks', 'ARM_TASK'),
 }
 # name -> task file in config/ (no simulator module is imported to read one)
 TASK_FILES = {'panda': 'panda_task.yaml', 'two_joint': 'two_joint_task.yaml'}
@@ -23,7 +23,7 @@ NAMES = tuple(TASKS) + tuple(TASK_FILES) + ('file',)
 def get_task(name):
     """Return the TaskSpec of a task name, or raise ValueError listing the known names."""
     if name in TASK_FILES:
-        from pnac_ros.task_file import load_task_file
+        from pnac_ros.config.task_file import load_task_file
         return load_task_file(TASK_FILES[name]).spec()
     if name not in TASKS:
         raise ValueError(f'unknown task {name!r}; known tasks: '
@@ -35,7 +35,7 @@ def get_task(name):
 def task_spec(p):
     """Return the TaskSpec of a run's parameters: its task_file if set, else its task."""
     if p.get('task_file'):
-        from pnac_ros.task_file import load_task_file
+        from pnac_ros.config.task_file import load_task_file
         return load_task_file(p['task_file']).spec()
     if p['task'] == 'file':
         raise ValueError('task: file needs the parameter task_file (the joint task file)')
@@ -47,7 +47,7 @@ def default_params(task=None, task_file=None):
     if task_file:
         return 'joint.yaml'
     if task in TASK_FILES:
-        from pnac_ros.regions import ConfigError, config_path
+        from pnac_ros.config.regions import ConfigError, config_path
         try:
             config_path(f'{task}.yaml')
         except ConfigError:

@@ -35,8 +35,8 @@ set-point change). The observation a node sees on /pnac/step is (q, qdot, r, t /
 import math
 
 import numpy as np
-from pnac_ros.regions import ConfigError, load_yaml
-from pnac_ros.task_spec import TaskSpec
+from pnac_ros.config.regions import ConfigError, load_yaml
+from pnac_ros.config.task_spec import TaskSpec
 
 __all__ = ['JointTask', 'load_task_file', 'parse_task']
 

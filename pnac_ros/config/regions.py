@@ -49,7 +49,7 @@ def config_path(name):
         candidates.append(Path(get_package_share_directory('pnac_ros')) / 'config' / name)
     except Exception:       # not installed through colcon/pip data files: fall through
         pass
-    candidates.append(Path(__file__).resolve().parents[1] / 'config' / name)
+    candidates.append(Path(__file__).resolve().parents[2] / 'config' / name)
     for candidate in candidates:
         if candidate.is_file():
             return candidate

@@ -7,7 +7,7 @@ imports pybullet.
 """
 
 import numpy as np
-from pnac_ros.task_spec import TaskSpec
+from pnac_ros.config.task_spec import TaskSpec
 
 __all__ = ['ARM_GAIN_NAMES', 'ARM_TASK', 'MUSCLES', 'SHOULDER_MUSCLES', 'UBOT_TASK',
            'W_ERROR', 'W_STIM']

@@ -10,9 +10,9 @@ so a run in-process and a run through the ROS graph use identical settings.
 from dataclasses import dataclass
 import math
 
+from pnac_ros.config.regions import ConfigError, load_yaml
+from pnac_ros.config.tasks import NAMES as TASK_NAMES
 from pnac_ros.core import AgentConfig, CRITICS, NORMALISATIONS, VARIANTS, W_AFTER_UPDATE
-from pnac_ros.regions import ConfigError, load_yaml
-from pnac_ros.tasks import NAMES as TASK_NAMES
 
 __all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS']
 

@@ -6,8 +6,8 @@ so they agree on the gains' names and order. No ROS and no simulator here: a tas
 task file is read without its simulator, a built-in task imports its module in pnac_ros.sims.
 """
 
-from pnac_ros.regions import ConfigError, load_safe_region
-from pnac_ros.tasks import task_spec
+from pnac_ros.config.regions import ConfigError, load_safe_region
+from pnac_ros.config.tasks import task_spec
 
 __all__ = ['load_region']
 
