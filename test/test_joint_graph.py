@@ -85,3 +85,40 @@ def test_learner_controller_and_audit_import_no_simulator():
                          timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
     assert out.stdout.strip() == '[]'
+
+
+@pytest.mark.timeout(120)
+def test_the_simulator_tracks_a_reference_topic(ros_domain, tmp_path):
+    from graph_helpers import CONFIG as _CONFIG, graph_nodes, GraphContext, Spinner
+    from pnac_ros.wire import messages, qos
+    from sensor_msgs.msg import JointState
+    data = yaml.safe_load(config_path('two_joint_task.yaml').read_text())
+    data['task']['reference'] = {'topic': '/pnac/reference',
+                                 'initial': {'joint_1': 0.0, 'joint_2': 0.0},
+                                 'max_step': {'joint_1': 0.54, 'joint_2': 0.44}}
+    task_file = tmp_path / 'tracking.yaml'
+    task_file.write_text(yaml.safe_dump(data))
+    common = {'task': 'file', 'task_file': str(task_file)}
+    overrides = {'simulator': dict(common, episodes=50,
+                                   wait_for_nodes=['controller', 'learner', 'probe']),
+                 'controller': common, 'learner': common}
+    seen, decoder = [], messages.StepDecoder()
+    with GraphContext(ros_domain, _CONFIG / 'joint.yaml') as context:
+        nodes = graph_nodes(context, overrides)
+        probe = nodes[0]
+        probe.create_subscription(JointState, 'pnac/step', lambda m: seen.append(
+            decoder.decode(m).obs[4:6].tolist()), qos.STEP)
+        pub = probe.create_publisher(JointState, '/pnac/reference', qos.LATCHED)
+        spinner = Spinner(context, nodes)
+        try:
+            spinner.wait_for(lambda: len(seen) > 10, 30, 'the first steps')
+            assert seen[0] == [0.0, 0.0]
+            pub.publish(JointState(name=['joint_2', 'joint_1', 'other'],
+                                   position=[-0.3, 0.25, 9.0]))
+            spinner.wait_for(lambda: seen[-1] == [0.25, -0.3], 20, 'the new set-point')
+            n = len(seen)
+            pub.publish(JointState(name=['joint_1'], position=[1.0]))     # joint_2 missing
+            spinner.wait_for(lambda: len(seen) > n + 50, 20, 'more steps')
+            assert seen[-1] == [0.25, -0.3]         # refused: the set-point stays
+        finally:
+            spinner.close()

@@ -51,8 +51,11 @@ def _edit(path, value=None, delete=False):
     (('reward', 'cost', 'velocity'), 'lots', False,
      'task.reward.cost.velocity: expected a finite number'),
     (('reward', 'topic'), '/reward', False, 'task.reward.topic: a reward topic is not supported'),
-    (('reference',), {'topic': '/pnac/reference'}, False,
-     'task.reference.topic: a reference topic is not supported'),
+    (('reference',), {'topic': '/pnac/reference'}, False, 'task.reference.initial: missing'),
+    (('reference',), {'topic': '/pnac/reference', 'initial': {'joint_1': 0, 'joint_2': 0}},
+     False, 'task.reference.max_step: missing'),
+    (('reference',), {'topic': '', 'initial': {}, 'max_step': {}}, False,
+     'task.reference.topic: expected a non-empty string'),
     (('reference', 'setpoints', 1, 'positions', 'wrist'), 0.1, False,
      'task.reference.setpoints[1].positions.wrist: not a task joint'),
     (('reference', 'setpoints', 0, 'positions', 'joint_2'), None, True,
@@ -116,3 +119,15 @@ def test_full_coupling_has_every_error_feed_every_joint():
     assert spec.gain_names[:4] == ['kp_joint_1_joint_1', 'kp_joint_1_joint_2',
                                    'kd_joint_1_joint_1', 'kd_joint_1_joint_2']
     assert spec.make_policy(1.0).n_params == 8
+
+
+def test_a_reference_topic_starts_at_its_initial_set_point():
+    data = _edit(('reference',), {'topic': '/pnac/reference',
+                                  'initial': {'joint_1': 0.1, 'joint_2': -0.2},
+                                  'max_step': {'joint_1': 0.5, 'joint_2': 0.4}})
+    task = parse_task(data, SOURCE)
+    assert task.reference_topic == '/pnac/reference'
+    np.testing.assert_array_equal(task.reference(0.0), [0.1, -0.2])
+    np.testing.assert_array_equal(task.reference(99.0), [0.1, -0.2])
+    np.testing.assert_array_equal(task.max_step, [0.5, 0.4])
+    assert task.spec().reference_topic == '/pnac/reference'

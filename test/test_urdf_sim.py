@@ -116,3 +116,18 @@ def test_a_joint_that_the_urdf_lacks_is_named():
         _env('two_joint_task.yaml', rename)
     with pytest.raises(ConfigError, match='task.robot.urdf: no such URDF'):
         _env('two_joint_task.yaml', lambda t: t['robot'].update(urdf='nowhere.urdf'))
+
+
+def test_set_reference_replaces_the_set_point_across_episodes():
+    env = _env('two_joint_task.yaml')
+    try:
+        env.reset(seed=0)
+        env.set_reference([0.3, -0.1])
+        obs, *_ = env.step(np.zeros(2))
+        np.testing.assert_array_equal(obs[4:6], [0.3, -0.1])
+        obs, _ = env.reset(seed=1)
+        np.testing.assert_array_equal(obs[4:6], [0.3, -0.1])
+        with pytest.raises(ValueError, match='2 finite positions'):
+            env.set_reference([0.3])
+    finally:
+        env.close()

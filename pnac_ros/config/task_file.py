@@ -13,7 +13,8 @@ The file format (every key is checked; errors name the file and the key)::
       reference:                          # one of:
         setpoints:                        #   a sequence of set-points with hold times
           - {positions: {joint1: 0.0, joint2: 0.5}, hold: 1.0}
-        # fixed: {joint1: 0.0, joint2: 0.5}   a fixed set-point
+        # fixed: {joint1: 0.0, joint2: 0.5}   a fixed set-point, or a JointState topic:
+        # topic: /pnac/reference, initial: {...}, max_step: {joint1: 0.5, joint2: 0.5}
       gains: per_joint                    # kp_<joint>, kd_<joint>; or full (every pair)
       effort_limits: {joint1: 87, joint2: 87}        # N m, the command is clipped to them
       exploration_sigma: {joint1: 1.0, joint2: 1.0}  # N m, per joint (or one number)
@@ -103,6 +104,9 @@ class JointTask:
         self.command_order = np.array([self.joints.index(j) for j in order])
 
     def _reference(self, r, where):
+        self.reference_topic, self.max_step = '', None
+        if isinstance(r, dict) and 'topic' in r:
+            return self._reference_topic(r, where)
         if not isinstance(r, dict) or len(r) != 1:
             raise ConfigError(f'{where}: expected exactly one of setpoints, fixed, topic')
         kind, value = next(iter(r.items()))
@@ -121,12 +125,18 @@ class JointTask:
                 points.append(self._positions(_need(item, 'positions', w), f'{w}.positions'))
                 holds.append(_positive(_need(item, 'hold', w), f'{w}.hold'))
             self.setpoints, self.holds = np.array(points), np.array(holds)
-        elif kind == 'topic':
-            raise ConfigError(f'{where}.topic: a reference topic is not supported by this '
-                              'version; use setpoints or fixed')
         else:
             raise ConfigError(f'{where}.{kind}: unknown key; expected setpoints, fixed or topic')
         self.switch_times = np.concatenate(([0.0], np.cumsum(self.holds)[:-1]))
+
+    def _reference_topic(self, r, where):
+        """Read a JointState topic reference: `initial` until its first message, `max_step`."""
+        _unknown(r, {'topic', 'initial', 'max_step'}, where)
+        self.reference_topic = _text(r['topic'], f'{where}.topic')
+        self.setpoints = self._positions(_need(r, 'initial', where), f'{where}.initial')[None]
+        self.holds, self.switch_times = np.array([math.inf]), np.array([0.0])
+        # the largest set-point change the region must allow for (pnac joint-region)
+        self.max_step = self._per_joint(_need(r, 'max_step', where), f'{where}.max_step')
 
     def _episode(self, e, where):
         if not isinstance(e, dict):
@@ -241,6 +251,7 @@ class JointTask:
             n_baseline=2 + 3 * self.n, sigma=1.0, safe_region_file=self.safe_region_file,
             dt=self.dt, structure=structure, sigma_weights=tuple(self.sigma),
             source=self.source, command_topic=self.command_topic,
+            reference_topic=self.reference_topic,
             command_order=tuple(int(i) for i in self.command_order),
             joint_names=tuple(self.joints),
             notes={'features': 'e = (r - q, -qdot)', 'source': self.source})

@@ -42,6 +42,7 @@ class TaskSpec:
     command_topic: str = 'pnac/command'     # where the plant takes its commands
     command_order: tuple = None    # command data[k] = action[command_order[k]]; None: same
     joint_names: tuple = None      # a joint task's joints (the effort order of the action)
+    reference_topic: str = ''      # a joint task's set-points from a JointState topic
 
     def __post_init__(self):
         if self.structure is not None:

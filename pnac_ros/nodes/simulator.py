@@ -67,6 +67,9 @@ class SimulatorNode(GraphNode):
                                                     self._on_command, qos.COMMAND)
         self.create_subscription(Float64MultiArray, 'pnac/applied_gains', self._on_applied,
                                  qos.LATCHED)
+        if self.spec.reference_topic:       # a joint task's set-points from a topic
+            self.create_subscription(JointState, self.spec.reference_topic,
+                                     self._on_reference, qos.LATCHED_LOG)
         self.held = False
         self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -226,6 +229,13 @@ class SimulatorNode(GraphNode):
         if episode is not None:
             self.applied_episode = max(self.applied_episode, episode)
             self._maybe_continue()
+
+    def _on_reference(self, msg):
+        try:
+            self.env.set_reference(messages.positions_by_name(msg, self.spec.joint_names))
+        except ValueError as exc:
+            self.get_logger().error(f'{self.spec.reference_topic}: {exc}; set-point kept',
+                                    throttle_duration_sec=5.0)
 
     def _on_hold(self, msg):
         self.held = bool(msg.data)

@@ -15,7 +15,9 @@ joints that are not task joints (a gripper's fingers) are held by position motor
 their initial positions.
 
 reset(seed) starts at rest at the first set-point plus uniform noise of +-initial_noise
-rad; the observation is (q, qdot, r(t), t / T) and the reward is the task's declared cost.
+rad (a reference topic's ``initial`` set-point; ``set_reference`` then replaces the
+set-point the robot tracks, across episodes, as the simulator node hears the topic); the
+observation is (q, qdot, r(t), t / T) and the reward is the task's declared cost.
 With ``termination.joint_limits`` an episode ends (terminated, info['fell'] = True,
 minus the penalty) when a task joint comes within ``margin`` of its URDF limit.
 """
@@ -78,6 +80,7 @@ class URDFJointEnv(gymnasium.Env):
         self.action_space = spaces.Box(-task.effort_limits, task.effort_limits, (n,),
                                        dtype=np.float64)
         self._k, self._q, self._qd = 0, np.zeros(n), np.zeros(n)
+        self._r = None          # a set-point from the reference topic (set_reference)
 
     def _map_joints(self, where):
         c, by_name, movable = self._client, {}, []
@@ -107,6 +110,20 @@ class URDFJointEnv(gymnasium.Env):
             p.changeDynamics(self._body, j, linearDamping=0.0, angularDamping=0.0,
                              physicsClientId=c)
 
+    def set_reference(self, r):
+        """Track set-point r (task joint order) from now on, until the next one."""
+        r = np.asarray(r, dtype=float)
+        if r.shape != (self.task.n,) or not np.all(np.isfinite(r)):
+            raise ValueError(f'a set-point needs {self.task.n} finite positions, got {r!r}')
+        self._r = r.copy()
+
+    def _observation(self, t):
+        obs = self.task.observation(self._q, self._qd, t)
+        if self._r is not None:
+            n = self.task.n
+            obs[2 * n:3 * n] = self._r
+        return obs
+
     def reset(self, *, seed=None, options=None):
         """Start at rest at the first set-point plus uniform noise (seeded)."""
         super().reset(seed=seed)
@@ -125,7 +142,7 @@ class URDFJointEnv(gymnasium.Env):
                                         physicsClientId=c)
         self._k = 0
         self._read()
-        return task.observation(self._q, self._qd, 0.0), {}
+        return self._observation(0.0), {}
 
     def _read(self):
         states = p.getJointStates(self._body, self.joint_ids, physicsClientId=self._client)
@@ -154,7 +171,7 @@ class URDFJointEnv(gymnasium.Env):
             p.stepSimulation(physicsClientId=c)
         self._k += 1
         self._read()
-        obs = task.observation(self._q, self._qd, self._k * task.dt)
+        obs = self._observation(self._k * task.dt)
         reward = task.reward(obs, effort)
         out = False
         if task.terminate_at_limits:

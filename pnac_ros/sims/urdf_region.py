@@ -85,8 +85,11 @@ def derive(task_file, points=8, seeds=3, design=None):
     env = task.spec().make_env()
     try:
         m_min, m_max = inertia_range(env)
-        e_max = np.abs(np.diff(task.setpoints, axis=0)).max(axis=0) if len(
-            task.setpoints) > 1 else np.zeros(task.n)
+        if task.max_step is not None:       # a reference topic states its largest step
+            e_max = task.max_step
+        else:
+            e_max = np.abs(np.diff(task.setpoints, axis=0)).max(axis=0) if len(
+                task.setpoints) > 1 else np.zeros(task.n)
         e_max = e_max + 2 * task.initial_noise
         v_max = _velocity_limits(env)
         constraints, initial, rows = design_joint_region(task.joints, m_min, m_max, e_max,

@@ -20,8 +20,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 __all__ = ['JOINTS', 'JointStateEncoder', 'STEP_FIELDS', 'StepDecoder', 'StepEncoder',
-           'StepRecord', 'array_message', 'parse_tag', 'region_from_message',
-           'region_message', 'step_names', 'tag', 'time_msg']
+           'StepRecord', 'array_message', 'parse_tag', 'positions_by_name',
+           'region_from_message', 'region_message', 'step_names', 'tag', 'time_msg']
 
 STEP_FIELDS = ('episode', 'step', 'reward', 'terminated', 'truncated', 'fell', 'has_action')
 # /joint_states per task: (joint name, index of its position, index of its velocity in obs).
@@ -143,6 +143,16 @@ class JointStateEncoder:
         self.msg.position = _doubles(np.asarray(obs, float)[self._pos])
         self.msg.velocity = _doubles(np.asarray(obs, float)[self._vel])
         return self.msg
+
+
+def positions_by_name(msg, names):
+    """Return the positions of joints `names` from a JointState (ValueError naming a gap)."""
+    index = {name: i for i, name in enumerate(msg.name)}
+    missing = [n for n in names if n not in index]
+    if missing or len(msg.position) != len(msg.name):
+        raise ValueError(f'no position for joint {missing[0]!r}' if missing else
+                         'name and position differ in length')
+    return np.array([msg.position[index[n]] for n in names], dtype=float)
 
 
 def tag(kind, **fields):
