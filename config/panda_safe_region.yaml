@@ -3,7 +3,7 @@
 # (pnac_ros/config/joint_region.py, pnac_ros/sims/urdf_region.py).
 # largest sampled pole radius over every box corner at M_min and M_max: 0.9996 (< 1: each joint alone is stable)
 # simulation of the coupled arm, 3 seeded episodes with exploration noise per point: 20 points (box corners and random interior points), 0 episodes ended at a joint limit
-# initial gains: mean return -1.3249; best sampled point -0.8627
+# initial gains: mean return -1.5378; best sampled point -1.0239
 # joint        M_min    M_max   e_max  v_d    effort  (v_d = speed_fraction x the velocity limit)
 #   panda_joint1 0.4360 0.6688 0.740 1.087 87
 #   panda_joint2 0.8872 1.7692 0.590 1.087 87

@@ -14,7 +14,8 @@ import pytest
 import yaml
 
 EPISODES = 3
-FAST = {'update_episodes': 1, 'actor_alpha': 1.0, 'actor_alpha_tau': 0.0}
+FAST = {'critic': 'npg', 'gamma': 0.99, 'update_episodes': 1, 'actor_alpha': 1.0,
+        'actor_alpha_tau': 0.0}
 
 
 def _params(path, base, **learner):
