@@ -38,6 +38,9 @@ import math
 import numpy as np
 from pnac_ros.config.regions import ConfigError, load_yaml
 from pnac_ros.config.task_spec import TaskSpec
+from pnac_ros.config.yaml_checks import (mapping_keys as _unknown, names as _names,
+                                         need as _need, number as _number,
+                                         positive as _positive, text as _text)
 
 __all__ = ['JointTask', 'load_task_file', 'parse_task']
 
@@ -270,46 +273,3 @@ def load_task_file(name):
     """Load a task file (a path, or a name in config/) and return its JointTask."""
     path, data = load_yaml(name)
     return JointTask(data, path)
-
-
-def _need(mapping, key, where):
-    if key not in mapping:
-        raise ConfigError(f'{where}.{key}: missing')
-    return mapping[key]
-
-
-def _unknown(mapping, allowed, where, why='unknown key'):
-    if not isinstance(mapping, dict):
-        raise ConfigError(f'{where}: expected a mapping')
-    extra = sorted(set(mapping) - set(allowed), key=str)
-    if extra:
-        raise ConfigError(f'{where}.{extra[0]}: {why}')
-
-
-def _text(value, where):
-    if not isinstance(value, str) or not value:
-        raise ConfigError(f'{where}: expected a non-empty string, got {value!r}')
-    return value
-
-
-def _names(value, where):
-    if not isinstance(value, list) or not value or not all(
-            isinstance(v, str) and v for v in value):
-        raise ConfigError(f'{where}: expected a non-empty list of joint names')
-    if len(set(value)) != len(value):
-        raise ConfigError(f'{where}: a joint is listed twice')
-    return list(value)
-
-
-def _number(value, where):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
-            float(value)):
-        raise ConfigError(f'{where}: expected a finite number, got {value!r}')
-    return float(value)
-
-
-def _positive(value, where):
-    x = _number(value, where)
-    if x <= 0:
-        raise ConfigError(f'{where}: must be > 0, got {value!r}')
-    return x
