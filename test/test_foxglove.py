@@ -17,15 +17,25 @@ class Client:
     """A Foxglove WebSocket client: subscribes to every advertised channel, decodes JSON."""
 
     def __init__(self, port):
-        self.ws = connect(f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1',
-                                                                  'foxglove.websocket.v1'])
         self.channels, self.messages, self.ops = {}, {}, []
-        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.connected, self.ws = threading.Event(), None
+        self.thread = threading.Thread(target=self._run, args=(port,), daemon=True)
         self.thread.start()
+        assert self.connected.wait(10), 'no WebSocket connection within 10 s'
 
-    def _run(self):
+    def _run(self, port):
         try:
-            for frame in self.ws:
+            with connect(f'ws://127.0.0.1:{port}',
+                         subprotocols=['foxglove.sdk.v1', 'foxglove.websocket.v1']) as ws:
+                self.ws = ws
+                self.connected.set()
+                self._receive(ws)
+        except Exception:                       # noqa: B902 - the connection was closed
+            pass
+
+    def _receive(self, ws):
+        try:
+            for frame in ws:
                 if isinstance(frame, str):
                     self._on_text(json.loads(frame))
                 elif frame[0] == 1:             # message data: op, sub id, log time, payload
@@ -45,8 +55,10 @@ class Client:
             self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
 
     def close(self):
-        self.ws.close()
+        if self.ws is not None:
+            self.ws.close()
         self.thread.join(5)
+        assert not self.thread.is_alive(), 'the client thread did not stop'
 
 
 @pytest.mark.timeout(120)
