@@ -50,7 +50,7 @@ def test_panda_lockstep_bringup_equals_the_in_process_run(ros_env, tmp_path, cap
 
 
 @pytest.mark.timeout(120)
-def test_a_second_urdf_runs_from_its_task_file_alone(ros_env, tmp_path):
+def test_a_second_urdf_runs_from_its_task_file_alone(ros_env, tmp_path, capsys):
     """A user's task file outside the package (its region by name in config/)."""
     task_file = tmp_path / 'my_robot.yaml'
     shutil.copy(config_path('two_joint_task.yaml'), task_file)
@@ -64,6 +64,11 @@ def test_a_second_urdf_runs_from_its_task_file_alone(ros_env, tmp_path):
     assert summary['published_gains'] == record['gains'] + [record['final_gains']]
     assert summary['returns'] == record['returns'] and len(record['returns']) == EPISODES
     assert summary['all_published_inside_region']
+    task_file.unlink()          # the bag holds the task file: relearn needs no file of the run
+    capsys.readouterr()
+    assert main(['relearn', str(tmp_path / 'run' / 'run.mcap'), '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['equal'] and result['compared'] == EPISODES + 1
 
 
 CHECK = """

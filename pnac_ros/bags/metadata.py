@@ -5,9 +5,10 @@ The MCAP metadata records of a pnac_ros bag: the safe region and the run's setti
 names), with ``row_labels``, ``initial_gains`` and ``source`` (the region file).
 ``pnac_run``: task, algorithm, seed, trial, package_version, the parameter file and the
 safe-region file (``parameters_file`` / ``parameters_yaml``, ``safe_region_file`` /
-``safe_region_yaml``: paths and whole contents) and ``parameters``: every validated
-parameter value the run's nodes were given (JSON), which ``pnac relearn`` rebuilds the
-learner from.
+``safe_region_yaml``: paths and whole contents; for a joint task also ``task_file`` /
+``task_file_yaml``) and ``parameters``: every validated parameter value the run's nodes
+were given (JSON), which ``pnac relearn`` rebuilds the learner from (a joint task from the
+recorded task file, so the bag needs no file of the run).
 """
 
 import json
@@ -18,7 +19,7 @@ from pnac_ros.config.params import PARAMETERS
 from pnac_ros.core import SafeRegion, SafeRegionError
 
 __all__ = ['RUN', 'SAFE_REGION', 'parameters_from_metadata', 'region_from_metadata',
-           'run_record', 'safe_region_record']
+           'run_record', 'safe_region_record', 'task_from_metadata']
 
 SAFE_REGION = 'pnac_safe_region'
 RUN = 'pnac_run'
@@ -43,10 +44,12 @@ def _text(path):
         return f'# could not be read: {exc}'
 
 
-def run_record(p, region):
+def run_record(p, region, task_source=''):
     """Return the ``pnac_run`` record for validated parameters `p` and their region."""
     values = {k: v for k, v in p.items() if k in PARAMETERS}
-    return {'task': p['task'], 'algorithm': p['algorithm'], 'seed': str(p['seed']),
+    task = {'task_file': str(task_source), 'task_file_yaml': _text(task_source)} \
+        if task_source else {}
+    return {**task, 'task': p['task'], 'algorithm': p['algorithm'], 'seed': str(p['seed']),
             'trial': str(p['trial']), 'package_version': __version__,
             'parameters_file': p.get('_file', ''), 'parameters_yaml': _text(p['_file'])
             if p.get('_file') else '', 'safe_region_file': str(region.source),
@@ -89,3 +92,19 @@ def parameters_from_metadata(record, where):
             raise ValueError(f'{where}: metadata {RUN}.parameters: unknown parameter {key!r}')
         out[key] = PARAMETERS[key].check(key, value, f'{where}: metadata {RUN}.parameters')
     return out
+
+
+def task_from_metadata(record, p, where):
+    """Return the TaskSpec of a run: from its recorded task file, else by its parameters."""
+    from pnac_ros.config.tasks import task_spec
+    text = record.get('task_file_yaml')
+    if not text:
+        return task_spec(p)
+    import yaml
+    from pnac_ros.config.task_file import parse_task
+    try:
+        return parse_task(yaml.safe_load(text), f'{where} metadata {RUN}.task_file_yaml '
+                                                f'({record.get("task_file", "")})').spec()
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{where}: metadata {RUN}.task_file_yaml is not YAML: {exc}') \
+            from None

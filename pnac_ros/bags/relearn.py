@@ -19,10 +19,9 @@ __all__ = ['add_arguments', 'relearn_bag', 'run_command']
 
 def _learner(contents):
     from pnac_ros.bags.metadata import (parameters_from_metadata, region_from_metadata, RUN,
-                                        SAFE_REGION)
+                                        SAFE_REGION, task_from_metadata)
     from pnac_ros.core import NACAgent
     from pnac_ros.config.params import agent_config
-    from pnac_ros.config.tasks import task_spec
     where = str(contents.path)
     for name in (RUN, SAFE_REGION):
         if name not in contents.metadata:
@@ -32,7 +31,7 @@ def _learner(contents):
     region, theta0 = region_from_metadata(contents.metadata[SAFE_REGION], where)
     if theta0 is None:
         raise ValueError(f'{where}: metadata {SAFE_REGION} has no initial_gains')
-    spec = task_spec(p)
+    spec = task_from_metadata(contents.metadata[RUN], p, where)
     policy = spec.make_policy(p['sigma'])
     agent = NACAgent(policy, theta0, spec.n_baseline, agent_config(p), region.A, region.b)
     return p, region, spec, agent

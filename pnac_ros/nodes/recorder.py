@@ -55,13 +55,13 @@ class RecorderNode(GraphNode):
         if not p['bag']:
             raise ConfigError('recorder: bag: required (the MCAP file to write)')
         run = self._run_parameters()
-        _, region, theta0 = load_region(run)
+        spec, region, theta0 = load_region(run)
         try:
             self.bag = BagWriter(p['bag'])
         except OSError as exc:
             raise ConfigError(f'recorder: bag: {exc}') from None
         self.bag.add_metadata(metadata.SAFE_REGION, metadata.safe_region_record(region, theta0))
-        self.bag.add_metadata(metadata.RUN, metadata.run_record(run, region))
+        self.bag.add_metadata(metadata.RUN, metadata.run_record(run, region, spec.source))
         self.subscriptions_by_topic, self.messages, self.last_flush = {}, 0, time.monotonic()
         for topic in p['record_topics']:
             self._subscribe(topic, TOPIC_TYPES.get(topic, 'std_msgs/msg/Float64MultiArray'))
