@@ -185,24 +185,22 @@ class JointTask:
             raise ConfigError(f'{where}.termination: margin and penalty must be >= 0')
 
     def _positions(self, value, where):
-        if not isinstance(value, dict):
-            raise ConfigError(f'{where}: expected a mapping of joint to position')
-        _unknown(value, set(self.joints), where, 'not a task joint')
-        missing = [j for j in self.joints if j not in value]
-        if missing:
-            raise ConfigError(f'{where}: no position for joint {missing[0]!r}')
-        return np.array([_number(value[j], f'{where}.{j}') for j in self.joints])
+        return self._joint_values(value, where, _number, 'position')
 
     def _per_joint(self, value, where, scalar=False):
         if scalar and not isinstance(value, dict):
             return np.full(self.n, _positive(value, where))
+        return self._joint_values(value, where, _positive, 'value')
+
+    def _joint_values(self, value, where, check, what):
+        """Return one checked value per task joint from a {joint: value} mapping."""
         if not isinstance(value, dict):
-            raise ConfigError(f'{where}: expected a mapping of joint to value')
+            raise ConfigError(f'{where}: expected a mapping of joint to {what}')
         _unknown(value, set(self.joints), where, 'not a task joint')
         missing = [j for j in self.joints if j not in value]
         if missing:
-            raise ConfigError(f'{where}: no value for joint {missing[0]!r}')
-        return np.array([_positive(value[j], f'{where}.{j}') for j in self.joints])
+            raise ConfigError(f'{where}: no {what} for joint {missing[0]!r}')
+        return np.array([check(value[j], f'{where}.{j}') for j in self.joints])
 
     # -- the task's functions (used by every node; pure numpy) ----------------------------
     def reference(self, t):
