@@ -3,7 +3,8 @@ README claims that had no test, through ROS nodes and processes.
 
 The simulator's step_timeout and a resumed learner's gains; a learner joining mid-episode;
 a refused checkpoint at the learner's start-up; `pnac bringup --respawn` of the
-controller; real-time zero-order hold; clock_period (`pnac relearn`: test_claims_relearn.py).
+controller (real time and clock_period: test_realtime_graph.py; `pnac relearn`:
+test_claims_relearn.py).
 """
 
 
@@ -13,13 +14,12 @@ from pathlib import Path
 import signal
 import time
 
-from graph_helpers import CONFIG, graph_nodes, GraphContext, learner_bench, Probe, Spinner
+from graph_helpers import CONFIG, GraphContext, learner_bench, Probe, Spinner
 import numpy as np
 from pnac_ros import checkpoint
 from pnac_ros.cli import main
 from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import load_safe_region
-from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import get_task
 from pnac_ros.core import GaussianLinearPolicy, NACAgent
 from pnac_ros.nodes.controller import ControllerNode
@@ -333,82 +333,3 @@ def test_bringup_respawns_a_controller_killed_mid_episode_and_the_run_completes(
     # The simulator repeated the state whose command the killed controller owed.
     assert any('published again' in x for x in run.lines if x.startswith('simulator'))
     assert summary['record_check']['passed']
-
-
-# -- real time: zero-order hold; clock_period ----------------------------------------------
-
-@pytest.mark.timeout(60)
-def test_real_time_holds_the_latest_command_over_the_ticks(ros_domain):
-    spec = get_task('arm')
-    c1, c2 = np.linspace(0.1, 0.6, 6), np.linspace(0.9, 0.4, 6)
-    with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
-        sim = SimulatorNode(context=context, parameter_overrides=[
-            Parameter('real_time', value=True), Parameter('episodes', value=1),
-            Parameter('step_timeout', value=1.0),   # no applied gains come after the end
-            Parameter('wait_for_nodes', value=['ctl'])])
-        ctl = StepLog('ctl', spec.n_actions, context=context)    # commands when told
-        command = ctl.create_publisher(Float64MultiArray, 'pnac/command', qos.COMMAND)
-        applied = ctl.create_publisher(Float64MultiArray, 'pnac/applied_gains', qos.LATCHED)
-        theta0 = load_safe_region('arm_safe_region.yaml')[1]
-        applied.publish(messages.array_message(theta0, 'applied episode=0'))
-        spinner = Spinner(context, [sim, ctl])
-
-        def seen(values):
-            return next((r.step for r in list(ctl.records) if r.has_action and
-                         np.array_equal(r.action, values)), None)
-        try:
-            spinner.wait_for(lambda: ctl.latest() >= (0, 10), 15, 'ten ticks')
-            command.publish(messages.array_message(c1, 'command'))
-            spinner.wait_for(lambda: seen(c1) is not None, 5, 'the first command applied')
-            s1 = seen(c1)
-            spinner.wait_for(lambda: ctl.latest() >= (0, s1 + 30), 5, '30 more ticks')
-            command.publish(messages.array_message(c2, 'command'))
-            spinner.wait_for(lambda: seen(c2) is not None, 5, 'the second command')
-            s2 = seen(c2)
-            spinner.wait_for(lambda: sim.exit_code is not None, 10, 'the episode to end')
-            spinner.wait_for(lambda: ctl.latest() == (0, 200), 5, 'the final state')
-        finally:
-            spinner.close()
-    records = ctl.records
-    assert sim.exit_code == 0 and [r.step for r in records] == list(range(201))
-    held = [r.action.tolist() for r in records[1:]]          # the action of each tick
-    assert held == ([[0.0] * 6] * (s1 - 1) + [c1.tolist()] * (s2 - s1)
-                    + [c2.tolist()] * (201 - s2))
-    assert s1 > 1 and s2 - s1 >= 30                          # each held over many ticks
-    env = spec.make_env()                   # and the plant ran on exactly these actions
-    try:
-        obs, _ = env.reset(seed=episode_seed(0, 0, 0))
-        assert np.array_equal(obs, records[0].obs)
-        for r in records[1:]:
-            obs, reward, *_ = env.step(r.action)
-            assert np.array_equal(obs, r.obs) and reward == r.reward, r.step
-    finally:
-        env.close()
-
-
-@pytest.mark.timeout(60)
-@pytest.mark.parametrize('period', [0.05, 0.025])
-def test_clock_period_spaces_the_clock_messages(ros_domain, period):
-    overrides = {'simulator': {'episodes': 2, 'clock_period': period,
-                               'wait_for_nodes': ['controller', 'learner', 'probe', 'clocks']},
-                 'learner': {}, 'controller': {}}
-    dt, p_ns = 10_000_000, int(round(period * 1e9))
-    with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
-        nodes = graph_nodes(context, overrides)
-        clocks = StepLog('clocks', 6, context=context)
-        sim = nodes[-1]
-        spinner = Spinner(context, nodes + [clocks])
-        try:
-            spinner.wait_for(lambda: sim.exit_code is not None, 40, 'the run')
-            end = sim.sim_steps * dt                # the sim time of the last state
-            spinner.wait_for(lambda: clocks.clocks and clocks.clocks[-1] > end - p_ns - dt,
-                             5, 'the clock of the last period')
-        finally:
-            spinner.close()
-    assert sim.exit_code == 0 and sim.episode == 2 and end > 0
-    ticks = clocks.clocks
-    gaps = np.diff(ticks)
-    assert ticks[0] == 0 and np.all(gaps >= p_ns) and np.all(gaps < p_ns + dt), gaps
-    if p_ns % dt == 0:                      # a multiple of the step: exactly every period
-        assert ticks == list(range(0, end + 1, p_ns))
-    assert len(ticks) < sim.sim_steps / 2   # far fewer than one per state
