@@ -10,7 +10,7 @@ read from the same parameter file as the other nodes (``params_file``, else the
 gate. Gains, applied gains and the safe region are flushed to the file as they arrive, and
 everything else at least once a second, so a recorder killed with SIGKILL leaves a bag
 whose readable part can be audited; SIGINT and SIGTERM close the bag properly. New topics
-under /pnac/ are picked up once a second.
+under /pnac/ are picked up once a second (not /pnac/matched, the start-up handshake).
 """
 
 import sys
@@ -22,6 +22,7 @@ from pnac_ros.config.params import load_parameters
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
 from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.matches import MATCHED_TOPIC
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire.qos import adapted
@@ -125,6 +126,7 @@ class RecorderNode(GraphNode):
             self.last_flush = time.monotonic()
         for topic, types in self.get_topic_names_and_types():
             if topic.startswith('/pnac/') and topic not in self.subscriptions_by_topic \
+                    and topic != MATCHED_TOPIC \
                     and self.get_publishers_info_by_topic(topic):
                 self._subscribe(topic, types[0])
 

@@ -14,6 +14,7 @@ import traceback
 
 from pnac_ros.config.params import PARAMETERS
 from pnac_ros.config.regions import ConfigError
+from pnac_ros.nodes.matches import MatchAnnouncer, MATCHED_TOPIC
 from pnac_ros.rclpy_tools import drain, make_executor, shutdown
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -64,16 +65,27 @@ class GraphNode(Node):
     DRAIN_SECONDS = 0.0
 
     def __init__(self, name, **kwargs):
+        self._early_readers = []    # Node's own (TimeSource's /clock with use_sim_time)
         super().__init__(name, **kwargs)
         self.exit_code = None
         self.done = Future()
         self.callback_errors, self.last_callback_error = 0, ''
+        self.matches = MatchAnnouncer(self)     # before this class's readers (nodes.matches)
+        for sub in self._early_readers:
+            self.matches.add(sub)
 
     def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
         """Create a subscription whose callback runs guarded (see the class docstring)."""
         def guarded(msg):
             self._guarded(callback, msg, where=f'subscription {topic}')
-        return super().create_subscription(msg_type, topic, guarded, *args, **kwargs)
+        sub = super().create_subscription(msg_type, topic, guarded, *args, **kwargs)
+        if sub.topic_name == MATCHED_TOPIC:
+            pass
+        elif hasattr(self, 'matches'):
+            self.matches.add(sub)
+        else:
+            self._early_readers.append(sub)
+        return sub
 
     def create_timer(self, period, callback, *args, **kwargs):
         """Create a timer whose callback runs guarded (see the class docstring)."""

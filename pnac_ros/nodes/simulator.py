@@ -6,9 +6,10 @@ command tagged with this episode and step arrives on /pnac/command, publish stat
 After a final state it waits until /pnac/applied_gains answers the learner's gains after
 that episode (tag ``episode=k+1``), then resets with episode_seed(seed, trial, k + 1). It
 starts once the ``wait_for_nodes`` subscribe to /pnac/step, every /clock and
-/joint_states reader the graph knows of is matched (a recorder misses none of their first
-messages), the controller's command publisher is matched and the controller has applied
-the learner's initial gains (``episode=0``); every wait is bounded (start_timeout,
+/joint_states reader the graph knows of is matched, the readers of the waited-for nodes
+have matched every writer of those topics and of /pnac/command (pnac_ros.nodes.matches: a
+recorder misses none of their first messages), the controller's command publisher is
+matched and the controller has applied the learner's initial gains (``episode=0``); every wait is bounded (start_timeout,
 step_timeout). When no answer to an episode comes within step_timeout (the learner is
 down) the next episode starts with the gains the controller applies (a warning); gains
 of a restarted learner (tag ``resumed=1``) end the wait at once. While bringup holds the
@@ -24,6 +25,7 @@ import numpy as np
 from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.matches import MatchReports, unmatched
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
@@ -72,6 +74,7 @@ class SimulatorNode(GraphNode):
                                      self._on_reference, qos.LATCHED_LOG)
         self.held = False
         self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
+        self.match_reports = MatchReports(self)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         if p['real_time']:
@@ -85,6 +88,9 @@ class SimulatorNode(GraphNode):
     # -- startup and timeouts ------------------------------------------------------------
     def _missing(self):
         missing = self.missing_readers(self.step_pub, self.p['wait_for_nodes'])
+        missing += unmatched(self, self.match_reports, self.p['wait_for_nodes'], [
+            pub.topic_name for pub in (self.step_pub, self.clock_pub, self.joint_pub)]
+            + [self.command_sub.topic_name])
         if self.command_sub.get_publisher_count() < 1:
             missing.append('a matched /pnac/command publisher (the controller)')
         if self.applied_episode < 0:

@@ -8,7 +8,8 @@ __all__ = ['TOPIC_TYPES', 'message_class', 'type_name']
 TOPIC_TYPES = {'/clock': 'rosgraph_msgs/msg/Clock', '/joint_states': 'sensor_msgs/msg/JointState',
                '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
                '/pnac/step': 'sensor_msgs/msg/JointState',
-               '/pnac/operator': 'std_msgs/msg/String', '/pnac/hold': 'std_msgs/msg/Bool'}
+               '/pnac/operator': 'std_msgs/msg/String', '/pnac/hold': 'std_msgs/msg/Bool',
+               '/pnac/matched': 'diagnostic_msgs/msg/DiagnosticStatus'}
 
 
 def type_name(msg_class):

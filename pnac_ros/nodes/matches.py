@@ -1,0 +1,90 @@
+"""
+The reader side of the start-up handshake: which writers each node's readers have matched.
+
+A writer counts a reader as matched (``get_subscription_count``) when it has discovered the
+reader; the reader may discover the writer later, and a volatile reader drops what the
+writer sent before that (a bag then misses the first /pnac/step messages of a run). So
+every graph node announces, on ``/pnac/matched`` (diagnostic_msgs/DiagnosticStatus, one
+latched sample per node: ``name`` the node's name, ``values`` topic -> number of writers
+its reader on that topic has matched), and announces again whenever a count changes. The
+simulator starts only when each node it waits for that has such a writer reports, for each
+of the simulator's own per-step topics, at least as many matched writers as the graph
+holds (``unmatched``). The announcing writer is created before the node's readers, so a
+reader seen in the graph implies its node's announcer is seen too.
+"""
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from pnac_ros.wire import qos
+from rclpy.clock import Clock, ClockType
+
+__all__ = ['MATCHED_TOPIC', 'MatchAnnouncer', 'MatchReports', 'unmatched']
+
+MATCHED_TOPIC = '/pnac/matched'
+PERIOD = 0.05           # seconds between checks of the counts (sent only when they change)
+
+
+class MatchAnnouncer:
+    """Publish the matched-writer count of every reader of `node` when one changes."""
+
+    def __init__(self, node):
+        self.node, self.readers, self.sent = node, {}, None
+        self.pub = node.create_publisher(DiagnosticStatus, MATCHED_TOPIC, qos.LATCHED)
+        node.create_timer(PERIOD, self.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def add(self, subscription):
+        """Count `subscription`'s matched writers from now on."""
+        self.readers.setdefault(subscription.topic_name, []).append(subscription)
+
+    def counts(self):
+        """Return {topic: matched writers} (the smallest over a topic's readers)."""
+        return {topic: min(s.get_publisher_count() for s in subs)
+                for topic, subs in self.readers.items()}
+
+    def check(self):
+        """Publish the counts if they differ from the last ones sent."""
+        counts = self.counts()
+        if counts != self.sent:
+            self.sent = counts
+            self.pub.publish(DiagnosticStatus(
+                name=self.node.get_name(), message='matched writers per topic',
+                values=[KeyValue(key=t, value=str(n)) for t, n in sorted(counts.items())]))
+
+
+class MatchReports:
+    """Keep the latest /pnac/matched report of each node (a subscription of `node`)."""
+
+    def __init__(self, node):
+        self.by_node = {}
+        node.create_subscription(DiagnosticStatus, MATCHED_TOPIC, self._on_report,
+                                 qos.LATCHED_LOG)
+
+    def _on_report(self, msg):
+        try:
+            self.by_node[msg.name] = {kv.key: int(kv.value) for kv in msg.values}
+        except ValueError:
+            pass                # not an announcer's report: ignored
+
+
+def unmatched(node, reports, names, topics):
+    """
+    Return what keeps the nodes `names` from having matched the writers of `topics`.
+
+    Only nodes with a /pnac/matched writer in the graph are asked; each must have reported,
+    and for every one of `topics` it reads, have matched as many writers as the graph of
+    `node` holds on that topic.
+    """
+    announcing = {i.node_name for i in node.get_publishers_info_by_topic(MATCHED_TOPIC)}
+    missing = []
+    for name in names:
+        if name not in announcing:
+            continue
+        counts = reports.by_node.get(name)
+        if counts is None:
+            missing.append(f"{name}'s report on {MATCHED_TOPIC}")
+            continue
+        for topic in topics:
+            known = len(node.get_publishers_info_by_topic(topic))
+            if topic in counts and counts[topic] < known:
+                missing.append(f"{name}'s reader on {topic} matched with {known} writers "
+                               f'(has {counts[topic]})')
+    return missing
