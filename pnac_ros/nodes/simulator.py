@@ -5,17 +5,17 @@ Lock-step (default): publish state t (/clock, /joint_states, /pnac/step), step w
 command tagged with this episode and step arrives on /pnac/command, publish state t + 1.
 After a final state it waits until /pnac/applied_gains answers the learner's gains after
 that episode (tag ``episode=k+1``), then resets with episode_seed(seed, trial, k + 1). It
-starts once the ``wait_for_nodes`` subscribe to /pnac/step, every /clock and
-/joint_states reader the graph knows of is matched, the readers of the waited-for nodes
-have matched every writer of those topics and of /pnac/command (pnac_ros.nodes.matches: a
-recorder misses none of their first messages), the controller's command publisher is
-matched and the controller has applied the learner's initial gains (``episode=0``); every wait is bounded (start_timeout,
-step_timeout). When no answer to an episode comes within step_timeout (the learner is
-down) the next episode starts with the gains the controller applies (a warning); gains
-of a restarted learner (tag ``resumed=1``) end the wait at once. While bringup holds the
-run (``/pnac/hold``, std_msgs/Bool, true while a respawned recorder joins) no new episode
-starts. Real time
-(``real_time: true``): a wall-clock timer at 1 / dt steps with the latest command held.
+starts once the ``wait_for_nodes`` subscribe to /pnac/step, every /clock and /joint_states
+reader the graph knows of is matched, the readers of the waited-for nodes have matched every
+writer of those topics and of /pnac/command (pnac_ros.nodes.matches: a recorder misses none
+of their first messages), the controller's command publisher is matched and the controller
+has applied the learner's initial gains (``episode=0``); every wait is bounded
+(start_timeout, step_timeout). When no answer to an episode comes within step_timeout (the
+learner is down) the next episode starts with the gains the controller applies (a warning);
+gains of a restarted learner (tag ``resumed=1``) end the wait at once. While bringup holds
+the run (``/pnac/hold``, std_msgs/Bool, true while a respawned recorder joins) no new
+episode starts. Real time (``real_time: true``): a wall-clock timer at 1 / dt steps with the
+latest command held.
 """
 
 import sys
