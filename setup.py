@@ -27,7 +27,7 @@ setup(
             'controller = pnac_ros.nodes.controller:main',
             'learner = pnac_ros.nodes.learner:main',
             'recorder = pnac_ros.nodes.recorder:main',
-            'bringup = pnac_ros.bringup:main',
+            'bringup = pnac_ros.graph.bringup:main',
         ],
     },
 )

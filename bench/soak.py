@@ -74,7 +74,7 @@ class Run:
     """bringup as a child process; its output is parsed as it comes."""
 
     def __init__(self, args, env, log):
-        cmd = [sys.executable, '-m', 'pnac_ros.bringup'] + args
+        cmd = [sys.executable, '-m', 'pnac_ros.graph.bringup'] + args
         self.log = open(log, 'x')           # every line of bringup's output, kept whole
         self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                         text=True, env=env, cwd=ROOT)

@@ -1,6 +1,6 @@
 # uBot balancing: safe PD gains on body pitch (kp N m/rad, kd N m s/rad).
 # Produced by `pnac safe-region ubot --write config/ubot_safe_region.yaml`
-# (pnac_ros/ubot_region.py, pnac_ros/sims/ubot_linear.py).
+# (pnac_ros/sims/ubot_region.py, pnac_ros/sims/ubot_linear.py).
 # certificate (edge theorem, ZOH and Euler models): certified: every pole inside |z| < 0.97; largest radius on the polygon zoh 0.9600, euler 0.9600
 # pybullet step map vs Euler model: max error 1.1e-12
 # simulation, 5 seeded 20 s episodes per point, exploration sigma 1.0 N m: 91 points inside, 0 falls in 455 episodes, peak |pitch| 0.195 rad (fall at 0.5)

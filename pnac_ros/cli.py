@@ -8,7 +8,7 @@ or simulators inside ``run_command``), because every command module is imported 
 the parser.  A module that fails to import disables only its own command, with a clear
 message when that command is used.
 
-Errors and output directories: pnac_ros.command_line (shared by every subcommand).
+Errors and output directories: pnac_ros.config.command_line (shared by every subcommand).
 """
 
 import argparse
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import importlib
 import sys
 
-from pnac_ros.command_line import (  # noqa: F401 - re-exported: the face of the commands
+from pnac_ros.config.command_line import (  # noqa: F401 - re-exported: the face of the commands
     add_out_dir_arguments, CommandError, open_out_dir, positive_float, positive_int,
     quiet_stdout, write_json_and_report, write_new_file)
 
@@ -35,15 +35,15 @@ class Command:
 
 
 COMMANDS = [
-    Command('toy', 'pnac_ros.toy',
+    Command('toy', 'pnac_ros.toy.command',
             "the paper's Figure 1 problem: PSG, PNG and PNG-Euclid, table and figure"),
-    Command('safe-region', 'pnac_ros.ubot_region',
+    Command('safe-region', 'pnac_ros.sims.ubot_region',
             'derive, certify and simulation-check the uBot safe region (prints the polytope)'),
-    Command('joint-region', 'pnac_ros.joint_region_command',
+    Command('joint-region', 'pnac_ros.sims.joint_region_command',
             "derive and simulation-check a joint task's per-joint PD region (task file)"),
     Command('experiment', 'pnac_ros.experiment.command',
             'train in-process (no ROS): many trials of pnac, nac, pnac-e; records and plots'),
-    Command('bringup', 'pnac_ros.bringup',
+    Command('bringup', 'pnac_ros.graph.bringup',
             'train through the ROS graph (simulator, controller, learner); summary and plots'),
     Command('audit', 'pnac_ros.bags.audit',
             'check every published and applied gain in a bag against the safe region'),

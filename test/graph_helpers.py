@@ -4,9 +4,9 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from pnac_ros.rclpy_tools import make_executor
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.diagnostics import level_name, status_values
+from pnac_ros.wire.rclpy_tools import make_executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock

@@ -20,7 +20,7 @@ class Bringup:
     alone could leave them behind, loading the machine and the test's domain.
     """
 
-    def __init__(self, args, env, module='pnac_ros.bringup'):
+    def __init__(self, args, env, module='pnac_ros.graph.bringup'):
         cmd = [sys.executable, '-m', module] + args
         self.env = env
         self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,

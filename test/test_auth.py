@@ -5,8 +5,8 @@ import stat
 
 import numpy as np
 from pnac_ros.config.regions import load_safe_region
-from pnac_ros.gains_auth import create_key_file, GainsKey, load_key, next_seq, split_mac
 from pnac_ros.nodes.gate import GainsGate
+from pnac_ros.wire.gains_auth import create_key_file, GainsKey, load_key, next_seq, split_mac
 from pnac_ros.wire.messages import parse_tag
 import pytest
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout

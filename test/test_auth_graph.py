@@ -12,8 +12,8 @@ from bag_helpers import copy_bag
 from graph_helpers import Spinner
 from pnac_ros.bags.reader import read_bag
 from pnac_ros.config.regions import load_safe_region
-from pnac_ros.gains_auth import GainsKey, load_key
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.gains_auth import GainsKey, load_key
 from processes import Bringup, gone
 import pytest
 from rclpy.node import Node

@@ -1,7 +1,7 @@
 """Learner checkpoints: exact round trip, atomic replacement, refusal of a foreign one."""
 
 import numpy as np
-from pnac_ros import checkpoint
+from pnac_ros.config import checkpoint
 from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region

@@ -12,10 +12,10 @@ import itertools
 import json
 
 import numpy as np
-from pnac_ros import checkpoint
 from pnac_ros.bags import metadata, qos_yaml
 from pnac_ros.bags.writer import BagWriter
 from pnac_ros.cli import main
+from pnac_ros.config import checkpoint
 from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import config_path, ConfigError, load_safe_region
 from pnac_ros.config.run_config import load_region

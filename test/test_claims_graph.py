@@ -16,8 +16,8 @@ import time
 
 from graph_helpers import CONFIG, GraphContext, learner_bench, Probe, Spinner
 import numpy as np
-from pnac_ros import checkpoint
 from pnac_ros.cli import main
+from pnac_ros.config import checkpoint
 from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import load_safe_region
 from pnac_ros.config.tasks import get_task

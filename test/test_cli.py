@@ -7,7 +7,8 @@ import sys
 import zlib
 
 import numpy as np
-from pnac_ros import cli, toy
+from pnac_ros import cli
+from pnac_ros.toy import figure1 as toy
 import pytest
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -41,7 +41,7 @@ def _uninterrupted_gains(bag, params, lost):
     """
     from pnac_ros.core import GaussianLinearPolicy, NACAgent
     from pnac_ros.config.params import agent_config
-    from pnac_ros.transitions import TransitionLearner
+    from pnac_ros.wire.transitions import TransitionLearner
     spec, region, theta0 = load_region(params)
     agent = NACAgent(GaussianLinearPolicy(spec.n_actions, spec.n_features, params['sigma']),
                      theta0, spec.n_baseline, agent_config(params), region.A, region.b)

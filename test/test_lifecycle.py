@@ -11,7 +11,7 @@ import time
 
 from graph_helpers import CONFIG, GraphContext, Probe, Spinner
 from pnac_ros.bags.reader import decode, read_bag
-from pnac_ros.gains_auth import unsigned
+from pnac_ros.wire.gains_auth import unsigned
 from processes import Bringup, gone
 import pytest
 from rclpy.parameter import Parameter

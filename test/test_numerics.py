@@ -15,8 +15,8 @@ import numpy as np
 from pnac_ros.core import AgentConfig, Episode, Estimate, make_critic, NACAgent, NumericsError
 from pnac_ros.core import SafeRegionBuilder
 from pnac_ros.core.agent_state import NUMERICS_FIELDS
-from pnac_ros.transitions import TransitionLearner
 from pnac_ros.wire.messages import StepRecord
+from pnac_ros.wire.transitions import TransitionLearner
 import pytest
 from test_critics import LEARNING
 

@@ -57,7 +57,7 @@ def test_theorem_5_1_the_actors_natural_gradient_step_is_mirror_descent(seed, n,
 
 def test_theorem_5_1_the_figure_1_png_iterates_are_mirror_descent_iterates():
     """The toy's PNG (G = A, in a region it never leaves) walks the mirror-descent path."""
-    from pnac_ros import toy
+    from pnac_ros.toy import figure1 as toy
     from pnac_ros.core import SafeRegionBuilder
     big = (SafeRegionBuilder(['x1', 'x2']).bounds('x1', -100.0, 100.0)
            .bounds('x2', -100.0, 100.0).build())

@@ -8,8 +8,8 @@ edge x1 + x2 = 1) and by enumerating every face of the triangle X with numpy.
 import itertools
 
 import numpy as np
-from pnac_ros import toy
 from pnac_ros.core import project
+from pnac_ros.toy import figure1 as toy
 import pytest
 
 H = np.diag([1.0, 0.01])

@@ -5,9 +5,9 @@ from pathlib import Path
 import signal
 
 import numpy as np
-from pnac_ros import ubot_region
 from pnac_ros.config.regions import load_reference, load_safe_region
 from pnac_ros.sims import ubot_linear as lin
+from pnac_ros.sims import ubot_region
 from pnac_ros.sims.ubot import UBOT, UBotBalanceEnv
 import pybullet as p
 import pytest

@@ -105,7 +105,7 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
     """
     import numpy as np
     from pnac_ros.bags import record_check
-    from pnac_ros.gains_auth import split_mac
+    from pnac_ros.wire.gains_auth import split_mac
     paths = [path] if isinstance(path, (str, bytes)) or not hasattr(path, '__iter__') \
         else list(path)
     bags, gains = _read(paths, partial)
@@ -215,7 +215,7 @@ def run_command(args):
     import sys
     from pnac_ros.bags.reader import BagError
     from pnac_ros.bags.record_check import load_summary
-    from pnac_ros.gains_auth import GainsKey
+    from pnac_ros.wire.gains_auth import GainsKey
     try:
         key = GainsKey.from_file(args.key) if args.key else None
         summary = load_summary(args.summary) if args.summary else None

@@ -17,7 +17,7 @@ from collections import Counter
 import json
 from pathlib import Path
 
-from pnac_ros.gains_auth import split_mac
+from pnac_ros.wire.gains_auth import split_mac
 
 __all__ = ['authentication', 'completeness', 'load_summary']
 

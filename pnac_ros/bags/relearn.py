@@ -4,7 +4,7 @@
 The learner is rebuilt from the bag alone: the parameters in ``pnac_run`` (including the
 controller's sigma), the region and initial gains in ``pnac_safe_region``, the task's
 features. Every /pnac/step message is fed, in recorded order, through the learner node's
-own code path (pnac_ros.transitions.TransitionLearner) and each gains message the learner
+own code path (pnac_ros.wire.transitions.TransitionLearner) and each gains message the learner
 would publish is compared with the recorded /pnac/gains sequence: same tag, every gain
 within --tolerance (default 1e-9). Prints the count compared and the first divergence.
 Exit status: 0 when the sequences agree, 1 when they diverge, 2 when the bag cannot be
@@ -41,7 +41,7 @@ def _computed(contents, p, region, spec, agent):
     """Yield (tag, gains) the learner publishes while it reads the recorded stream."""
     from pnac_ros.bags.reader import decode
     from pnac_ros.wire.messages import StepDecoder, tag
-    from pnac_ros.transitions import publishable, TransitionLearner
+    from pnac_ros.wire.transitions import publishable, TransitionLearner
     stream, decoder = TransitionLearner(agent, spec), StepDecoder(spec.n_actions)
     yield tag('gains', episode=0), agent.theta.copy()
     for m in contents.messages:
@@ -61,7 +61,7 @@ def relearn_bag(path, tolerance=1e-9, partial=False, key=None):
     """
     import numpy as np
     from pnac_ros.bags.reader import decode, read_bag
-    from pnac_ros.gains_auth import learners_messages, unsigned
+    from pnac_ros.wire.gains_auth import learners_messages, unsigned
     contents = read_bag(path, topics=('/pnac/step', '/pnac/gains'), partial=partial)
     p, region, spec, agent = _learner(contents)
     recorded = [d for _, _, d in learners_messages(
@@ -97,7 +97,7 @@ def relearn_bag(path, tolerance=1e-9, partial=False, key=None):
 
 def add_arguments(parser):
     """Options of `pnac relearn`."""
-    from pnac_ros.command_line import positive_float
+    from pnac_ros.config.command_line import positive_float
     parser.add_argument('bag', metavar='BAG', help='an MCAP bag written by the recorder')
     parser.add_argument('--tolerance', type=positive_float, default=1e-9, metavar='TOL',
                         help='largest allowed absolute difference per gain (default 1e-9)')
@@ -127,8 +127,8 @@ def run_command(args):
     """Relearn; print the comparison; exit 0 equal, 1 diverged, 2 unusable bag."""
     import sys
     from pnac_ros.bags.reader import BagError
-    from pnac_ros.command_line import quiet_stdout
-    from pnac_ros.gains_auth import GainsKey
+    from pnac_ros.config.command_line import quiet_stdout
+    from pnac_ros.wire.gains_auth import GainsKey
     try:
         key = GainsKey.from_file(args.key) if args.key else None
         with quiet_stdout():

@@ -73,7 +73,7 @@ class Player:
 
 def add_arguments(parser):
     """Options of `pnac replay`."""
-    from pnac_ros.command_line import positive_float
+    from pnac_ros.config.command_line import positive_float
     parser.add_argument('bag', metavar='BAG', help='an MCAP bag')
     parser.add_argument('--rate', type=positive_float, default=1.0, metavar='R',
                         help='playback speed factor (default 1: recorded timing)')
@@ -90,7 +90,7 @@ def add_arguments(parser):
 
 def _contents(args):
     from pnac_ros.bags.reader import read_bag
-    from pnac_ros.command_line import CommandError
+    from pnac_ros.config.command_line import CommandError
     topics = None if not args.topics else set(args.topics) | {'/clock'}
     contents = read_bag(args.bag, topics=topics, partial=args.partial)
     unknown = [t for t in args.topics or () if t not in contents.channels]
@@ -106,8 +106,8 @@ def run_command(args):
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from pnac_ros.bags.reader import BagError
-    from pnac_ros.command_line import CommandError
-    from pnac_ros.rclpy_tools import shutdown
+    from pnac_ros.config.command_line import CommandError
+    from pnac_ros.wire.rclpy_tools import shutdown
     try:
         contents = _contents(args)
     except (BagError, ValueError) as exc:

@@ -30,7 +30,7 @@ def _counts(text):
 
 def add_arguments(parser):
     """Options of `pnac experiment`."""
-    from pnac_ros.command_line import add_out_dir_arguments, positive_int
+    from pnac_ros.config.command_line import add_out_dir_arguments, positive_int
     from pnac_ros.config.tasks import TASK_FILES, TASKS
     parser.add_argument('task', nargs='?', choices=sorted(TASKS) + sorted(TASK_FILES),
                         default=None, help='a task by name (or give --task-file)')
@@ -95,8 +95,8 @@ def run_command(args):
     """Run the experiment and write results.json, summary.json and the figures."""
     import json
 
-    from pnac_ros.command_line import (CommandError, open_out_dir, quiet_stdout,
-                                       write_json_and_report, write_new_file)
+    from pnac_ros.config.command_line import (CommandError, open_out_dir, quiet_stdout,
+                                              write_json_and_report, write_new_file)
     from pnac_ros.experiment import plots
     from pnac_ros.experiment.assessment import (baseline, paired_differences,
                                                 summarise_evaluation)

@@ -13,9 +13,9 @@ import os
 import signal
 import time
 
-from pnac_ros.gains_auth import GainsKey
 from pnac_ros.nodes.monitor import MonitorNode
-from pnac_ros.rclpy_tools import drain, make_executor
+from pnac_ros.wire.gains_auth import GainsKey
+from pnac_ros.wire.rclpy_tools import drain, make_executor
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter

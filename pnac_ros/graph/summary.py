@@ -55,7 +55,7 @@ def _plottable(record):
 
 def write_outputs(out, summary, region):
     """Write summary.json and, when the record is complete, the figures; return the names."""
-    from pnac_ros.command_line import write_new_file
+    from pnac_ros.config.command_line import write_new_file
     from pnac_ros.experiment import plots
     from pnac_ros.experiment.run import summarise
     record, written = summary['record'], []

@@ -17,7 +17,7 @@ __all__ = ['add_arguments', 'render', 'run_command']
 
 def add_arguments(parser):
     """Options of `pnac monitor`."""
-    from pnac_ros.command_line import positive_float
+    from pnac_ros.config.command_line import positive_float
     parser.add_argument('--once', action='store_true', help='print one snapshot and exit')
     parser.add_argument('--json', action='store_true', help='print snapshots as JSON')
     parser.add_argument('--window', type=positive_float, default=2.0, metavar='SEC',
@@ -65,7 +65,7 @@ def render(snap):
 
 
 def _region(path):
-    from pnac_ros.command_line import CommandError
+    from pnac_ros.config.command_line import CommandError
     from pnac_ros.config.regions import ConfigError, load_safe_region
     if path is None:
         return None
@@ -80,7 +80,7 @@ def run_command(args):
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from pnac_ros.live.view import GraphView
-    from pnac_ros.rclpy_tools import drain, shutdown
+    from pnac_ros.wire.rclpy_tools import drain, shutdown
     region = _region(args.config)
     rclpy.init(args=[])
     view = GraphView(window=args.window, region=region)

@@ -21,9 +21,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 import foxglove
 import numpy as np
 from pnac_ros.core import SafeRegion
-from pnac_ros.gains_auth import split_mac
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.diagnostics import level_name, status_values
+from pnac_ros.wire.gains_auth import split_mac
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray

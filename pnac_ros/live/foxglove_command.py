@@ -14,7 +14,7 @@ __all__ = ['add_arguments', 'run_command']
 
 def add_arguments(parser):
     """Options of `pnac foxglove`."""
-    from pnac_ros.command_line import positive_int
+    from pnac_ros.config.command_line import positive_int
     parser.add_argument('--port', type=positive_int, default=8765, help='WebSocket port (8765)')
     parser.add_argument('--host', default='127.0.0.1',
                         help='address to listen on (default 127.0.0.1; 0.0.0.0 for all)')
@@ -40,7 +40,7 @@ def _region(args):
 def run_command(args):
     """Serve until Ctrl-C (exit 0)."""
     import rclpy
-    from pnac_ros.command_line import CommandError
+    from pnac_ros.config.command_line import CommandError
     from pnac_ros.live.foxglove_bridge import FoxgloveBridge
     from pnac_ros.config.regions import ConfigError
     try:

@@ -9,8 +9,8 @@ is reported through ``on_problem``. While bringup holds the run (``hold(True)``:
 recorder is joining) gains wait and the latest goes out on release.
 """
 
-from pnac_ros.gains_auth import next_seq
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.gains_auth import next_seq
 from rclpy.duration import Duration
 from std_msgs.msg import Float64MultiArray
 

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 from pnac_ros.config.regions import ConfigError
-from pnac_ros.gains_auth import GainsKey, split_mac
+from pnac_ros.wire.gains_auth import GainsKey, split_mac
 
 __all__ = ['GainsGate', 'Verdict', 'node_key']
 

@@ -1,11 +1,11 @@
 """
 The learner node: projected natural actor-critic (NACAgent) driven by the /pnac/step stream alone.
 
-The stream becomes agent calls in pnac_ros.transitions.TransitionLearner (exactly the
+The stream becomes agent calls in pnac_ros.wire.transitions.TransitionLearner (exactly the
 calls of pnac_ros.experiment.trial, in the same order; `pnac relearn` repeats them from a
 bag). The gains go out on /pnac/gains (tag ``episode=k``: after k episodes) at startup and
 after every episode; with pnac and pnac-e only gains inside the safe region are ever
-published (pnac_ros.transitions.publishable). The
+published (pnac_ros.wire.transitions.publishable). The
 exploration sigma is the controller's own parameter, read from its parameter service at
 startup (``controller_node``), so that both use one value. While bringup holds the run
 (``/pnac/hold``: a respawned recorder is joining) new gains wait and go out on release.
@@ -16,7 +16,7 @@ import sys
 import time
 
 import numpy as np
-from pnac_ros import checkpoint
+from pnac_ros.config import checkpoint
 from pnac_ros.config.params import agent_config
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
@@ -27,8 +27,8 @@ from pnac_ros.nodes.gate import node_key
 from pnac_ros.nodes.operator_commands import Operator
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
-from pnac_ros.transitions import publishable, TransitionLearner
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.transitions import publishable, TransitionLearner
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType

@@ -11,10 +11,10 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
-from pnac_ros.gains_auth import split_mac
 from pnac_ros.nodes.diagnostics import level_name, status_values
 from pnac_ros.nodes.runner import GraphNode
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.gains_auth import split_mac
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 

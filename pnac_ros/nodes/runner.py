@@ -3,7 +3,7 @@ The uniform ``main`` of the pnac_ros nodes, and the executor loop they share.
 
 A node class sets ``exit_code`` (None while it runs) when it is done or has failed; the
 loop spins until then or until SIGINT / SIGTERM (which end the loop between callbacks;
-the node then exits 0). The executor and its bounded spinning: pnac_ros.rclpy_tools
+the node then exits 0). The executor and its bounded spinning: pnac_ros.wire.rclpy_tools
 (re-exported here for the nodes).
 """
 
@@ -15,7 +15,7 @@ import traceback
 from pnac_ros.config.params import PARAMETERS
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.nodes.matches import MatchAnnouncer, MATCHED_TOPIC
-from pnac_ros.rclpy_tools import drain, make_executor, shutdown
+from pnac_ros.wire.rclpy_tools import drain, make_executor, shutdown
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node

@@ -10,7 +10,7 @@ length.  Drawn on a matplotlib Figure with the Agg canvas: no pyplot, no global 
 
 import numpy as np
 
-from pnac_ros import toy
+from pnac_ros.toy import figure1 as toy
 
 __all__ = ['plot_runs', 'COLOURS']
 

@@ -8,7 +8,7 @@ __all__ = ['add_arguments', 'run_command']
 
 def add_arguments(parser):
     """Add the command's options to an argparse parser."""
-    from pnac_ros.command_line import positive_int
+    from pnac_ros.config.command_line import positive_int
     parser.add_argument('task_file', help='the task file (a path or a name in config/)')
     parser.add_argument('--write', metavar='PATH', help='write the safe-region YAML at PATH')
     parser.add_argument('--force', action='store_true',
@@ -22,7 +22,7 @@ def add_arguments(parser):
 
 def run_command(args):
     """Derive, check and print the region; write it with --write; 0 if no limit was hit."""
-    from pnac_ros.command_line import CommandError
+    from pnac_ros.config.command_line import CommandError
     from pnac_ros.config.regions import ConfigError
     if args.write and Path(args.write).exists() and not args.force:
         raise CommandError(f'{args.write} exists; add --force to replace it')

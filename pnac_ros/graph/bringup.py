@@ -23,7 +23,7 @@ __all__ = ['add_arguments', 'main', 'run_command']
 
 def add_arguments(parser):
     """Options of `pnac bringup`."""
-    from pnac_ros.command_line import add_out_dir_arguments, positive_float, positive_int
+    from pnac_ros.config.command_line import add_out_dir_arguments, positive_float, positive_int
     from pnac_ros.config.params import ALGORITHMS
     from pnac_ros.config.tasks import TASK_FILES, TASKS
     parser.add_argument('--task', choices=sorted(TASKS) + sorted(TASK_FILES), default='ubot')
@@ -70,7 +70,7 @@ def add_arguments(parser):
 
 
 def _settings(args):
-    from pnac_ros.command_line import CommandError
+    from pnac_ros.config.command_line import CommandError
     from pnac_ros.config.run_config import load_region
     from pnac_ros.config.params import load_parameters
     from pnac_ros.config.regions import config_path, ConfigError
@@ -99,7 +99,7 @@ def _check_record(s, summary, printer):
     """Audit the run's bag against its summary (and key); print and return the verdict."""
     from pnac_ros.bags.audit import audit_bag
     from pnac_ros.bags.reader import BagError
-    from pnac_ros.gains_auth import GainsKey
+    from pnac_ros.wire.gains_auth import GainsKey
     if not s['bag']:
         return None
     try:
@@ -123,8 +123,8 @@ def _check_record(s, summary, printer):
 
 def _gains_key(args, out):
     """Return the key file of the run ('' without authentication), checked or created."""
-    from pnac_ros.command_line import CommandError
-    from pnac_ros.gains_auth import create_key_file, load_key
+    from pnac_ros.config.command_line import CommandError
+    from pnac_ros.wire.gains_auth import create_key_file, load_key
     if args.no_auth:
         return ''
     if args.gains_key:
@@ -138,7 +138,7 @@ def _gains_key(args, out):
 
 def run_command(args):
     """Run the graph, print progress, write summary.json and the figures."""
-    from pnac_ros.command_line import CommandError, open_out_dir
+    from pnac_ros.config.command_line import CommandError, open_out_dir
     from pnac_ros.graph.launch import run_graph
     from pnac_ros.graph.processes import Printer
     from pnac_ros.graph.summary import build_summary, write_outputs
@@ -187,7 +187,7 @@ def main(argv=None):
     """Entry point of the `bringup` executable (same options as `pnac bringup`)."""
     import argparse
 
-    from pnac_ros.command_line import CommandError
+    from pnac_ros.config.command_line import CommandError
     parser = argparse.ArgumentParser(prog='bringup', description=__doc__.strip().split(
         '\n')[0])
     add_arguments(parser)

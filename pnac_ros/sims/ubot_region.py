@@ -229,7 +229,8 @@ def yaml_text(d, command='pnac safe-region ubot --write config/ubot_safe_region.
     finds it; the derivation does not), written only if the polygon contains it.
     """
     head = ['uBot balancing: safe PD gains on body pitch (kp N m/rad, kd N m s/rad).',
-            f'Produced by `{command}`', '(pnac_ros/ubot_region.py, pnac_ros/sims/ubot_linear.py).']
+            f'Produced by `{command}`',
+            '(pnac_ros/sims/ubot_region.py, pnac_ros/sims/ubot_linear.py).']
     out = [f'# {x}' for x in head + _figures(d)] + [
         'safe_region:', '  description: >-',
         '    Conservative polygon inside the set of (kp, kd) whose sampled, one-step-delayed',
@@ -251,7 +252,7 @@ def yaml_text(d, command='pnac safe-region ubot --write config/ubot_safe_region.
 
 def add_arguments(parser):
     """Add the command's options to an argparse parser."""
-    from pnac_ros.command_line import positive_int
+    from pnac_ros.config.command_line import positive_int
     parser.add_argument('task', choices=('ubot',),
                         help='the task whose region is derived (the arm region is designed '
                              'by hand: see config/arm_safe_region.yaml)')
@@ -269,7 +270,7 @@ def add_arguments(parser):
 
 def run(args):
     """Derive and check the region, print it, optionally write the YAML; 0 if safe."""
-    from pnac_ros.command_line import CommandError
+    from pnac_ros.config.command_line import CommandError
     if args.write and Path(args.write).exists() and not args.force:
         raise CommandError(f'{args.write} exists; add --force to replace it')
     d = derive_ubot_region(quick=args.quick, workers=args.workers, seeds=args.seeds)
