@@ -6,7 +6,7 @@ import gymnasium
 from gymnasium.utils.env_checker import check_env
 import numpy as np
 from pnac_ros.config.regions import load_safe_region
-from pnac_ros.sims import arm
+from pnac_ros.sims import arm, make_env
 from pnac_ros.sims.arm import ARM, ARM_TASK, FESArmEnv, GAIN_NAMES, mass_matrix
 from pnac_ros.sims.muscles import (force_length, force_velocity, MuscleModel, MuscleParams,
                                    MUSCLES, passive_force, SHOULDER_MUSCLES)
@@ -215,7 +215,7 @@ def test_episode_is_two_seconds_and_task_spec_is_consistent(env):
     s = np.array([0.5, 1.0, 0.3, -0.4, 0.9, 0.8])
     np.testing.assert_allclose(ARM_TASK.features(s), [0.4, -0.2, -0.3, 0.4])
     assert ARM_TASK.baseline_features(s).shape == (ARM_TASK.n_baseline,)
-    made = ARM_TASK.make_env()          # the spec builds this simulator (lazily imported)
+    made = make_env(ARM_TASK)          # the spec names this simulator (lazily imported)
     try:
         assert isinstance(made, FESArmEnv) and ARM_TASK.env_id == arm.ENV_ID
         assert ARM_TASK.dt == ARM.dt

@@ -25,6 +25,7 @@ from pnac_ros.core import GaussianLinearPolicy, NACAgent
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.nodes.simulator import SimulatorNode
+from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
 from processes import Bringup
 import pytest
@@ -165,7 +166,7 @@ def _learn_explicitly(agent, spec, records):
 def test_a_learner_joining_mid_episode_learns_from_the_next_episode(ros_domain, tmp_path):
     p = load_parameters('ubot.yaml')
     spec = get_task('ubot')
-    env = spec.make_env()
+    env = make_env(spec)
     n_obs = env.observation_space.shape[0]
     env.close()
     region, theta0 = load_safe_region('ubot_safe_region.yaml')

@@ -14,6 +14,7 @@ from pnac_ros.config.regions import load_safe_region
 from pnac_ros.config.run_config import load_region
 from pnac_ros.config.tasks import get_task
 from pnac_ros.nodes.controller import ControllerNode
+from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
 from processes import Bringup, Deadline, gone
 import pytest
@@ -121,7 +122,7 @@ def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_
 
 def _step_message(task, episode, step, obs, action=None, final=False):
     spec = get_task(task)
-    env = spec.make_env()
+    env = make_env(spec)
     n_obs = env.observation_space.shape[0]
     env.close()
     enc = messages.StepEncoder(messages.step_names(spec.n_actions, n_obs))

@@ -11,6 +11,7 @@ import time
 
 from graph_helpers import CONFIG, GraphContext, Probe, Spinner
 from pnac_ros.bags.reader import decode, read_bag
+from pnac_ros.sims import make_env
 from pnac_ros.wire.gains_auth import unsigned
 from processes import Bringup, gone
 import pytest
@@ -168,7 +169,7 @@ def test_the_learner_holds_its_gains_while_bringup_holds_the_run(ros_domain):
     from test_claims_graph import _fields, _synthetic_episode
     import numpy as np
     spec = get_task('ubot')
-    env = spec.make_env()
+    env = make_env(spec)
     n_obs = env.observation_space.shape[0]
     env.close()
     episode = _synthetic_episode(np.random.default_rng(5), 0, 30, spec.n_actions, n_obs)

@@ -3,6 +3,7 @@
 from graph_helpers import CONFIG, GraphContext, learner_bench
 import numpy as np
 from pnac_ros.config.tasks import get_task
+from pnac_ros.sims import make_env
 import pytest
 from test_claims_graph import _fields, _synthetic_episode
 
@@ -16,7 +17,7 @@ def _learner_statuses(probe):
 
 def test_poisoned_steps_are_rejected_reported_and_learning_goes_on(ros_domain):
     spec = get_task('ubot')
-    env = spec.make_env()
+    env = make_env(spec)
     n_obs = env.observation_space.shape[0]
     env.close()
     rng = np.random.default_rng(3)

@@ -6,6 +6,7 @@ from pnac_ros.config.regions import load_safe_region
 from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import get_task
 from pnac_ros.nodes.simulator import SimulatorNode
+from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
 import pytest
 from rclpy.parameter import Parameter
@@ -53,7 +54,7 @@ def test_real_time_holds_the_latest_command_over_the_ticks(ros_domain):
     assert held == ([[0.0] * 6] * (s1 - 1) + [c1.tolist()] * (s2 - s1)
                     + [c2.tolist()] * (201 - s2))
     assert s1 > 1 and s2 - s1 >= 30                          # each held over many ticks
-    env = spec.make_env()                   # and the plant ran on exactly these actions
+    env = make_env(spec)                   # and the plant ran on exactly these actions
     try:
         obs, _ = env.reset(seed=episode_seed(0, 0, 0))
         assert np.array_equal(obs, records[0].obs)

@@ -131,3 +131,13 @@ def test_a_reference_topic_starts_at_its_initial_set_point():
     np.testing.assert_array_equal(task.reference(99.0), [0.1, -0.2])
     np.testing.assert_array_equal(task.max_step, [0.5, 0.4])
     assert task.spec().reference_topic == '/pnac/reference'
+
+
+def test_a_spec_without_a_known_simulator_is_refused_by_name():
+    import dataclasses
+    from pnac_ros.config.tasks import get_task
+    from pnac_ros.sims import make_env
+    spec = dataclasses.replace(get_task('ubot'), env_id='my_robot/Unknown-v0')
+    with pytest.raises(ValueError, match=r"task ubot: no simulator for env_id "
+                                         r"'my_robot/Unknown-v0'"):
+        make_env(spec)

@@ -4,6 +4,7 @@ import gymnasium
 from gymnasium.utils.env_checker import check_env
 import numpy as np
 from pnac_ros.config.regions import load_safe_region
+from pnac_ros.sims import make_env
 from pnac_ros.sims import ubot
 from pnac_ros.sims.ubot import ENV_ID, UBOT, UBOT_TASK, UBotBalanceEnv
 import pytest
@@ -143,7 +144,7 @@ def test_gymnasium_registration_make_and_checker():
 def test_the_spec_matches_the_simulator():
     from pnac_ros.sims.ubot import ENV_ID
     assert UBOT_TASK.dt == UBOT.dt and UBOT_TASK.env_id == ENV_ID
-    env = UBOT_TASK.make_env()
+    env = make_env(UBOT_TASK)
     try:
         assert isinstance(env, UBotBalanceEnv)
     finally:

@@ -2,8 +2,8 @@
 The built-in tasks' TaskSpecs: features, gains and exploration, without their simulators.
 
 uBot balancing (pnac_ros.sims.ubot) and FES arm reaching (pnac_ros.sims.arm): the nodes
-and bag tools read these specs, and only ``make_env`` (called in the simulator's process)
-imports pybullet.
+and bag tools read these specs; only pnac_ros.sims.make_env (called in the simulator's
+process) imports pybullet.
 """
 
 import numpy as np
@@ -20,16 +20,6 @@ ARM_GAIN_NAMES = [f'{kind}_{m}_{joint}' for m in MUSCLES for kind in ('kp', 'kd'
 _E = np.array([[-1.0, 0, 0, 0, 1, 0], [0, -1, 0, 0, 0, 1], [0, 0, -1, 0, 0, 0],
                [0, 0, 0, -1, 0, 0]])
 _V = 5.0     # rad/s: the speed scale of the arm's baseline features
-
-
-def _ubot_env(**kwargs):
-    from pnac_ros.sims.ubot import UBotBalanceEnv
-    return UBotBalanceEnv(**kwargs)
-
-
-def _arm_env(**kwargs):
-    from pnac_ros.sims.arm import FESArmEnv
-    return FESArmEnv(**kwargs)
 
 
 def _ubot_features(obs):
@@ -51,7 +41,7 @@ def _arm_baseline(obs):
 
 
 UBOT_TASK = TaskSpec(
-    name='ubot', env_id='pnac_ros/UBotBalance-v0', make_env=_ubot_env, gain_names=['kp', 'kd'],
+    name='ubot', env_id='pnac_ros/UBotBalance-v0', gain_names=['kp', 'kd'],
     n_actions=1, n_features=2, features=_ubot_features, baseline_features=_ubot_baseline,
     n_baseline=5, sigma=1.0, safe_region_file='ubot_safe_region.yaml', dt=0.01,
     notes={'features': 'e = [pitch, pitch rate]; torque = kp e1 + kd e2',
@@ -59,7 +49,7 @@ UBOT_TASK = TaskSpec(
            'sigma': 'exploration std of the wheel torque, N m (5 % of the 20 N m limit)'})
 
 ARM_TASK = TaskSpec(
-    name='fes_arm', env_id='pnac_ros/FESArm-v0', make_env=_arm_env, gain_names=ARM_GAIN_NAMES,
+    name='fes_arm', env_id='pnac_ros/FESArm-v0', gain_names=ARM_GAIN_NAMES,
     n_actions=len(MUSCLES), n_features=4, features=_arm_features,
     baseline_features=_arm_baseline, n_baseline=6, sigma=0.1,
     safe_region_file='arm_safe_region.yaml', dt=0.01,

@@ -243,10 +243,10 @@ class JointTask:
         return names, structure
 
     def spec(self):
-        """Return the TaskSpec of this task (make_env loads the URDF simulator lazily)."""
+        """Return the TaskSpec of this task (pnac_ros.sims.make_env builds its simulator)."""
         names, structure = self.gain_layout()
         return TaskSpec(
-            name=self.name, env_id='pnac_ros/URDFJoints-v0', make_env=self._make_env,
+            name=self.name, env_id='pnac_ros/URDFJoints-v0', env_args=(self,),
             gain_names=names, n_actions=self.n, n_features=2 * self.n,
             features=self.features, baseline_features=self.baseline_features,
             n_baseline=2 + 3 * self.n, sigma=1.0, safe_region_file=self.safe_region_file,
@@ -256,10 +256,6 @@ class JointTask:
             command_order=tuple(int(i) for i in self.command_order),
             joint_names=tuple(self.joints),
             notes={'features': 'e = (r - q, -qdot)', 'source': self.source})
-
-    def _make_env(self, **kwargs):
-        from pnac_ros.sims.urdf import URDFJointEnv     # only the simulator's process
-        return URDFJointEnv(self, **kwargs)
 
 
 def parse_task(data, source):

@@ -18,14 +18,14 @@ class TaskSpec:
     action is K e); `baseline_features(obs)` is phi(s), the critic's state features.
     ``structure`` (optional) keeps only some entries of K as gains (flat row-major indices,
     in the order of gain_names; core.policy); the policy's sigma is the ``sigma`` parameter
-    times ``sigma_weights`` (one per action; 1 by default). ``make_env`` is called only in
-    the simulator's process (it may import the simulator). ``command_topic`` and
+    times ``sigma_weights`` (one per action; 1 by default). ``env_id`` names the simulator
+    (pnac_ros.sims.make_env builds it with ``env_args``; nothing here imports a simulator).
+    ``command_topic`` and
     ``command_order`` are the plant's command interface (a Float64MultiArray per step).
     """
 
     name: str
     env_id: str
-    make_env: Callable[..., object]
     gain_names: Sequence[str]
     n_actions: int
     n_features: int
@@ -43,6 +43,7 @@ class TaskSpec:
     command_order: tuple = None    # command data[k] = action[command_order[k]]; None: same
     joint_names: tuple = None      # a joint task's joints (the effort order of the action)
     reference_topic: str = ''      # a joint task's set-points from a JointState topic
+    env_args: tuple = ()           # the simulator's positional arguments (a joint task: it)
 
     def __post_init__(self):
         if self.structure is not None:

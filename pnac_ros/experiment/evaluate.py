@@ -12,6 +12,7 @@ training.
 
 import numpy as np
 from pnac_ros.config.tasks import task_spec
+from pnac_ros.sims import make_env
 
 __all__ = ['evaluate_gains', 'evaluation_rng', 'evaluation_seed', 'improvement']
 
@@ -49,7 +50,7 @@ def evaluate_gains(params, gains, episodes, noise=True):
     policy = spec.make_policy(params['sigma'])
     thetas = [np.asarray(g, dtype=float) for g in gains]
     out = [{'returns': [], 'falls': 0} for _ in thetas]
-    env = spec.make_env()
+    env = make_env(spec)
     try:
         for j in range(episodes):
             seed = evaluation_seed(params['seed'], j)

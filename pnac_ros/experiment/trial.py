@@ -15,6 +15,7 @@ from pnac_ros.config.seeding import action_rng, episode_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.core import NACAgent
 from pnac_ros.experiment.evaluate import evaluate_gains
+from pnac_ros.sims import make_env
 
 __all__ = ['Trial', 'run_trial']
 
@@ -36,7 +37,7 @@ class Trial:
         self.policy = self.spec.make_policy(params['sigma'])
         self.agent = NACAgent(self.policy, theta0, self.spec.n_baseline,
                               agent_config(params), self.region.A, self.region.b)
-        self.env = self.spec.make_env()
+        self.env = make_env(self.spec)
         self.rng = action_rng(params['seed'], trial)
 
     def episode(self, k):

@@ -28,6 +28,7 @@ from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.matches import MatchReports, unmatched
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
+from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -46,7 +47,7 @@ class SimulatorNode(GraphNode):
         super().__init__('simulator', **kwargs)
         self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
         self.spec = task_spec(p)
-        self.env = self.spec.make_env()
+        self.env = make_env(self.spec)
         self.dt_ns = int(round(self.env.params.dt * 1e9))
         n_obs = self.env.observation_space.shape[0]
         self.steps = messages.StepEncoder(messages.step_names(self.spec.n_actions, n_obs),

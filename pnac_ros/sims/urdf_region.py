@@ -13,6 +13,7 @@ random points inside, and counts the episodes that end at a joint limit.
 import numpy as np
 from pnac_ros.config.joint_region import certificate, design_joint_region
 from pnac_ros.config.task_file import load_task_file
+from pnac_ros.sims import make_env
 import pybullet as p
 
 __all__ = ['derive', 'inertia_range', 'simulate', 'yaml_text']
@@ -82,7 +83,7 @@ def derive(task_file, points=8, seeds=3, design=None):
     """Return the derivation's figures: rows, constraints, initial gains and the checks."""
     from pnac_ros.config.regions import parse_safe_region
     task = load_task_file(task_file)
-    env = task.spec().make_env()
+    env = make_env(task.spec())
     try:
         m_min, m_max = inertia_range(env)
         if task.max_step is not None:       # a reference topic states its largest step
