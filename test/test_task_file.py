@@ -138,6 +138,6 @@ def test_a_spec_without_a_known_simulator_is_refused_by_name():
     from pnac_ros.config.tasks import get_task
     from pnac_ros.sims import make_env
     spec = dataclasses.replace(get_task('ubot'), env_id='my_robot/Unknown-v0')
-    with pytest.raises(ValueError, match=r"task ubot: no simulator for env_id "
+    with pytest.raises(ValueError, match=r'task ubot: no simulator for env_id '
                                          r"'my_robot/Unknown-v0'"):
         make_env(spec)
