@@ -22,6 +22,8 @@ The file format (every key is checked; errors name the file and the key)::
       reward:                             # a declared cost, per step (times the period)
         cost: {position_error: 1.0, velocity: 0.01, effort: 0.0001}
         termination: {joint_limits: true, margin: 0.05, penalty: 100.0}
+        # or topic: /my_robot/reward          std_msgs/Float64, one per /joint_states message
+        #                                     (pnac_ros.nodes.reward_input), instead of cost
       safe_region: my_robot_safe_region.yaml
       robot:                              # read only by the simulator (robot: urdf)
         urdf: franka_panda/panda.urdf     # a path, or a model in pybullet_data
@@ -155,34 +157,43 @@ class JointTask:
 
     def _reward(self, r, where):
         if not isinstance(r, dict):
-            raise ConfigError(f'{where}: expected a mapping with cost (and termination)')
+            raise ConfigError(f'{where}: expected a mapping with cost (and termination), or '
+                              'topic')
         _unknown(r, {'cost', 'termination', 'topic'}, where)
+        self.weights, self.reward_topic = dict.fromkeys(_COSTS, 0.0), ''
         if 'topic' in r:
-            raise ConfigError(f'{where}.topic: a reward topic is not supported by this '
-                              'version; declare the cost')
-        cost = _need(r, 'cost', where)
+            self.reward_topic = _text(r['topic'], f'{where}.topic')
+            if not self.reward_topic.strip('/'):
+                raise ConfigError(f'{where}.topic: expected a topic name')
+            if 'cost' in r:
+                raise ConfigError(f'{where}: give cost or topic, not both')
+        else:
+            self._cost(_need(r, 'cost', where), f'{where}.cost')
+        self._termination(r.get('termination', {}), f'{where}.termination')
+
+    def _cost(self, cost, where):
         if not isinstance(cost, dict) or not cost:
-            raise ConfigError(f'{where}.cost: expected weights of {list(_COSTS)}')
-        _unknown(cost, set(_COSTS), f'{where}.cost')
-        self.weights = {}
+            raise ConfigError(f'{where}: expected weights of {list(_COSTS)}')
+        _unknown(cost, set(_COSTS), where)
         for k in _COSTS:
-            w = _number(cost.get(k, 0.0), f'{where}.cost.{k}')
+            w = _number(cost.get(k, 0.0), f'{where}.{k}')
             if w < 0:
-                raise ConfigError(f'{where}.cost.{k}: a cost weight must be >= 0, got {w!r}')
+                raise ConfigError(f'{where}.{k}: a cost weight must be >= 0, got {w!r}')
             self.weights[k] = w
         if not any(self.weights.values()):
-            raise ConfigError(f'{where}.cost: at least one weight must be > 0')
-        term = r.get('termination', {})
+            raise ConfigError(f'{where}: at least one weight must be > 0')
+
+    def _termination(self, term, where):
         if not isinstance(term, dict):
-            raise ConfigError(f'{where}.termination: expected a mapping')
-        _unknown(term, {'joint_limits', 'margin', 'penalty'}, f'{where}.termination')
+            raise ConfigError(f'{where}: expected a mapping')
+        _unknown(term, {'joint_limits', 'margin', 'penalty'}, where)
         self.terminate_at_limits = term.get('joint_limits', False)
         if not isinstance(self.terminate_at_limits, bool):
-            raise ConfigError(f'{where}.termination.joint_limits: expected true or false')
-        self.limit_margin = _number(term.get('margin', 0.0), f'{where}.termination.margin')
-        self.penalty = _number(term.get('penalty', 0.0), f'{where}.termination.penalty')
+            raise ConfigError(f'{where}.joint_limits: expected true or false')
+        self.limit_margin = _number(term.get('margin', 0.0), f'{where}.margin')
+        self.penalty = _number(term.get('penalty', 0.0), f'{where}.penalty')
         if self.limit_margin < 0 or self.penalty < 0:
-            raise ConfigError(f'{where}.termination: margin and penalty must be >= 0')
+            raise ConfigError(f'{where}: margin and penalty must be >= 0')
 
     def _positions(self, value, where):
         return self._joint_values(value, where, _number, 'position')
@@ -252,7 +263,7 @@ class JointTask:
             n_baseline=2 + 3 * self.n, sigma=1.0, safe_region_file=self.safe_region_file,
             dt=self.dt, structure=structure, sigma_weights=tuple(self.sigma),
             source=self.source, command_topic=self.command_topic,
-            reference_topic=self.reference_topic,
+            reference_topic=self.reference_topic, reward_topic=self.reward_topic,
             command_order=tuple(int(i) for i in self.command_order),
             joint_names=tuple(self.joints),
             notes={'features': 'e = (r - q, -qdot)', 'source': self.source})

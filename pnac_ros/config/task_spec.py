@@ -43,6 +43,7 @@ class TaskSpec:
     command_order: tuple = None    # command data[k] = action[command_order[k]]; None: same
     joint_names: tuple = None      # a joint task's joints (the effort order of the action)
     reference_topic: str = ''      # a joint task's set-points from a JointState topic
+    reward_topic: str = ''         # a joint task's rewards from a Float64 topic, not its cost
     env_args: tuple = ()           # the simulator's positional arguments (a joint task: it)
 
     def __post_init__(self):

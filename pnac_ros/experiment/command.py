@@ -104,6 +104,7 @@ def run_command(args):
     from pnac_ros.config.params import load_parameters
     from pnac_ros.config.regions import ConfigError, load_reference, load_safe_region
     from pnac_ros.config.tasks import default_params, task_spec
+    from pnac_ros.experiment.evaluate import check_in_process
     if (args.task is None) == (args.task_file is None):
         raise CommandError('give a task or --task-file (one of them)')
     try:
@@ -112,6 +113,7 @@ def run_command(args):
                                  overrides={'seed': args.seed, 'task': task,
                                             'task_file': args.task_file})
         args.task = task_spec(params).name if args.task_file else task
+        check_in_process(task_spec(params))
         episodes = args.episodes or params['episodes']
         region_file = params['safe_region_file'] or task_spec(params).safe_region_file
         region, theta0 = load_safe_region(region_file)     # fail early if bad

@@ -14,7 +14,8 @@ import numpy as np
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.sims import make_env
 
-__all__ = ['evaluate_gains', 'evaluation_rng', 'evaluation_seed', 'improvement']
+__all__ = ['check_in_process', 'evaluate_gains', 'evaluation_rng', 'evaluation_seed',
+           'improvement', 'in_process_env']
 
 
 def evaluation_seed(seed, episode):
@@ -40,6 +41,21 @@ def _episode(env, spec, policy, theta, reset_seed, rng):
             return total, bool(terminated and info.get('fell', False))
 
 
+def in_process_env(spec):
+    """Return the simulator of `spec` for a run in this process (refused for a reward topic)."""
+    check_in_process(spec)
+    return make_env(spec)
+
+
+def check_in_process(spec):
+    """Raise ValueError if the task `spec` cannot run in one process (a reward topic)."""
+    if spec.reward_topic:
+        raise ValueError(f'{spec.source}: task.reward.topic: the rewards of {spec.name} come '
+                         f'from {spec.reward_topic} (a node of yours): a run in one process '
+                         '(pnac experiment, held-out evaluation) has none; tune it through '
+                         'the ROS graph (pnac bringup --task-file)')
+
+
 def evaluate_gains(params, gains, episodes, noise=True):
     """
     Return, for each gains vector in `gains`, its returns and falls on `episodes` episodes.
@@ -50,7 +66,7 @@ def evaluate_gains(params, gains, episodes, noise=True):
     policy = spec.make_policy(params['sigma'])
     thetas = [np.asarray(g, dtype=float) for g in gains]
     out = [{'returns': [], 'falls': 0} for _ in thetas]
-    env = make_env(spec)
+    env = in_process_env(spec)
     try:
         for j in range(episodes):
             seed = evaluation_seed(params['seed'], j)

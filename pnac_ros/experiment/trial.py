@@ -14,8 +14,7 @@ from pnac_ros.config.regions import load_safe_region
 from pnac_ros.config.seeding import action_rng, episode_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.core import NACAgent
-from pnac_ros.experiment.evaluate import evaluate_gains
-from pnac_ros.sims import make_env
+from pnac_ros.experiment.evaluate import evaluate_gains, in_process_env
 
 __all__ = ['Trial', 'run_trial']
 
@@ -37,7 +36,7 @@ class Trial:
         self.policy = self.spec.make_policy(params['sigma'])
         self.agent = NACAgent(self.policy, theta0, self.spec.n_baseline,
                               agent_config(params), self.region.A, self.region.b)
-        self.env = make_env(self.spec)
+        self.env = in_process_env(self.spec)
         self.rng = action_rng(params['seed'], trial)
 
     def episode(self, k):

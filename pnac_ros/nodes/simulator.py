@@ -25,9 +25,11 @@ import numpy as np
 from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.nodes.diagnostics import Reporter
-from pnac_ros.nodes.matches import MatchReports, unmatched
+from pnac_ros.nodes.matches import MatchReports
 from pnac_ros.nodes.parameters import declare_parameters
+from pnac_ros.nodes.reward_input import RewardInput
 from pnac_ros.nodes.runner import GraphNode, run_node
+from pnac_ros.nodes.simulator_status import SimulatorStatus
 from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
 from rclpy.clock import Clock, ClockType
@@ -38,7 +40,7 @@ from std_msgs.msg import Bool, Float64MultiArray
 __all__ = ['SimulatorNode', 'main']
 
 
-class SimulatorNode(GraphNode):
+class SimulatorNode(SimulatorStatus, GraphNode):
     """Simulate the task; publish /clock, /joint_states and /pnac/step; apply commands."""
 
     ROLE = 'simulator'
@@ -76,6 +78,8 @@ class SimulatorNode(GraphNode):
         self.held = False
         self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
         self.match_reports = MatchReports(self)
+        self.rewards = (RewardInput(self, self.spec.reward_topic) if self.spec.reward_topic
+                        else None)      # a joint task's rewards from the user's node
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         if p['real_time']:
@@ -86,23 +90,7 @@ class SimulatorNode(GraphNode):
         self.get_logger().info(f'{self.spec.name}: {p["episodes"]} episodes, {mode}, seed '
                                f'{p["seed"]}, trial {p["trial"]}')
 
-    # -- startup and timeouts ------------------------------------------------------------
-    def _missing(self):
-        missing = self.missing_readers(self.step_pub, self.p['wait_for_nodes'])
-        missing += unmatched(self, self.match_reports, self.p['wait_for_nodes'], [
-            pub.topic_name for pub in (self.step_pub, self.clock_pub, self.joint_pub)]
-            + [self.command_sub.topic_name])
-        if self.command_sub.get_publisher_count() < 1:
-            missing.append('a matched /pnac/command publisher (the controller)')
-        if self.applied_episode < 0:
-            missing.append("the controller's /pnac/applied_gains for the learner's initial "
-                           'gains (episode=0)')
-        for pub in (self.clock_pub, self.joint_pub):   # every reader the graph knows of
-            known = len(self.get_subscriptions_info_by_topic(pub.topic_name))
-            if pub.get_subscription_count() < known:
-                missing.append(f'{known} matched subscriptions on {pub.topic_name}')
-        return missing
-
+    # -- startup and timeouts (what it waits for: SimulatorStatus) ----------------------
     def _watchdog(self):
         if self.phase == 'starting':
             self.command_writers = self.command_sub.get_publisher_count()
@@ -165,6 +153,9 @@ class SimulatorNode(GraphNode):
                                                   self.episode))
         self.t, self.ep_return, self.phase, self.need_reset = 0, 0.0, 'running', False
         self.hold = np.zeros(self.spec.n_actions)
+        if self.rewards is not None:
+            self.rewards.state_sent(first=True)
+            self._publish_joints(obs)
         self._publish(obs, 0.0, (False, False, False, False), self.hold)
 
     def _publish(self, obs, reward, flags, action):
@@ -177,10 +168,14 @@ class SimulatorNode(GraphNode):
             self.clock_msg.clock = stamp
             self.clock_pub.publish(self.clock_msg)
             self.next_clock = now + int(self.p['clock_period'] * 1e9)
-        if self.joint_pub.get_subscription_count():     # nobody listening: skip the work
-            self.joint_pub.publish(self.joints.encode(stamp, obs))
+        if self.rewards is None and self.joint_pub.get_subscription_count():
+            self._publish_joints(obs)                   # nobody listening: skip the work
         self.message = f'no /pnac/command for episode {self.episode} step {self.t}'
         self.deadline = time.monotonic() + self.p['step_timeout']
+
+    def _publish_joints(self, obs):
+        self.joint_pub.publish(self.joints.encode(messages.time_msg(
+            self.sim_steps * self.dt_ns), obs))
 
     def _on_command(self, msg):
         _, fields = messages.parse_tag(msg)
@@ -211,9 +206,23 @@ class SimulatorNode(GraphNode):
         obs, r, terminated, truncated, info = self.env.step(a)
         self.t += 1
         self.sim_steps += 1
+        flags = (terminated, truncated, bool(terminated and info.get('fell', False)), True)
+        if self.rewards is None:
+            return self._complete(obs, r, flags, a)
+        index = self.rewards.state_sent(first=False)
+        self._publish_joints(obs)
+        if self.p['real_time']:
+            return self._complete(obs, r + self.rewards.latest, flags, a)
+        self.message = (f'no reward on {self.rewards.topic} for episode {self.episode} step '
+                        f'{self.t}')
+        self.deadline = time.monotonic() + self.p['step_timeout']
+        self.rewards.when_in(index, lambda reward: self._complete(obs, r + reward, flags, a))
+
+    def _complete(self, obs, r, flags, a):
+        """Publish state t with the reward r of the step that led to it; end an episode."""
         self.ep_return += r
-        fell = bool(terminated and info.get('fell', False))
-        self._publish(obs, r, (terminated, truncated, fell, True), a)
+        self._publish(obs, r, flags, a)
+        terminated, truncated, fell, _ = flags
         if terminated or truncated:
             self.returns.append(self.ep_return)
             self.falls += fell
@@ -265,30 +274,6 @@ class SimulatorNode(GraphNode):
             self.reporter.report()
         else:
             self._begin()
-
-    # -- diagnostics -----------------------------------------------------------------------
-    def wall_seconds(self):
-        """Return the wall-clock seconds since the first state (until the end, if done)."""
-        if self._wall0 is None:
-            return 0.0
-        return (self._wall1 or time.monotonic()) - self._wall0
-
-    def _diagnose(self):
-        rate = self.reporter.rate(self.sim_steps)
-        wall = self.wall_seconds()
-        sim = self.sim_steps * self.dt_ns * 1e-9
-        level = {'starting': 'WARN', 'failed': 'ERROR'}.get(self.phase, 'OK')
-        message = {'starting': f'waiting: {"; ".join(self._missing())}',
-                   'failed': self.message}.get(self.phase, self.phase)
-        return level, message, {
-            'episode': self.episode, 'step': self.t, 'steps': self.sim_steps,
-            'return': self.returns[-1] if self.returns else float('nan'),
-            'falls': self.falls, 'loop rate (steps/s)': rate,
-            'real-time factor': sim / wall if wall > 0 else float('nan'),
-            'mode': 'real time' if self.p['real_time'] else 'lock-step',
-            'ignored commands': self.stray, 'states published again': self.repeated,
-            'episodes started without new gains':
-            self.learner_timeouts}
 
     def destroy_node(self):
         """Close the simulator, then destroy the node."""
