@@ -50,7 +50,7 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
             wait_until(lambda: sum('pnac monitor:' in x for x in live.lines) > screens,
                        budget.left(), 'a refreshed screen')
             live.process.send_signal(signal.SIGINT)
-            assert live.wait(budget.left()) == 0
+            assert live.wait(budget.left()) == 0, '\n'.join(live.lines[-40:])
         screen = '\n'.join(live.lines)
         run.process.send_signal(signal.SIGINT)
         run.wait(budget.left())

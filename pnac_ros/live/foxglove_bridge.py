@@ -23,6 +23,7 @@ import numpy as np
 from pnac_ros.core import SafeRegion
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.diagnostics import level_name, status_values
+from pnac_ros.wire.episodes import EpisodeReturn
 from pnac_ros.wire.gains_auth import split_mac
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -64,7 +65,7 @@ class FoxgloveBridge(Node):
                                             context=self.fox)
         self.port = self.server.port
         self.sent = dict.fromkeys(CHANNELS, 0)
-        self.decoder, self.episode, self.margins = messages.StepDecoder(), None, None
+        self.decoder, self.episode, self.margins = messages.StepDecoder(), EpisodeReturn(), None
         for topic, cb in (('pnac/gains', self._on_gains),
                           ('pnac/applied_gains', self._on_applied)):
             self.create_subscription(Float64MultiArray, topic, cb, qos.LATCHED_LOG)
@@ -125,14 +126,10 @@ class FoxgloveBridge(Node):
             rec = self.decoder.decode(msg)
         except ValueError:
             return
-        if not rec.has_action:
-            self.episode = [rec.episode, 0.0]
-        elif self.episode is not None and self.episode[0] == rec.episode:
-            self.episode[1] += rec.reward
-            if rec.final:
-                self._log('/pnac/returns', {'episode': rec.episode, 'return': self.episode[1],
-                                            'steps': rec.step, 'fell': bool(rec.fell)})
-                self.episode = None
+        ret = self.episode.add(rec)
+        if ret is not None:
+            self._log('/pnac/returns', {'episode': rec.episode, 'return': ret,
+                                        'steps': rec.step, 'fell': bool(rec.fell)})
 
     def _on_diagnostics(self, msg):
         self._log('/diagnostics', {'status': [

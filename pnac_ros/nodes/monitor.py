@@ -14,6 +14,7 @@ import numpy as np
 from pnac_ros.nodes.diagnostics import level_name, status_values
 from pnac_ros.nodes.runner import GraphNode
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.episodes import EpisodeReturn
 from pnac_ros.wire.gains_auth import split_mac
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
@@ -31,7 +32,7 @@ class MonitorNode(GraphNode):
         self.on_episode, self.on_error = on_episode, on_error
         self.decoder = messages.StepDecoder()
         self.returns, self.fell, self.lengths, self.steps = [], [], [], 0
-        self.ep_return, self.start, self.end = 0.0, None, None
+        self.ep_return, self.start, self.end = EpisodeReturn(), None, None
         self.last_key, self.other_messages = None, 0
         self.gains, self.applied = [], []   # (tag fields, values, tag) in arrival order
         self.foreign = []                   # gains messages without a valid code (with a key)
@@ -70,18 +71,15 @@ class MonitorNode(GraphNode):
         self.last_key = (rec.episode, rec.step)
         if self.start is None:
             self.start = time.monotonic()
-        if not rec.has_action:
-            self.ep_return = 0.0
-            return
-        self.steps += 1
-        self.ep_return += rec.reward
-        if rec.final:
+        self.steps += bool(rec.has_action)
+        ret = self.ep_return.add(rec)
+        if ret is not None:
             self.end = time.monotonic()
-            self.returns.append(self.ep_return)
+            self.returns.append(ret)
             self.fell.append(bool(rec.fell))
             self.lengths.append(rec.step)
             if self.on_episode is not None:
-                self.on_episode(rec.episode, self.ep_return, rec.fell, rec.step)
+                self.on_episode(rec.episode, ret, rec.fell, rec.step)
 
     def _on_gains(self, msg):
         if self.key is not None:

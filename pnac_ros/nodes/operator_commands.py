@@ -17,6 +17,7 @@ transient local, the last 100 kept) and is recorded in the bag.
 
 import numpy as np
 from pnac_ros.wire import qos
+from pnac_ros.wire.episodes import EpisodeReturn
 from pnac_ros.wire.messages import tag
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -36,21 +37,16 @@ class Operator:
             node.create_service(Trigger, f'{node.get_name()}/{name}',
                                 lambda request, response, act=act: self._serve(act, response))
         self.returns = {}               # gains (tuple) -> returns of the episodes run with them
-        self._episode = None            # (gains, return so far) of the episode in progress
+        self._episode, self._gains = EpisodeReturn(), None     # the episode in progress
         self.actions = 0
 
     def observe(self, rec, theta):
         """Account one step record, run with gains theta, to those gains' returns."""
         if not rec.has_action:
-            self._episode = [tuple(np.asarray(theta, dtype=float).tolist()), 0.0]
-            return
-        if self._episode is None:
-            return                      # joined in the middle of an episode
-        self._episode[1] += rec.reward
-        if rec.final:
-            gains, ret = self._episode
-            self.returns.setdefault(gains, []).append(ret)
-            self._episode = None
+            self._gains = tuple(np.asarray(theta, dtype=float).tolist())
+        ret = self._episode.add(rec)
+        if ret is not None:
+            self.returns.setdefault(self._gains, []).append(ret)
 
     def best(self):
         """Return (gains, mean return, episodes) of the best gains so far, or None."""

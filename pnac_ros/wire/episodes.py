@@ -1,0 +1,28 @@
+"""Episode returns from the /pnac/step stream (monitor, Foxglove bridge, operator services)."""
+
+__all__ = ['EpisodeReturn']
+
+
+class EpisodeReturn:
+    """
+    Sum the rewards of one episode's /pnac/step records; the return at its final state.
+
+    An episode counts from its first state (``has_action`` false) on: a reader that joins in
+    the middle of an episode reports nothing for it.
+    """
+
+    def __init__(self):
+        self.episode, self.value = None, 0.0
+
+    def add(self, rec):
+        """Account the StepRecord `rec`; return the episode's return at its final state."""
+        if not rec.has_action:
+            self.episode, self.value = rec.episode, 0.0
+            return None
+        if self.episode != rec.episode:
+            return None                 # joined in the middle of this episode
+        self.value += rec.reward
+        if rec.final:
+            self.episode = None
+            return self.value
+        return None
