@@ -52,16 +52,21 @@ def test_the_simulator_waits_until_each_announced_reader_has_matched_every_write
         sim = SimulatorNode(context=context, parameter_overrides=[
             Parameter('episodes', value=1), Parameter('wait_for_nodes', value=['ctl'])])
         ctl = StepLog('ctl', 6, context=context)
-        # ctl announces (as a GraphNode does) a reader on /pnac/step that matched nothing.
-        announce = ctl.create_publisher(DiagnosticStatus, MATCHED_TOPIC, qos.LATCHED)
-        announce.publish(DiagnosticStatus(name='ctl', values=[
-            KeyValue(key='/pnac/step', value='0')]))
+        # ctl announces (as a GraphNode does: a /pnac/matched reader says it does) a reader
+        # on /pnac/step that matched nothing.
+        ctl.create_subscription(DiagnosticStatus, MATCHED_TOPIC, lambda msg: None,
+                                qos.LATCHED_LOG)
         ctl.create_publisher(Float64MultiArray, 'pnac/command', qos.COMMAND)
         applied = ctl.create_publisher(Float64MultiArray, 'pnac/applied_gains', qos.LATCHED)
         theta0 = load_safe_region('arm_safe_region.yaml')[1]
         applied.publish(messages.array_message(theta0, 'applied episode=0'))
         spinner = Spinner(context, [sim, ctl])
         try:
+            spinner.wait_for(lambda: sim._missing() == [f"ctl's report on {MATCHED_TOPIC}"],
+                             10, 'the simulator to wait for the report alone')
+            announce = ctl.create_publisher(DiagnosticStatus, MATCHED_TOPIC, qos.LATCHED)
+            announce.publish(DiagnosticStatus(name='ctl', values=[
+                KeyValue(key='/pnac/step', value='0')]))
             # Everything else is ready: only ctl's report keeps the simulator waiting.
             spinner.wait_for(lambda: sim._missing() == [
                 "ctl's reader on /pnac/step matched with 1 writers (has 0)"], 10,

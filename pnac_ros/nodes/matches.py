@@ -7,27 +7,33 @@ writer sent before that (a bag then misses the first /pnac/step messages of a ru
 every graph node announces, on ``/pnac/matched`` (diagnostic_msgs/DiagnosticStatus, one
 latched sample per node: ``name`` the node's name, ``values`` topic -> number of writers
 its reader on that topic has matched), and announces again whenever a count changes. The
-simulator starts only when each node it waits for that has such a writer reports, for each
+simulator starts only when each node it waits for that announces has reported, for each
 of the simulator's own per-step topics, at least as many matched writers as the graph
-holds (``unmatched``). The announcing writer is created before the node's readers, so a
-reader seen in the graph implies its node's announcer is seen too.
+holds (``unmatched``). Which nodes announce is read from the graph's *readers*: every
+announcing node reads /pnac/matched too (the reports of the others), with a reader created
+before any of its other readers, and a participant's readers are discovered in the order
+they were created; so a node whose /pnac/step reader the simulator sees is known to
+announce (its writers are discovered on another channel, in no fixed order with those).
 """
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from pnac_ros.wire import qos
 from rclpy.clock import Clock, ClockType
 
-__all__ = ['MATCHED_TOPIC', 'MatchAnnouncer', 'MatchReports', 'unmatched']
+__all__ = ['MATCHED_TOPIC', 'MatchAnnouncer', 'unmatched']
 
 MATCHED_TOPIC = '/pnac/matched'
 PERIOD = 0.05           # seconds between checks of the counts (sent only when they change)
 
 
 class MatchAnnouncer:
-    """Publish the matched-writer count of every reader of `node` when one changes."""
+    """Publish the matched-writer count of every reader of `node`; keep the others' reports."""
 
     def __init__(self, node):
-        self.node, self.readers, self.sent = node, {}, None
+        self.node, self.readers, self.sent, self.reports = node, {}, None, {}
+        # First: the reader that tells the graph this node announces (see the docstring).
+        node.create_subscription(DiagnosticStatus, MATCHED_TOPIC, self._on_report,
+                                 qos.LATCHED_LOG)
         self.pub = node.create_publisher(DiagnosticStatus, MATCHED_TOPIC, qos.LATCHED)
         node.create_timer(PERIOD, self.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -49,18 +55,9 @@ class MatchAnnouncer:
                 name=self.node.get_name(), message='matched writers per topic',
                 values=[KeyValue(key=t, value=str(n)) for t, n in sorted(counts.items())]))
 
-
-class MatchReports:
-    """Keep the latest /pnac/matched report of each node (a subscription of `node`)."""
-
-    def __init__(self, node):
-        self.by_node = {}
-        node.create_subscription(DiagnosticStatus, MATCHED_TOPIC, self._on_report,
-                                 qos.LATCHED_LOG)
-
     def _on_report(self, msg):
         try:
-            self.by_node[msg.name] = {kv.key: int(kv.value) for kv in msg.values}
+            self.reports[msg.name] = {kv.key: int(kv.value) for kv in msg.values}
         except ValueError:
             pass                # not an announcer's report: ignored
 
@@ -69,16 +66,16 @@ def unmatched(node, reports, names, topics):
     """
     Return what keeps the nodes `names` from having matched the writers of `topics`.
 
-    Only nodes with a /pnac/matched writer in the graph are asked; each must have reported,
-    and for every one of `topics` it reads, have matched as many writers as the graph of
-    `node` holds on that topic.
+    Only nodes with a /pnac/matched reader in the graph are asked; each must have reported
+    (`reports`: name -> {topic: count}), and for every one of `topics` it reads, have
+    matched as many writers as the graph of `node` holds on that topic.
     """
-    announcing = {i.node_name for i in node.get_publishers_info_by_topic(MATCHED_TOPIC)}
+    announcing = {i.node_name for i in node.get_subscriptions_info_by_topic(MATCHED_TOPIC)}
     missing = []
     for name in names:
         if name not in announcing:
             continue
-        counts = reports.by_node.get(name)
+        counts = reports.get(name)
         if counts is None:
             missing.append(f"{name}'s report on {MATCHED_TOPIC}")
             continue

@@ -25,7 +25,6 @@ import numpy as np
 from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.nodes.diagnostics import Reporter
-from pnac_ros.nodes.matches import MatchReports
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.reward_input import RewardInput
 from pnac_ros.nodes.runner import GraphNode, run_node
@@ -77,7 +76,6 @@ class SimulatorNode(SimulatorStatus, GraphNode):
                                      self._on_reference, qos.LATCHED_LOG)
         self.held = False
         self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
-        self.match_reports = MatchReports(self)
         self.rewards = (RewardInput(self, self.spec.reward_topic) if self.spec.reward_topic
                         else None)      # a joint task's rewards from the user's node
         steady = Clock(clock_type=ClockType.STEADY_TIME)

@@ -17,7 +17,7 @@ class SimulatorStatus:
 
     def _missing(self):
         missing = self.missing_readers(self.step_pub, self.p['wait_for_nodes'])
-        missing += unmatched(self, self.match_reports, self.p['wait_for_nodes'], [
+        missing += unmatched(self, self.matches.reports, self.p['wait_for_nodes'], [
             pub.topic_name for pub in (self.step_pub, self.clock_pub, self.joint_pub)]
             + [self.command_sub.topic_name])
         if self.rewards is not None and self.rewards.sub.get_publisher_count() < 1:
