@@ -4,38 +4,43 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 from pnac_ros.core import InfeasibleRegionError, project, ProjectionError, Projector
+from pnac_ros.core.qp_solvers import SolverAnswer, SolverFailure
 from polytopes import enumerate_projection, kkt_residual, random_problem
 import pytest
 
 seeds = st.integers(0, 2**32 - 1)
+BACKENDS = ('daqp', 'osqp')      # every solver the projection can use
 
 
+@pytest.mark.parametrize('solver', BACKENDS)
 @settings(max_examples=150)
 @given(seed=seeds, n=st.integers(1, 24))
-def test_exactly_feasible_and_optimal(seed, n):
+def test_exactly_feasible_and_optimal(solver, seed, n):
     A, b, G, y, _ = random_problem(seed, n)
-    x, cert = project(y, G, A, b, certificate=True)
+    x, cert = project(y, G, A, b, certificate=True, solver=solver)
     assert np.all(A @ x <= b), 'a row is violated in floating point'
     assert cert.min_margin >= 0.0
     assert kkt_residual(x, y, G, A, b) < 1e-6
 
 
+@pytest.mark.parametrize('solver', BACKENDS)
 @settings(max_examples=60)
 @given(seed=seeds, n=st.integers(1, 3))
-def test_matches_active_set_enumeration(seed, n):
+def test_matches_active_set_enumeration(solver, seed, n):
     A, b, G, y, _ = random_problem(seed, n, m=int(np.random.default_rng(seed).integers(
         n + 1, 2 * n + 3)))
-    x = project(y, G, A, b)
+    x = project(y, G, A, b, solver=solver)
     ref = enumerate_projection(y, G, A, b)
     scale = 1.0 + np.linalg.norm(ref)
     assert np.linalg.norm(x - ref) <= 1e-7 * scale
 
 
+@pytest.mark.parametrize('solver', BACKENDS)
 @settings(max_examples=60)
 @given(seed=seeds, n=st.integers(1, 24))
-def test_idempotent_and_inside_unchanged(seed, n):
+def test_idempotent_and_inside_unchanged(solver, seed, n):
     A, b, G, y, c = random_problem(seed, n)
-    projector = Projector(A, b)
+    projector = Projector(A, b, solver=solver)
     x = projector(y, G)
     again, cert = projector(x, G, certificate=True)
     assert cert.status == 'inside'
@@ -45,17 +50,18 @@ def test_idempotent_and_inside_unchanged(seed, n):
     assert np.array_equal(inside, c)
 
 
+@pytest.mark.parametrize('solver', BACKENDS)
 @settings(max_examples=40)
 @given(seed=seeds, n=st.integers(2, 12))
-def test_cached_projector_matches_fresh_solve(seed, n):
+def test_cached_projector_matches_fresh_solve(solver, seed, n):
     A, b, G, _, c = random_problem(seed, n)
     rng = np.random.default_rng(seed + 1)
-    projector = Projector(A, b)
+    projector = Projector(A, b, solver=solver)
     for _ in range(5):
         y = c + 4.0 * rng.normal(size=n)
         M = rng.normal(size=(n, n))
         G = M @ M.T + 0.1 * np.eye(n)
-        cached, fresh = projector(y, G), project(y, G, A, b)
+        cached, fresh = projector(y, G), project(y, G, A, b, solver=solver)
         assert np.all(A @ cached <= b)
         assert kkt_residual(cached, y, G, A, b) < 1e-6        # optimal, not only feasible
         assert np.linalg.norm(cached - fresh) <= 1e-6 * (1.0 + np.linalg.norm(fresh))
@@ -79,27 +85,29 @@ def test_metric_changes_the_answer():
         assert x[0] + x[1] <= 1.0
 
 
-class _FakeResult:
-    """Stand-in for an OSQP result, to drive the projection with a misbehaving solver."""
+class _FakeSolver:
+    """Stand-in for a QP solver, to drive the projection with a misbehaving one."""
 
-    class Info:
-        pass
+    def __init__(self, x, m, status='solved', polish=1, lam=None, fail=None):
+        self.x, self.status, self.polished, self.fail = x, status, polish == 1, fail
+        self.lam = np.zeros(m) if lam is None else np.asarray(lam, dtype=float)
+        self.calls = 0
 
-    def __init__(self, x, m, status='solved', polish=1, lam=None):
-        self.x = x
-        self.y = np.zeros(m) if lam is None else np.asarray(lam, dtype=float)
-        self.info = self.Info()
-        self.info.status, self.info.status_polish, self.info.iter = status, polish, 7
+    def solve(self, y, G, tight=False):
+        self.calls += 1
+        if self.fail:
+            raise SolverFailure(self.fail)
+        return SolverAnswer(self.x.copy(), self.lam, self.status, 7, self.polished)
 
 
 class _LyingProjector(Projector):
-    def __init__(self, A, b, answer, **kw):
-        super().__init__(A, b)
-        self.answer = answer
-        self.kw = kw
+    """A projector whose solvers (`lying`: which ones; default both) answer `answer`."""
 
-    def _solve(self, y, G):
-        return _FakeResult(np.array(self.answer, dtype=float), len(self.b), **self.kw)
+    def __init__(self, A, b, answer, solver='auto', lying=('daqp', 'osqp'), **kw):
+        super().__init__(A, b, solver=solver)
+        for name in lying:
+            self._solvers[name] = _FakeSolver(np.array(answer, dtype=float), len(self.b),
+                                              **kw)
 
 
 def test_polished_answer_outside_by_round_off_is_repaired_exactly():
@@ -138,13 +146,40 @@ def test_solver_answer_far_outside_never_escapes_and_is_replaced_by_the_optimum(
     assert cert.refined and cert.min_margin >= 0.0
 
 
-@pytest.mark.parametrize('kw', [{'status': 'maximum iterations reached'},
-                                {'status': 'solved', 'polish': 1}])
+@pytest.mark.parametrize('kw', [{'fail': 'maximum iterations reached'}, {'polish': 1}])
 def test_solver_failure_or_nan_raises(kw):
     A, b = np.vstack([np.eye(2), -np.eye(2)]), np.ones(4)
-    answer = [0.5, 0.5] if kw['status'] != 'solved' else [np.nan, 0.0]
+    answer = [0.5, 0.5] if 'fail' in kw else [np.nan, 0.0]
     with pytest.raises(ProjectionError):
         _LyingProjector(A, b, answer, **kw)(np.array([3.0, 0.0]), np.eye(2))
+
+
+@pytest.mark.parametrize('kw', [{'fail': 'DAQP: cycling'}, {'polish': 1}])
+def test_a_failing_daqp_falls_back_to_osqp_and_says_so(kw):
+    A, b = np.vstack([np.eye(2), -np.eye(2)]), np.ones(4)
+    answer = [0.5, 0.5] if 'fail' in kw else [np.nan, 0.0]
+    projector = _LyingProjector(A, b, answer, solver='daqp', lying=('daqp',), **kw)
+    x, cert = projector(np.array([3.0, 0.3]), np.eye(2), certificate=True)
+    assert cert.solver == 'osqp' and projector.fallbacks == 1
+    assert np.all(A @ x <= b) and np.linalg.norm(x - [1.0, 0.3]) < 1e-9
+
+
+def test_a_real_osqp_failure_is_a_projection_error():
+    A, b, G, y, _ = random_problem(3, 12)
+    with pytest.raises(ProjectionError, match='OSQP did not solve the projection'):
+        Projector(A, b, solver='osqp', max_iter=1)(y, G)
+
+
+def test_auto_picks_daqp_for_small_dense_problems_and_osqp_for_large_ones():
+    from pnac_ros.core.qp_solvers import AUTO_DAQP_MAX_N, choose
+    assert choose('auto', 24, 48) == 'daqp' and choose('osqp', 2, 5) == 'osqp'
+    assert choose('auto', AUTO_DAQP_MAX_N + 1, 10) == 'osqp'
+    A, b, G, y, _ = random_problem(5, 12)
+    for solver, used in (('auto', 'daqp'), ('daqp', 'daqp'), ('osqp', 'osqp')):
+        x, cert = project(y, G, A, b, certificate=True, solver=solver)
+        assert cert.solver == used and np.all(A @ x <= b)
+    with pytest.raises(ProjectionError, match='solver must be one of'):
+        Projector(A, b, solver='cvxpy')
 
 
 @pytest.mark.parametrize('y, G, match', [

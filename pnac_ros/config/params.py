@@ -12,7 +12,8 @@ import math
 
 from pnac_ros.config.regions import ConfigError, load_yaml
 from pnac_ros.config.tasks import NAMES as TASK_NAMES
-from pnac_ros.core import AgentConfig, CRITICS, NORMALISATIONS, VARIANTS, W_AFTER_UPDATE
+from pnac_ros.core import (AgentConfig, CRITICS, NORMALISATIONS, SOLVERS, VARIANTS,
+                           W_AFTER_UPDATE)
 
 __all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS']
 
@@ -86,6 +87,9 @@ PARAMETERS = {
     'settle_angle': Parameter(0.0, 'degrees: step only when successive w agree to within '
                               'this angle; 0 = always step', 0.0, 180.0),
     'trust_region': Parameter(0.0, 'largest G-length of an actor step; 0 = no cap', 0.0),
+    'solver': Parameter('auto', "the projection's QP solver: daqp (small dense), osqp, or "
+                        'auto (daqp up to 64 gains and 512 rows, else osqp; osqp answers '
+                        'when daqp fails)', choices=SOLVERS),
     'warmup_episodes': Parameter(0, 'episodes of critic learning before the first update', 0),
     'w_after_update': Parameter('keep', 'what happens to w after an actor step',
                                 choices=W_AFTER_UPDATE),
@@ -160,7 +164,7 @@ def agent_config(p):
         critic=p['critic'], gamma=p['gamma'], lam=p['lambda'], unbiased=p['unbiased'],
         variant=p['algorithm'], update_episodes=p['update_episodes'], window=p['window'],
         forgetting=p['forgetting'], ridge=p['ridge'], settle_angle=p['settle_angle'],
-        trust_region=p['trust_region'],
+        trust_region=p['trust_region'], solver=p['solver'],
         critic_alpha=_schedule(p['critic_alpha'], p['critic_alpha_tau']),
         actor_alpha=_schedule(p['actor_alpha'], p['actor_alpha_tau']),
         normalise=p['normalise'],

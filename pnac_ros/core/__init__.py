@@ -12,6 +12,7 @@ from pnac_ros.core.numerics import Door, Numerics, NumericsError
 from pnac_ros.core.policy import GaussianLinearPolicy
 from pnac_ros.core.projection import (check_metric, project, ProjectionCertificate,
                                       ProjectionError, Projector)
+from pnac_ros.core.qp_solvers import SOLVERS
 from pnac_ros.core.safe_region import SafeRegion, SafeRegionBuilder, SafeRegionError
 from pnac_ros.core.schedules import as_schedule, ConstantSchedule, DecayingSchedule, Schedule
 
@@ -21,5 +22,6 @@ __all__ = [
     'Estimate', 'FisherEstimate', 'GaussianLinearPolicy', 'InfeasibleRegionError',
     'make_critic', 'NACAgent', 'NORMALISATIONS', 'Numerics', 'NumericsError', 'project',
     'ProjectionCertificate', 'ProjectionError', 'Projector', 'SafeRegion', 'SafeRegionBuilder',
-    'SafeRegionError', 'Schedule', 'SarsaCritic', 'STATUSES', 'VARIANTS', 'W_AFTER_UPDATE',
+    'SafeRegionError', 'Schedule', 'SarsaCritic', 'SOLVERS', 'STATUSES', 'VARIANTS',
+    'W_AFTER_UPDATE',
 ]

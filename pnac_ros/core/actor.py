@@ -72,7 +72,8 @@ class Actor:
     'nac' (then only used to report ``feasible``).
     """
 
-    def __init__(self, n, variant, alpha, A=None, b=None, normalise='none', trust_region=0.0):
+    def __init__(self, n, variant, alpha, A=None, b=None, normalise='none', trust_region=0.0,
+                 solver='auto'):
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
         self.n = int(n)
@@ -99,7 +100,7 @@ class Actor:
             self.A, self.b = A, b
         elif variant != 'nac':
             raise ValueError(f'variant {variant!r} needs the safe region A, b')
-        self._projector = None
+        self._projector, self.solver = None, solver
         self.k = 0
 
     def is_feasible(self, theta):
@@ -154,7 +155,7 @@ class Actor:
         metric = G if self.variant == 'pnac' else np.eye(self.n)
         try:
             if self._projector is None:
-                self._projector = Projector(self.A, self.b)
+                self._projector = Projector(self.A, self.b, solver=self.solver)
             x = np.asarray(self._projector(y, metric), dtype=float)
         except (ProjectionError, InfeasibleRegionError) as exc:
             return ActorStep(theta.copy(), y, k, alpha, 'projection_failed',

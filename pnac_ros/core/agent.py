@@ -57,7 +57,7 @@ class NACAgent:
             raise ValueError(f'update_every {config.update_every!r} (steps) needs an '
                              f'incremental critic (sarsa), not {config.critic!r}')
         self.actor = Actor(n, config.variant, config.actor_alpha, A, b, config.normalise,
-                           config.trust_region)
+                           config.trust_region, config.solver)
         self.buffer = EpisodeBuffer(n_phi, policy.n_features, policy.n_actions)
         self._shapes = {'phi': (n_phi,), 'e': (policy.n_features,),
                         'a': (policy.n_actions,)}

@@ -4,6 +4,7 @@ from dataclasses import dataclass
 import math
 
 from pnac_ros.core.critics import CRITICS
+from pnac_ros.core.qp_solvers import SOLVERS
 
 __all__ = ['AgentConfig', 'check_config']
 
@@ -21,7 +22,8 @@ class AgentConfig:
     step; ``window``, ``forgetting`` and ``ridge`` shape the least-squares critics
     (window 0: n + 1 episodes); ``settle_angle`` (degrees, 0 = off) lets the actor step
     only when successive w agree to within it; ``trust_region`` (0 = off) caps the
-    G-length of a step; ``fisher_discounted`` None means "same as ``unbiased``";
+    G-length of a step; ``solver`` is the projection's QP solver (auto, daqp, osqp:
+    pnac_ros.core.qp_solvers); ``fisher_discounted`` None means "same as ``unbiased``";
     ``history_len`` bounds the stored update and return history.
 
     Numerics (pnac_ros.core.numerics): a transition with |r| > ``reward_bound`` or an
@@ -50,6 +52,7 @@ class AgentConfig:
     ridge: float = 1e-6
     settle_angle: float = 0.0
     trust_region: float = 0.0
+    solver: str = 'auto'
     fisher_beta: float = 1.0
     fisher_mu: object = 0.01
     fisher_discounted: object = None
@@ -71,6 +74,8 @@ def check_config(c):
     """Raise ValueError naming the first field of ``c`` that is out of range."""
     if c.critic not in CRITICS:
         raise ValueError(f'critic must be one of {CRITICS}, got {c.critic!r}')
+    if c.solver not in SOLVERS:
+        raise ValueError(f'solver must be one of {SOLVERS}, got {c.solver!r}')
     ue = c.update_every
     if ue != 'episode' and not _integer(ue, 1):
         raise ValueError(f"update_every must be 'episode' or an int >= 1, got {ue!r}")

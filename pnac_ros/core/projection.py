@@ -2,27 +2,24 @@
 The G-norm projection Pi_Theta^G onto a polytope {A x <= b} (paper eq. 5 and section 9).
 
 Pi(y) = argmin_{A x <= b} (y - x)^T G (y - x), a quadratic program with P = G, q = -G y,
-solved with OSQP. OSQP meets constraints only to its tolerance, so every answer is then
-polished on the active set OSQP found (an exact KKT solve, by OSQP or, when its polish
-fails, by a few active-set iterations here) and finally checked row by row in
-floating point; if any row is still violated the point is moved along the segment toward a
-strictly interior point until every row holds. The returned point therefore satisfies
-A @ x <= b exactly, every time, or the call raises ProjectionError.
+solved with DAQP or OSQP (pnac_ros.core.qp_solvers). Every answer is checked: accepted as
+exact only if it meets the KKT conditions to round-off (DAQP's active-set answer, OSQP's
+polished one), else finished by a few active-set iterations here, and finally checked row by
+row in floating point; if any row is still violated the point is moved along the segment
+toward a strictly interior point until every row holds. The returned point therefore
+satisfies A @ x <= b exactly, every time, or the call raises ProjectionError.
 """
 
 from dataclasses import dataclass
 import math
 
 import numpy as np
-import osqp
 from pnac_ros.core.active_set import kkt_holds, refine
 from pnac_ros.core.interior import chebyshev_centre, InfeasibleRegionError
-import scipy.sparse as sp
+from pnac_ros.core.qp_solvers import choose, DAQPSolver, OSQPSolver, SolverFailure
 
 __all__ = ['project', 'Projector', 'ProjectionCertificate', 'ProjectionError',
            'InfeasibleRegionError', 'check_metric']
-
-_SOLVED = ('solved', 'solved inaccurate')
 
 
 class ProjectionError(ValueError):
@@ -34,8 +31,8 @@ class ProjectionCertificate:
     """What happened in one projection: a record for logs, diagnostics and audits."""
 
     status: str                    # 'inside' (y returned), 'active-set' (y within the
-    #                                solver's tolerance: no solver call) or OSQP's status
-    iterations: int                # OSQP iterations (0 when y was inside)
+    #                                solver's tolerance: no solver call) or the solver's
+    iterations: int                # solver iterations (0 when y was inside)
     refined: bool                  # an exact KKT solve on the active set was accepted
     violation_before_repair: float  # max(A x - b, 0) of the solver's point (after refinement)
     repaired: bool                 # the point was moved toward the interior point
@@ -43,6 +40,7 @@ class ProjectionCertificate:
     repair_distance: float         # how far the repair moved the point (round-off: ~1e-16)
     min_margin: float              # min(b - A x) of the returned point; >= 0 always
     active_rows: tuple             # rows with zero slack in the returned point's refinement
+    solver: str = ''               # the solver that answered ('daqp', 'osqp'; '' if none)
 
 
 def _finite(name, value):
@@ -77,41 +75,41 @@ def check_metric(G, n):
 
 class Projector:
     """
-    Pi_Theta^G for one fixed polytope, with the OSQP workspace cached between calls.
+    Pi_Theta^G for one fixed polytope A x <= b, its solver chosen once (qp_solvers).
 
-    Only the objective (P = G, q = -G y) changes from call to call, so the solver is set up
-    once (P with the dense upper-triangular pattern) and then updated and warm-started.
-    OSQP runs to a loose tolerance (eps) with polishing: the polished point is accepted only
-    if it meets the KKT conditions to round-off, otherwise active-set iterations here finish
-    the job. The strictly interior point used for repairs (the Chebyshev centre unless one
-    is given) is computed on first need and remembered per region.
+    ``solver``: 'auto' (DAQP for small dense problems, else OSQP), 'daqp' or 'osqp'. Only
+    the objective (P = G, q = -G y) changes from call to call: DAQP needs no setup, OSQP's
+    workspace is set up on first use and then updated and warm-started. Whatever answers is
+    checked: a claimed-exact answer (DAQP's, OSQP's polished one) is accepted only if it
+    meets the KKT conditions to round-off, otherwise active-set iterations here finish the
+    job (and, failing those, OSQP to a tight tolerance). When DAQP fails on a problem OSQP
+    answers it (counted in ``fallbacks``; the certificate says which solver answered). The
+    strictly interior point used for repairs (the Chebyshev centre unless one is given) is
+    computed on first need and remembered per region.
     """
 
-    def __init__(self, A, b, interior=None, *, eps=1e-4, max_iter=20000, time_limit=None):
+    def __init__(self, A, b, interior=None, *, solver='auto', eps=1e-4, max_iter=20000,
+                 time_limit=None):
         self.A = _finite('A', A)
         self.b = _finite('b', b)
         if self.A.ndim != 2 or self.b.shape != (self.A.shape[0],):
             raise ProjectionError(
                 f'A {self.A.shape} and b {self.b.shape} do not form a system A x <= b')
         self.n = self.A.shape[1]
+        try:
+            self.solver = choose(solver, self.n, len(self.b))
+        except ValueError as exc:
+            raise ProjectionError(str(exc)) from None
         self._interior = None
         if interior is not None:
             self._interior = _finite('interior', interior).reshape(self.n)
             if not np.all(self.A @ self._interior < self.b):
                 raise ProjectionError('the interior point is not strictly inside A x <= b')
-        self._settings = {'verbose': False, 'eps_abs': eps, 'eps_rel': eps,
-                          'max_iter': max_iter, 'polishing': True, 'warm_starting': True}
-        if time_limit is not None:
-            self._settings['time_limit'] = float(time_limit)
-        self._solver = None
+        self._eps, self._osqp_args = eps, (eps, max_iter, time_limit)
+        self._solvers, self.fallbacks = {}, 0
         self._room_cache = None
         self._At = np.ascontiguousarray(self.A.T)
         self._bscale = 1.0 + float(abs(self.b).max())
-        cols = np.repeat(np.arange(self.n), np.arange(1, self.n + 1))
-        rows = np.concatenate([np.arange(j + 1) for j in range(self.n)])
-        self._triu = (rows, cols)
-        self._triu_flat = rows * self.n + cols
-        self._indptr = np.concatenate([[0], np.cumsum(np.arange(1, self.n + 1))])
 
     @property
     def interior(self):
@@ -125,17 +123,25 @@ class Projector:
             self._room_cache = self.b - self.A @ self.interior
         return self._room_cache
 
-    def _solve(self, y, G):
-        Px = G.ravel().take(self._triu_flat)
-        q = -G @ y
-        if self._solver is None:
-            P = sp.csc_matrix((Px, self._triu[0], self._indptr), shape=(self.n, self.n))
-            self._solver = osqp.OSQP()
-            self._solver.setup(P, q, sp.csc_matrix(self.A), np.full(len(self.b), -np.inf),
-                               self.b, **self._settings)
-        else:
-            self._solver.update(Px=Px, q=q)
-        return self._solver.solve(raise_error=False)
+    def _backend(self, name):
+        if name not in self._solvers:
+            self._solvers[name] = (DAQPSolver(self.A, self.b) if name == 'daqp' else
+                                   OSQPSolver(self.A, self.b, *self._osqp_args))
+        return self._solvers[name]
+
+    def _answer(self, y, G, name, tight=False):
+        """Return (SolverAnswer, the solver that answered): `name`, or OSQP if it fails."""
+        failures = []
+        for solver in dict.fromkeys((name, 'osqp')):
+            try:
+                ans = self._backend(solver).solve(y, G, tight)
+                if ans.x.shape != (self.n,) or not np.isfinite(ans.x).all():
+                    raise SolverFailure(f'{solver} answered a non-finite point')
+                return ans, solver
+            except SolverFailure as exc:
+                failures.append(str(exc))
+                self.fallbacks += solver != 'osqp'
+        raise ProjectionError('; '.join(failures))
 
     def _repair(self, x):
         """Move x toward the interior point until A x <= b holds exactly in floating point."""
@@ -153,29 +159,12 @@ class Projector:
             t *= max(0.0, 1.0 - 1e-15 * 4.0 ** i)
         return c.copy(), 0.0
 
-    def _accurate(self, y, G, res):
-        """Return (x, active rows, exact) from OSQP's polish if it checks out, else refine."""
-        x = np.array(res.x, dtype=float)
-        lam = None if res.y is None else np.asarray(res.y, dtype=float)
-        if res.info.status_polish == 1 and kkt_holds(self.A, self._At, self.b, y, G, x, lam,
-                                                     self._bscale):
-            return x, tuple(np.flatnonzero(lam > 0).tolist()), True
-        return refine(self.A, self.b, y, G, x)
-
-    def _checked_solve(self, y, G):
-        try:
-            res = self._solve(y, G)
-        except Exception as exc:    # OSQP raises its own exception types on setup errors
-            self._solver = None
-            raise ProjectionError(f'OSQP failed: {type(exc).__name__}: {exc}') from exc
-        status = str(res.info.status)
-        if status == 'primal infeasible':
-            self._solver = None
-            raise InfeasibleRegionError('the region A x <= b is empty (OSQP: primal infeasible)')
-        if status not in _SOLVED or res.x is None or not np.isfinite(res.x).all():
-            self._solver = None     # never reuse a workspace in an unknown state
-            raise ProjectionError(f'OSQP did not solve the projection (status: {status})')
-        return res, status
+    def _accurate(self, y, G, ans):
+        """Return (x, active rows, exact): the answer if its KKT check holds, else refine."""
+        if ans.polished and kkt_holds(self.A, self._At, self.b, y, G, ans.x, ans.lam,
+                                      self._bscale):
+            return ans.x, tuple(np.flatnonzero(ans.lam > 0).tolist()), True
+        return refine(self.A, self.b, y, G, ans.x)
 
     def __call__(self, y, G, certificate=False):
         """Return Pi(y) (and its ProjectionCertificate when certificate is True)."""
@@ -189,26 +178,20 @@ class Projector:
             if not certificate:
                 return x
             return x, ProjectionCertificate('inside', 0, False, 0.0, False, 1.0, 0.0,
-                                            float(slack.min()), ())
-        x, active, refined, status, iterations = y, (), False, 'active-set', 0
-        if -slack.min() <= 10.0 * self._settings['eps_abs'] * self._bscale:
+                                            float(slack.min()), (), '')
+        x, active, refined, status, iterations, used = y, (), False, 'active-set', 0, ''
+        if -slack.min() <= 10.0 * self._eps * self._bscale:
             # y within the solver's tolerance of the region: the rows it violates are the
             # active set, and the exact KKT solve needs no solver call.
             x, active, refined = refine(self.A, self.b, y, G, y)
         if not refined:
-            res, status = self._checked_solve(y, G)
-            x, active, refined = self._accurate(y, G, res)
-            iterations = int(res.info.iter)
-        if not refined:         # rare: solve again to a tight tolerance, warm-started
-            self._solver.update_settings(eps_abs=1e-10, eps_rel=1e-10)
-            try:
-                res, status = self._checked_solve(y, G)
-            finally:
-                if self._solver is not None:
-                    self._solver.update_settings(eps_abs=self._settings['eps_abs'],
-                                                 eps_rel=self._settings['eps_rel'])
-            x, active, refined = self._accurate(y, G, res)
-            iterations += int(res.info.iter)
+            ans, used = self._answer(y, G, self.solver)
+            x, active, refined = self._accurate(y, G, ans)
+            status, iterations = ans.status, ans.iterations
+        if not refined:         # rare: OSQP to a tight tolerance (warm-started if set up)
+            ans, used = self._answer(y, G, 'osqp', tight=True)
+            x, active, refined = self._accurate(y, G, ans)
+            status, iterations = ans.status, iterations + ans.iterations
         slack = self.b - self.A @ x
         violation = float(max(-slack.min(), 0.0))
         t, moved = 1.0, 0.0
@@ -223,7 +206,7 @@ class Projector:
             return x
         return x, ProjectionCertificate(status, iterations, refined, violation,
                                         violation > 0.0, float(t), moved, float(slack.min()),
-                                        active)
+                                        active, used)
 
 
 _CENTRES = {}
@@ -241,13 +224,14 @@ def _cached_centre(A, b):
     return _CENTRES[key]
 
 
-def project(y, G, A, b, *, certificate=False, interior=None):
+def project(y, G, A, b, *, certificate=False, interior=None, solver='auto'):
     """
     Pi_Theta^G(y) = argmin_{A x <= b} (y - x)^T G (y - x) (paper eq. 5; QP of section 9).
 
-    G = I gives the Euclidean projection. The result satisfies A @ x <= b exactly in
+    G = I gives the Euclidean projection; `solver` as for Projector ('auto', 'daqp',
+    'osqp'). The result satisfies A @ x <= b exactly in
     floating point; y already inside is returned unchanged. With certificate=True the
     call returns (x, ProjectionCertificate). For repeated projections onto one region use
     Projector, which keeps the solver set up.
     """
-    return Projector(A, b, interior)(y, G, certificate=certificate)
+    return Projector(A, b, interior, solver=solver)(y, G, certificate=certificate)

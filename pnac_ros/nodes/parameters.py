@@ -26,9 +26,9 @@ __all__ = ['NODE_PARAMETERS', 'RUNTIME', 'check', 'declare_parameters', 'describ
 _COMMON = ('task', 'task_file', 'seed', 'trial', 'safe_region_file', 'diagnostics_period')
 _LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha',
              'critic_alpha_tau', 'actor_alpha', 'actor_alpha_tau', 'normalise', 'trust_region',
-             'update_every', 'update_episodes', 'warmup_episodes', 'window', 'forgetting',
-             'ridge', 'settle_angle', 'w_after_update', 'w_decay', 'fisher_beta', 'fisher_mu',
-             'fisher_mu_tau', 'fisher_closed_form', 'reward_bound', 'feature_bound',
+             'solver', 'update_every', 'update_episodes', 'warmup_episodes', 'window',
+             'forgetting', 'ridge', 'settle_angle', 'w_after_update', 'w_decay', 'fisher_beta',
+             'fisher_mu', 'fisher_mu_tau', 'fisher_closed_form', 'reward_bound', 'feature_bound',
              'bound_multiple', 'state_bound', 'numerics_error_after')
 NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',

@@ -1,0 +1,131 @@
+"""
+The QP solvers behind Pi_Theta^G (paper eq. 5): DAQP (dense dual active set) and OSQP (ADMM).
+
+Each solves min_x 0.5 x^T G x - (G y)^T x subject to A x <= b, the projection QP of the
+paper's section 9, and returns a SolverAnswer: the point, the multipliers (one per row,
+>= 0, or None), the solver's status and its iteration count. Neither answer is trusted as
+it is: the Projector checks it (KKT conditions to round-off, else active-set refinement,
+then exact feasibility row by row, then the repair toward an interior point).
+
+``solver``: ``daqp`` for small dense problems (no setup, an active-set answer exact to
+round-off), ``osqp`` (the workspace set up once per region and warm-started; sparse and
+large problems), ``auto`` = DAQP up to AUTO_DAQP_MAX_N gains and AUTO_DAQP_MAX_ROWS rows,
+else OSQP; when DAQP fails on a problem, the Projector asks OSQP (the fallback).
+"""
+
+from typing import NamedTuple, Optional
+
+import numpy as np
+from pnac_ros.core.interior import InfeasibleRegionError
+
+__all__ = ['AUTO_DAQP_MAX_N', 'AUTO_DAQP_MAX_ROWS', 'DAQPSolver', 'OSQPSolver', 'SOLVERS',
+           'SolverAnswer', 'SolverFailure', 'choose']
+
+SOLVERS = ('auto', 'daqp', 'osqp')
+AUTO_DAQP_MAX_N = 64
+AUTO_DAQP_MAX_ROWS = 512
+_OSQP_SOLVED = ('solved', 'solved inaccurate')
+# DAQP's exit flags (https://darnstrom.github.io/daqp/parameters): 1 optimal, -1 infeasible.
+_DAQP_FLAGS = {2: 'soft optimal', -1: 'infeasible', -2: 'cycling', -3: 'unbounded',
+               -4: 'iteration limit', -5: 'nonconvex', -6: 'overdetermined initial active set'}
+
+
+class SolverFailure(RuntimeError):
+    """A solver gave no usable answer (the Projector then falls back or raises)."""
+
+
+class SolverAnswer(NamedTuple):
+    """One solver's answer to the projection QP."""
+
+    x: np.ndarray
+    lam: Optional[np.ndarray]
+    status: str
+    iterations: int
+    polished: bool          # the solver claims an exact active-set answer
+
+
+def choose(solver, n, m):
+    """Return 'daqp' or 'osqp' for a problem of n gains and m rows (`solver` in SOLVERS)."""
+    if solver not in SOLVERS:
+        raise ValueError(f'solver must be one of {SOLVERS}, got {solver!r}')
+    if solver == 'auto':
+        return 'daqp' if n <= AUTO_DAQP_MAX_N and m <= AUTO_DAQP_MAX_ROWS else 'osqp'
+    return solver
+
+
+class DAQPSolver:
+    """DAQP on the dense problem: nothing to set up, one call per projection."""
+
+    name = 'daqp'
+
+    def __init__(self, A, b):
+        import daqp
+        self._solve = daqp.solve
+        self.A = np.ascontiguousarray(A, dtype=float)
+        self.b = np.ascontiguousarray(b, dtype=float)
+        self.lower = np.full(len(self.b), -np.inf)
+
+    def solve(self, y, G, tight=False):
+        """Return the SolverAnswer of DAQP (its tolerances are tight already)."""
+        x, _, flag, info = self._solve(np.ascontiguousarray(G), -(G @ y), self.A, self.b,
+                                       self.lower)
+        x = np.asarray(x, dtype=float)
+        # Not even DAQP's "infeasible" (-1) is taken as proof: at a badly conditioned G it
+        # can say so of a region that is not empty; OSQP then answers (or proves it).
+        if flag != 1 or not np.isfinite(x).all():
+            raise SolverFailure(f'DAQP did not solve the projection (exit flag {flag}: '
+                                f'{_DAQP_FLAGS.get(flag, "unknown")})')
+        return SolverAnswer(x, np.asarray(info['lam'], dtype=float), 'solved',
+                            int(info['iterations']), True)
+
+
+class OSQPSolver:
+    """OSQP with its workspace set up once (P's dense upper triangle), then warm-started."""
+
+    name = 'osqp'
+
+    def __init__(self, A, b, eps=1e-4, max_iter=20000, time_limit=None):
+        self.A, self.b, self.n = A, b, A.shape[1]
+        self.eps = eps
+        self._settings = {'verbose': False, 'eps_abs': eps, 'eps_rel': eps,
+                          'max_iter': max_iter, 'polishing': True, 'warm_starting': True}
+        if time_limit is not None:
+            self._settings['time_limit'] = float(time_limit)
+        self._solver = None
+        n = self.n
+        cols = np.repeat(np.arange(n), np.arange(1, n + 1))
+        rows = np.concatenate([np.arange(j + 1) for j in range(n)])
+        self._rows, self._flat = rows, rows * n + cols
+        self._indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
+
+    def _run(self, y, G, eps):
+        import osqp
+        import scipy.sparse as sp
+        Px, q = G.ravel().take(self._flat), -G @ y
+        if self._solver is None:
+            P = sp.csc_matrix((Px, self._rows, self._indptr), shape=(self.n, self.n))
+            self._solver = osqp.OSQP()
+            self._solver.setup(P, q, sp.csc_matrix(self.A), np.full(len(self.b), -np.inf),
+                               self.b, **dict(self._settings, eps_abs=eps, eps_rel=eps))
+        else:
+            self._solver.update(Px=Px, q=q)
+            self._solver.update_settings(eps_abs=eps, eps_rel=eps)
+        return self._solver.solve(raise_error=False)
+
+    def solve(self, y, G, tight=False):
+        """Return OSQP's SolverAnswer (`tight`: to 1e-10 instead of eps, warm-started)."""
+        try:
+            res = self._run(y, G, 1e-10 if tight else self.eps)
+        except Exception as exc:    # OSQP raises its own exception types on setup errors
+            self._solver = None
+            raise SolverFailure(f'OSQP failed: {type(exc).__name__}: {exc}') from exc
+        status = str(res.info.status)
+        if status == 'primal infeasible':
+            self._solver = None
+            raise InfeasibleRegionError('the region A x <= b is empty (OSQP: primal infeasible)')
+        if status not in _OSQP_SOLVED or res.x is None or not np.isfinite(res.x).all():
+            self._solver = None     # never reuse a workspace in an unknown state
+            raise SolverFailure(f'OSQP did not solve the projection (status: {status})')
+        lam = None if res.y is None else np.asarray(res.y, dtype=float)
+        return SolverAnswer(np.array(res.x, dtype=float), lam, status, int(res.info.iter),
+                            res.info.status_polish == 1)
