@@ -16,9 +16,10 @@ Families (n = 2, 12, 24 gains by default):
 Every family and size has one region and K different (G, y) pairs.
 
 What is compared
-  Projector   one pnac_ros Projector per region, called on each QP in turn (OSQP workspace
-              cached and warm-started; answers verified exactly feasible).
-  project()   the plain function: a fresh Projector, hence a fresh OSQP setup, every call.
+  Projector   one pnac_ros Projector per region (solver 'auto': DAQP at these sizes), called
+              on each QP in turn (answers verified exactly feasible).
+  project()   the plain function: a fresh Projector every call (DAQP needs no setup).
+  Projector osqp  the same with solver 'osqp' (workspace cached and warm-started).
   cvxpy       one Parameter problem per region, compiled once: the objective
               0.5 ||L^T x||^2 - q^T x with Parameters L = chol(G) and q = G y (DPP; it equals
               0.5 (y-x)^T G (y-x) up to a constant).  quad_form(x, P) with P a Parameter is
@@ -161,10 +162,12 @@ def run(repeats, k, seed):
         for n in SIZES:
             A, b, qps = make(n, k, np.random.default_rng([seed, n, len(family)]))
             assert all(not np.all(A @ y <= b) for _, y in qps), 'every y must be outside'
-            projector = Projector(A, b)
+            projector = Projector(A, b)             # solver 'auto'
             ours = {'Projector': measure(projector, A, b, qps, repeats),
                     'project()': measure(lambda y, G: project(y, G, A, b), A, b, qps,
-                                         repeats)}
+                                         repeats),
+                    'Projector osqp': measure(Projector(A, b, solver='osqp'), A, b, qps,
+                                              repeats)}
             theirs, default = {}, None
             for solver in ('default', 'OSQP', 'CLARABEL'):
                 if solver == default:
@@ -177,12 +180,14 @@ def run(repeats, k, seed):
                 else:
                     theirs[f'cvxpy {solver}'] = (stats, answers)
             for ours_name, their_name in ([('Projector', t) for t in theirs]
-                                          + [('project()', next(iter(theirs)))]):
+                                          + [('project()', t) for t in theirs]
+                                          + [('Projector osqp', next(iter(theirs)))]):
                 stats, answers = theirs[their_name]
                 mine, ref = ours[ours_name]
                 excess = [_distance(xc, y, G) / _distance(xo, y, G) - 1.0
                           for xc, xo, (G, y) in zip(answers, ref, qps * repeats)]
                 rows.append({'family': family, 'n': n, 'rows': len(b), 'ours': ours_name,
+                             'solver': 'osqp' if 'osqp' in ours_name else projector.solver,
                              'cvxpy': their_name, 'ours_stats': mine, 'cvxpy_stats': stats,
                              'ratio': stats['us_per_call'] / mine['us_per_call'],
                              'max_dx': float(np.max(np.linalg.norm(answers - ref, axis=1))),
@@ -193,14 +198,14 @@ def run(repeats, k, seed):
 
 def table(rows):
     """Format the rows as a text table."""
-    head = (f'{"family":<7}{"n":>3}{"rows":>5}  {"ours":<10}{"us/call":>9}  '
+    head = (f'{"family":<7}{"n":>3}{"rows":>5}  {"ours":<15}{"solver":<7}{"us/call":>9}  '
             f'{"cvxpy":<25}{"us/call":>9}{"ratio":>7}  {"ours infeas/max":>17}  '
             f'{"cvxpy infeas/max":>17}{"max |dx|":>10}{"obj +":>9}')
     lines = [head, '-' * len(head)]
     for r in rows:
         o, c = r['ours_stats'], r['cvxpy_stats']
         lines.append(
-            f'{r["family"]:<7}{r["n"]:>3}{r["rows"]:>5}  {r["ours"]:<10}'
+            f'{r["family"]:<7}{r["n"]:>3}{r["rows"]:>5}  {r["ours"]:<15}{r["solver"]:<7}'
             f'{o["us_per_call"]:>9.0f}  {r["cvxpy"]:<25}{c["us_per_call"]:>9.0f}'
             f'{r["ratio"]:>7.1f}  {o["infeasible"]:>6}/{o["calls"]:<3} {o["max_violation"]:>7.1e}'
             f'  {c["infeasible"]:>6}/{c["calls"]:<3} {c["max_violation"]:>7.1e}'

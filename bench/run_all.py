@@ -5,8 +5,10 @@ Each benchmark runs in its own process, one after the other (so that none shares
 machine with another), with --json; its docstring states its method (warm-up, repetitions,
 median). Every row of the table is a ratio of two figures measured side by side in that
 benchmark's run on this machine:
-  projection   cvxpy us/call / ours (cached Projector; fresh project()), the product's
-               (fisher) family, n = 2, 12, 24, cvxpy with OSQP (its default) and CLARABEL
+  projection   cvxpy us/call / ours (cached Projector; fresh project(); both with the
+               'auto' solver; and a cached Projector with OSQP), the product's (fisher)
+               family, n = 2, 12, 24, cvxpy with OSQP (its default) and CLARABEL; targets
+               50x at n <= 12, 25x at n = 24 (none for the OSQP row)
   learner      learner cost per step / simulator cost per step, per task (in-process)
   in-process   steps/s of the whole training loop / the target (uBot 20,000, arm 10,000)
   lock-step    graph steps/s / raw rclpy ping-pong round trips/s (one and three processes)
@@ -92,9 +94,10 @@ def _row(group, name, ours, reference, ratio, unit, target=None):
 def rows_of(name, data):
     """Return the table rows of one benchmark's JSON."""
     if name == 'projection':
-        return [_row('projection', f'n={r["n"]} {r["ours"]} vs {r["cvxpy"][6:]}',
-                     r['ours_stats']['us_per_call'], r['cvxpy_stats']['us_per_call'],
-                     r['ratio'], 'cvxpy us / ours us', 20.0)
+        return [_row('projection', f'n={r["n"]} {r["ours"]} ({r["solver"]}) vs '
+                     f'{r["cvxpy"][6:]}', r['ours_stats']['us_per_call'],
+                     r['cvxpy_stats']['us_per_call'], r['ratio'], 'cvxpy us / ours us',
+                     None if 'osqp' in r['ours'] else 50.0 if r['n'] <= 12 else 25.0)
                 for r in data['results'] if r['family'] == 'fisher']
     if name == 'inprocess':
         out = []

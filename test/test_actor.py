@@ -93,7 +93,7 @@ def test_pnac_and_pnac_e_give_different_points_for_a_non_euclidean_metric():
                                      InfeasibleRegionError('empty')])
 def test_projection_error_keeps_theta(monkeypatch, variant, failure):
     class Failing:
-        def __init__(self, A, b):
+        def __init__(self, A, b, solver='auto'):
             pass
 
         def __call__(self, y, G, certificate=False):
@@ -110,7 +110,7 @@ def test_projection_error_keeps_theta(monkeypatch, variant, failure):
 
 def test_unverified_projection_result_is_rejected(monkeypatch):
     class Sloppy:                                       # answers like a loose solver tolerance
-        def __init__(self, A, b):
+        def __init__(self, A, b, solver='auto'):
             pass
 
         def __call__(self, y, G, certificate=False):

@@ -93,7 +93,7 @@ def test_ctrl_c_ends_the_live_monitor_cleanly_whenever_it_comes(ros_env):
 def test_monitor_treats_an_rclpy_error_after_shutdown_as_the_interrupt(ros_env, monkeypatch):
     """Deterministic form of the race above; an error while rclpy is still up propagates."""
     import rclpy
-    from pnac_ros import rclpy_tools as runner
+    from pnac_ros.wire import rclpy_tools as runner
     from rclpy.signals import get_current_signal_handlers_options, SignalHandlerOptions
 
     def shut_down_then_fail(executor, seconds, until=None):
