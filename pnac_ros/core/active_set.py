@@ -75,8 +75,9 @@ def kkt_holds(A, At, b, y, G, x, lam, bscale):
     if lam is None or lam.shape != b.shape or not np.isfinite(lam).all():
         return False
     grad = G @ (x - y)
-    tol = 1e-8 * (2.0 + abs(grad).max() + abs(lam).max())
+    tol = 1e-8 * (2.0 + np.abs(grad).max() + np.abs(lam).max())
+    if lam.min() < -tol or np.abs(grad + At @ lam).max() > tol:
+        return False
     slack = b - A @ x
-    return bool(lam.min() >= -tol and abs(grad + At @ lam).max() <= tol
-                and slack.min() >= -1e-9 * bscale
-                and abs(lam * slack).max() <= tol * (1.0 + abs(slack).max()))
+    return bool(slack.min() >= -1e-9 * bscale
+                and np.abs(lam * slack).max() <= tol * (1.0 + np.abs(slack).max()))

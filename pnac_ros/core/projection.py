@@ -17,6 +17,7 @@ import numpy as np
 from pnac_ros.core.active_set import kkt_holds, refine
 from pnac_ros.core.interior import chebyshev_centre, InfeasibleRegionError
 from pnac_ros.core.qp_solvers import choose, DAQPSolver, OSQPSolver, SolverFailure
+from scipy.linalg.lapack import dpotrf as _potrf
 
 __all__ = ['project', 'Projector', 'ProjectionCertificate', 'ProjectionError',
            'InfeasibleRegionError', 'check_metric']
@@ -61,15 +62,12 @@ def check_metric(G, n):
     G = _finite('G', G)
     if G.shape != (n, n):
         raise ProjectionError(f'G has shape {G.shape}, expected ({n}, {n})')
-    asym = abs(G - G.T).max()
-    if asym > 0.0:
-        if asym > 1e-8 * abs(G).max():
+    if not (G == G.T).all():
+        if abs(G - G.T).max() > 1e-8 * abs(G).max():
             raise ProjectionError('G is not symmetric')
         G = 0.5 * (G + G.T)
-    try:
-        np.linalg.cholesky(G)
-    except np.linalg.LinAlgError:
-        raise ProjectionError('G is not positive definite') from None
+    if _potrf(G, 0, 0)[1] != 0:         # Cholesky (LAPACK, no copy of the result kept)
+        raise ProjectionError('G is not positive definite')
     return G
 
 
@@ -124,15 +122,16 @@ class Projector:
         return self._room_cache
 
     def _backend(self, name):
-        if name not in self._solvers:
-            self._solvers[name] = (DAQPSolver(self.A, self.b) if name == 'daqp' else
-                                   OSQPSolver(self.A, self.b, *self._osqp_args))
-        return self._solvers[name]
+        solver = self._solvers.get(name)
+        if solver is None:
+            solver = self._solvers[name] = (DAQPSolver(self.A, self.b) if name == 'daqp' else
+                                            OSQPSolver(self.A, self.b, *self._osqp_args))
+        return solver
 
     def _answer(self, y, G, name, tight=False):
         """Return (SolverAnswer, the solver that answered): `name`, or OSQP if it fails."""
         failures = []
-        for solver in dict.fromkeys((name, 'osqp')):
+        for solver in ((name, 'osqp') if name != 'osqp' else (name,)):
             try:
                 ans = self._backend(solver).solve(y, G, tight)
                 if ans.x.shape != (self.n,) or not np.isfinite(ans.x).all():
@@ -163,7 +162,7 @@ class Projector:
         """Return (x, active rows, exact): the answer if its KKT check holds, else refine."""
         if ans.polished and kkt_holds(self.A, self._At, self.b, y, G, ans.x, ans.lam,
                                       self._bscale):
-            return ans.x, tuple(np.flatnonzero(ans.lam > 0).tolist()), True
+            return ans.x, tuple((ans.lam > 0).nonzero()[0].tolist()), True
         return refine(self.A, self.b, y, G, ans.x)
 
     def __call__(self, y, G, certificate=False):
@@ -173,14 +172,15 @@ class Projector:
             raise ProjectionError(f'y has length {y.size}, expected {self.n}')
         G = check_metric(G, self.n)
         slack = self.b - self.A @ y
-        if slack.min() >= 0.0:
+        smin = float(slack.min())
+        if smin >= 0.0:
             x = y.copy()
             if not certificate:
                 return x
-            return x, ProjectionCertificate('inside', 0, False, 0.0, False, 1.0, 0.0,
-                                            float(slack.min()), (), '')
+            return x, ProjectionCertificate('inside', 0, False, 0.0, False, 1.0, 0.0, smin,
+                                            (), '')
         x, active, refined, status, iterations, used = y, (), False, 'active-set', 0, ''
-        if -slack.min() <= 10.0 * self._eps * self._bscale:
+        if -smin <= 10.0 * self._eps * self._bscale:
             # y within the solver's tolerance of the region: the rows it violates are the
             # active set, and the exact KKT solve needs no solver call.
             x, active, refined = refine(self.A, self.b, y, G, y)
@@ -193,20 +193,19 @@ class Projector:
             x, active, refined = self._accurate(y, G, ans)
             status, iterations = ans.status, iterations + ans.iterations
         slack = self.b - self.A @ x
-        violation = float(max(-slack.min(), 0.0))
-        t, moved = 1.0, 0.0
+        smin = float(slack.min())
+        violation, t, moved = max(-smin, 0.0), 1.0, 0.0
         if violation > 0.0:
             x0 = x
             x, t = self._repair(x)
             moved = float(np.linalg.norm(x - x0))
-            slack = self.b - self.A @ x
-        if not slack.min() >= 0.0:
+            smin = float((self.b - self.A @ x).min())
+        if not smin >= 0.0:
             raise ProjectionError('no verified point could be produced')
         if not certificate:
             return x
         return x, ProjectionCertificate(status, iterations, refined, violation,
-                                        violation > 0.0, float(t), moved, float(slack.min()),
-                                        active, used)
+                                        violation > 0.0, float(t), moved, smin, active, used)
 
 
 _CENTRES = {}

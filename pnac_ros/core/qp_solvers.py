@@ -67,16 +67,13 @@ class DAQPSolver:
 
     def solve(self, y, G, tight=False):
         """Return the SolverAnswer of DAQP (its tolerances are tight already)."""
-        x, _, flag, info = self._solve(np.ascontiguousarray(G), -(G @ y), self.A, self.b,
-                                       self.lower)
-        x = np.asarray(x, dtype=float)
+        x, _, flag, info = self._solve(G, -(G @ y), self.A, self.b, self.lower)
         # Not even DAQP's "infeasible" (-1) is taken as proof: at a badly conditioned G it
         # can say so of a region that is not empty; OSQP then answers (or proves it).
         if flag != 1 or not np.isfinite(x).all():
             raise SolverFailure(f'DAQP did not solve the projection (exit flag {flag}: '
                                 f'{_DAQP_FLAGS.get(flag, "unknown")})')
-        return SolverAnswer(x, np.asarray(info['lam'], dtype=float), 'solved',
-                            int(info['iterations']), True)
+        return SolverAnswer(x, info['lam'], 'solved', info['iterations'], True)
 
 
 class OSQPSolver:
