@@ -15,6 +15,10 @@ benchmark's run on this machine:
   real time    simulated seconds / wall seconds in lock-step through the graph, per task
   bag          our bag writer's us/message / the raw mcap writer's
   peer         SafeOpt's learner time per episode / PNAC's (uBot, same run)
+  latency      real time, 100 and 500 Hz: the raw echo node's p99 state-to-answer
+               latency / the controller's (target 0.5 at 500 Hz), and the missed control
+               periods as 1 / (1 + missed) (target 1 at 100 Hz)
+  executors    the local process pool's wall time / Ray's for 8 arm trials (target 1/1.3)
 bench/soak.py is a soak (hours), not part of `make bench`; nor is the arm's peer
 comparison, python bench/bench_peer.py --task arm (estimated 6-8 minutes on 2 cores).
 The results (rows and every benchmark's full JSON, with the commit, version and machine) go
@@ -23,7 +27,8 @@ to --out (bench/results.json for a full run, bench/results.partial.json for --qu
 after each benchmark; a file already there is first moved to <name>.previous.json and its
 ratios are shown beside the new ones, for comparison across versions. A benchmark that
 fails is reported and the others still run; the exit code is then 1.
-Usage: python bench/run_all.py [--only projection,inprocess,ros,bag,peer] [--quick]
+Usage: python bench/run_all.py [--only projection,inprocess,ros,bag,peer,latency,executors]
+       [--quick]
        [--out bench/results.json]
 """
 
@@ -52,6 +57,8 @@ BENCHMARKS = {
     'bag': ('bench_bag.py', [], ['--steps', '2000', '--repeat', '1']),
     'peer': ('bench_peer.py', [], ['--seeds', '1', '--episodes', '6', '--eval-episodes', '1',
                                    '--methods', 'pnac,safeopt']),
+    'latency': ('bench_latency.py', [], ['--steps', '300']),
+    'executors': ('bench_executors.py', [], ['--trials', '2', '--episodes', '2']),
 }
 
 
@@ -129,6 +136,23 @@ def rows_of(name, data):
             return [_row('peer', 'SafeOpt / PNAC learner time per episode', ours, theirs,
                          theirs / ours, 'ms / ms')]
         return []
+    if name == 'latency':
+        out = []
+        for r in data:
+            rate, g, e = r['rate_hz'], r['graph'], r['echo']
+            out.append(_row('latency', f'{rate:g} Hz echo p99 / controller p99 '
+                            f'({e["p99_ms"]:.2f} / {g["p99_ms"]:.2f} ms)', g['p99_ms'],
+                            e['p99_ms'], e['p99_ms'] / g['p99_ms'], 'ms / ms',
+                            0.5 if rate >= 500 else None))
+            out.append(_row('latency', f'{rate:g} Hz: 1 / (1 + missed periods), '
+                            f'{g["missed_periods"]} of {g["answered"]}', g['missed_periods'],
+                            None, 1.0 / (1 + g['missed_periods']), '1 = none missed',
+                            1.0 if rate <= 100 else None))
+        return out
+    if name == 'executors':
+        return [_row('executors', f'local pool / Ray wall time ({data["trials"]} trials, '
+                     f'records equal: {data["equal_records"]})', data['local_seconds'],
+                     data['ray_seconds'], 1.0 / data['ray_over_local'], 's / s', 1 / 1.3)]
     raise KeyError(name)
 
 

@@ -45,7 +45,13 @@ def add_arguments(parser):
     parser.add_argument('--seed', type=int, default=None, metavar='S',
                         help="base seed (default: the parameter file's seed)")
     parser.add_argument('--workers', type=positive_int, default=1, metavar='K',
-                        help='trials in parallel processes (default 1)')
+                        help='trials in parallel processes (default 1; with --executor '
+                             "ray and no --address: the local Ray instance's CPUs)")
+    parser.add_argument('--executor', choices=('local', 'ray'), default='local',
+                        help='local: a process pool here (default); ray: Ray tasks')
+    parser.add_argument('--address', default=None, metavar='ADDR',
+                        help='with --executor ray: the Ray cluster to join (default: start '
+                             'a local instance)')
     parser.add_argument('--params', default=None, metavar='FILE',
                         help='ROS parameter YAML (default config/TASK.yaml)')
     parser.add_argument('--evaluate', type=positive_int, default=None, metavar='N',
@@ -121,10 +127,16 @@ def run_command(args):
     except (ConfigError, ValueError) as exc:
         raise CommandError(str(exc)) from None
     evaluate = {'episodes': args.evaluate, 'at': args.evaluate_at} if args.evaluate else None
+    if args.address and args.executor != 'ray':
+        raise CommandError('--address is for --executor ray')
     with quiet_stdout():
-        records = run_experiment(params, args.algorithms, args.trials, episodes,
-                                 args.workers, progress=not args.no_progress,
-                                 evaluate=evaluate)
+        try:
+            records = run_experiment(params, args.algorithms, args.trials, episodes,
+                                     args.workers, progress=not args.no_progress,
+                                     evaluate=evaluate, executor=args.executor,
+                                     address=args.address)
+        except RuntimeError as exc:         # no ray package, or Ray could not start
+            raise CommandError(str(exc)) from None
         summary = summarise(records)
         base = baseline(params, theta0, reference, args.evaluate) if evaluate else None
         out = open_out_dir(args)

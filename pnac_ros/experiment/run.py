@@ -1,4 +1,11 @@
-"""Many trials of several algorithms, in parallel processes, with a progress bar."""
+"""
+Many trials of several algorithms, with a progress bar.
+
+They run in this process, in a local process pool (``workers``), or as Ray tasks
+(``executor='ray'``, on a local Ray instance of ``workers`` CPUs or the cluster at
+``address``). The records are the same whichever runs them (each trial is seeded by its
+index alone); only their timing fields differ.
+"""
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
 import multiprocessing
@@ -8,7 +15,9 @@ import threading
 import numpy as np
 from pnac_ros.experiment.trial import run_trial
 
-__all__ = ['run_experiment', 'summarise']
+__all__ = ['EXECUTORS', 'run_experiment', 'summarise']
+
+EXECUTORS = ('local', 'ray')
 
 
 def _job(params, trial, episodes, ticks, evaluate):
@@ -16,18 +25,61 @@ def _job(params, trial, episodes, ticks, evaluate):
                      evaluate=evaluate)
 
 
+def _ray_trial(params, trial, episodes, evaluate):
+    """One trial as a Ray task (no rclpy in the worker: the trial needs none)."""
+    return run_trial(params, trial, episodes, evaluate=evaluate)
+
+
+def _run_ray(jobs, episodes, evaluate, workers, address, bar):
+    """Run the jobs as Ray tasks; records in the jobs' order."""
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError('--executor ray needs the ray package (pip install -r '
+                           'requirements-ray.txt)') from None
+    own = not ray.is_initialized()
+    if own:
+        options = {'include_dashboard': False, 'log_to_driver': False}
+        if address:
+            ray.init(address=address, **options)
+        else:
+            ray.init(num_cpus=workers, **options)
+    try:
+        task = ray.remote(num_cpus=1, max_retries=0)(_ray_trial)
+        refs = [task.remote(p, t, episodes, evaluate) for p, t in jobs]
+        where = {ref: i for i, ref in enumerate(refs)}
+        records, pending = [None] * len(refs), list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                records[where[ref]] = ray.get(ref)
+                bar.update(episodes)
+        return records
+    finally:
+        if own:
+            ray.shutdown()
+
+
 def run_experiment(base_params, algorithms, trials, episodes, workers=1, progress=True,
-                   evaluate=None):
+                   evaluate=None, executor='local', address=None):
     """
     Run every (algorithm, trial) pair; return the trial records in a fixed order.
 
     All algorithms share the parameters and the seeds: trial i of each algorithm sees the
     same disturbances, targets and noise stream, so they differ only in the projection.
-    ``evaluate`` is passed to run_trial (each trial evaluates its own gains).
+    ``evaluate`` is passed to run_trial (each trial evaluates its own gains). ``executor``:
+    'local' (``workers`` processes here) or 'ray' (module docstring).
     """
+    if executor not in EXECUTORS:
+        raise ValueError(f'executor must be one of {EXECUTORS}, got {executor!r}')
     jobs = [(dict(base_params, algorithm=alg), t) for alg in algorithms for t in range(trials)]
     total = len(jobs) * episodes
     bar = _bar(total, progress)
+    if executor == 'ray':
+        try:
+            return _run_ray(jobs, episodes, evaluate, workers, address, bar)
+        finally:
+            bar.close()
     if workers <= 1:
         try:
             records = [run_trial(p, t, episodes, progress=bar.update, evaluate=evaluate)

@@ -1,0 +1,239 @@
+"""
+Benchmark: the controller's state-to-command latency in real time, against a raw echo node.
+
+Two measurements side by side in one run, at each control rate (--rates, default 100 and
+500 Hz), each over at least --steps control steps (default 10,000):
+  graph   `pnac bringup --real-time` of the two-joint URDF task (config/two_joint_task.yaml
+          with its control period set to 1 / rate; three node processes, no recorder): the
+          simulator publishes each state on /pnac/step from its wall-clock timer, the
+          controller answers on /pnac/command (tagged with the state's episode and step).
+  echo    the ceiling: a ticker process publishing a JointState of the same size on a
+          steady timer at the same rate and an echo process answering each with a
+          Float64MultiArray of the same size, same QoS as /pnac/step and /pnac/command,
+          through the same executor (pnac_ros.wire.rclpy_tools.make_executor).
+A probe node in this process receives both the states and the answers and takes its
+receive time (time.monotonic_ns) of each; latency = receive time of the answer - receive
+time of its state (the probe's own delivery delay is in both terms, the difference is the
+answer's path). Reported: p50, p99 and max latency in ms, and the missed control periods:
+states whose answer arrived after the next state did (in real time the simulator then
+holds the previous command for one more period). The learner never delays a command: the
+controller answers states on its own; the learner's updates run in another process.
+Usage: python bench/bench_latency.py [--rates 100,500] [--steps 10000] [--json]
+(about 3 minutes on 2 cores with the defaults).
+"""
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+N_OBS = 7           # two-joint task: q (2), qdot (2), r (2), t / T
+
+
+def _role(role, rate, steps, seconds):
+    """Run the ticker (`steps` states, once echo and probe read it) or the echo process."""
+    import rclpy
+    from pnac_ros.wire import qos
+    from pnac_ros.wire.rclpy_tools import make_executor
+    from rclpy.clock import Clock, ClockType
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+    rclpy.init()
+    node = rclpy.create_node(f'bench_{role}')
+    done = []
+    if role == 'ticker':
+        pub = node.create_publisher(JointState, 'bench/state', qos.STEP)
+        msg = JointState(name=[f'v{i}' for i in range(7 + 2 + N_OBS)],
+                         position=[0.0] * (7 + 2 + N_OBS))
+        count = [0]
+
+        def tick():
+            if count[0] == 0 and pub.get_subscription_count() < 2:
+                return                                  # the echo and the probe first
+            count[0] += 1
+            msg.position[1] = float(count[0])           # the state's index
+            pub.publish(msg)
+            if count[0] >= steps:
+                done.append(True)
+        node.create_timer(1.0 / rate, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    else:
+        pub = node.create_publisher(Float64MultiArray, 'bench/answer', qos.COMMAND)
+        answer = Float64MultiArray(data=[0.0, 0.0])
+        answer.layout.dim = [MultiArrayDimension(label='', size=2, stride=2)]
+
+        def echo(state):
+            answer.layout.dim[0].label = f'answer step={int(state.position[1])}'
+            pub.publish(answer)
+            if int(state.position[1]) >= steps:
+                done.append(True)
+        node.create_subscription(JointState, 'bench/state', echo, qos.STEP)
+    executor = make_executor()
+    executor.add_node(node)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and rclpy.ok() and not done:
+        executor.spin_once(timeout_sec=0.1)
+    executor.spin_once(timeout_sec=0.5)                 # the last answer on its way
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+class Probe:
+    """Receive states and answers on a background executor; keep their receive times."""
+
+    def __init__(self, state_topic, answer_topic, key_of_state):
+        import rclpy
+        from pnac_ros.wire import messages, qos
+        from pnac_ros.wire.rclpy_tools import make_executor
+        from rclpy.context import Context
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_probe', context=self.context)
+        self.states, self.answers = {}, {}
+        self._messages = messages
+
+        def on_state(msg):
+            self.states.setdefault(key_of_state(msg), time.monotonic_ns())
+
+        def on_answer(msg):
+            fields = messages.parse_tag(msg)[1]
+            if 'step' in fields:
+                self.answers.setdefault((fields.get('episode', 0), fields['step']),
+                                        time.monotonic_ns())
+        self.node.create_subscription(JointState, state_topic, on_state, qos.STEP)
+        self.node.create_subscription(Float64MultiArray, answer_topic, on_answer, qos.COMMAND)
+        self.executor = make_executor(self.context)
+        self.executor.add_node(self.node)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self.stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        """Stop spinning and return (states, answers): key -> receive time in ns."""
+        import rclpy
+        self.stop.set()
+        self.thread.join(timeout=10)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        return self.states, self.answers
+
+
+def summarise(states, answers, rate):
+    """Return the latency statistics (ms) and the missed periods of one measurement."""
+    keys = sorted(k for k in states if k in answers)
+    lat = np.array([(answers[k] - states[k]) * 1e-6 for k in keys])
+    order = sorted(states)
+    nxt = {a: states[b] for a, b in zip(order, order[1:]) if a[0] == b[0]}
+    missed = sum(1 for k in keys if k in nxt and answers[k] > nxt[k])
+    unanswered = sum(1 for k in nxt if k not in answers)
+    return {'rate_hz': rate, 'states': len(states), 'answered': len(keys),
+            'unanswered': unanswered, 'missed_periods': missed,
+            'p50_ms': float(np.percentile(lat, 50)) if len(lat) else math.nan,
+            'p99_ms': float(np.percentile(lat, 99)) if len(lat) else math.nan,
+            'max_ms': float(lat.max()) if len(lat) else math.nan}
+
+
+def measure_echo(rate, steps, env):
+    """Run the ticker and echo processes for `steps` states; return the probe's statistics."""
+    seconds = 2 * steps / rate + 60.0
+    probe = Probe('bench/state', 'bench/answer', lambda m: (0, int(m.position[1])))
+    procs = [subprocess.Popen([sys.executable, __file__, '--role', role, '--rate', str(rate),
+                               '--steps', str(steps), '--seconds', str(seconds)], env=env)
+             for role in ('echo', 'ticker')]
+    try:
+        for p in procs:
+            p.wait(timeout=seconds + 30)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    states, answers = probe.close()
+    return summarise(states, answers, rate)
+
+
+def measure_graph(rate, steps, env, work):
+    """Run the bringup graph in real time at `rate`; return the probe's statistics."""
+    task = yaml.safe_load((ROOT / 'config' / 'two_joint_task.yaml').read_text())
+    task['task']['control_period'] = 1.0 / rate
+    per_episode = round(task['task']['episode']['duration'] * rate)
+    episodes = math.ceil(steps / per_episode)
+    path = work / f'two_joint_{rate}.yaml'
+    path.write_text(yaml.safe_dump(task))
+    from pnac_ros.wire.messages import StepDecoder
+    decoder = StepDecoder()
+
+    def key(msg):
+        rec = decoder.decode(msg)
+        return (rec.episode, rec.step)
+    probe = Probe('pnac/step', 'pnac/command', key)
+    cmd = [sys.executable, '-m', 'pnac_ros.cli', 'bringup', '--task-file', str(path),
+           '--real-time', '--episodes', str(episodes), '--no-record', '--out',
+           str(work / f'run_{rate}')]
+    try:
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True,
+                              timeout=steps / rate * 3 + 120)
+    finally:
+        states, answers = probe.close()
+    if done.returncode != 0:
+        raise RuntimeError(f'bringup failed ({done.returncode}):\n{done.stdout[-3000:]}')
+    return summarise(states, answers, rate)
+
+
+def main(argv=None):
+    """Run the benchmark; print a table (or JSON)."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--rates', default='100,500')
+    parser.add_argument('--steps', type=int, default=10000)
+    parser.add_argument('--json', action='store_true')
+    parser.add_argument('--role', choices=('ticker', 'echo'), help=argparse.SUPPRESS)
+    parser.add_argument('--rate', type=float, help=argparse.SUPPRESS)
+    parser.add_argument('--seconds', type=float, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.role:
+        _role(args.role, args.rate, args.steps, args.seconds)
+        return 0
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    env.setdefault('ROS_DOMAIN_ID', '142')
+    os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                      ROS_DOMAIN_ID=env['ROS_DOMAIN_ID'])
+    results = []
+    with tempfile.TemporaryDirectory(prefix='pnac-latency-') as work:
+        for rate in (float(r) for r in args.rates.split(',')):
+            echo = measure_echo(rate, args.steps, env)
+            graph = measure_graph(rate, args.steps, env, Path(work))
+            results.append({'rate_hz': rate, 'graph': graph, 'echo': echo,
+                            'p99_ratio': graph['p99_ms'] / echo['p99_ms']})
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    print(f'{"rate":>6} {"what":<6}{"states":>8}{"p50 ms":>9}{"p99 ms":>9}{"max ms":>9}'
+          f'{"missed":>8}{"unanswered":>11}')
+    for r in results:
+        for what in ('graph', 'echo'):
+            s = r[what]
+            print(f'{r["rate_hz"]:>6.0f} {what:<6}{s["states"]:>8}{s["p50_ms"]:>9.3f}'
+                  f'{s["p99_ms"]:>9.3f}{s["max_ms"]:>9.3f}{s["missed_periods"]:>8}'
+                  f'{s["unanswered"]:>11}')
+        print(f'{"":>6} p99 graph / echo = {r["p99_ratio"]:.2f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""`pnac experiment --executor ray`: the trials as Ray tasks on a local Ray instance."""
+
+import json
+
+from pnac_ros.cli import main
+from pnac_ros.config.params import load_parameters
+from pnac_ros.experiment.run import run_experiment
+import pytest
+
+TIMING = ('seconds', 'steps_per_second')
+
+
+def _untimed(records):
+    """Return the records as JSON text without their timing fields."""
+    return json.dumps([{k: v for k, v in r.items() if k not in TIMING} for r in records],
+                      sort_keys=True)
+
+
+@pytest.mark.timeout(300)
+def test_ray_tasks_give_the_local_pools_records_byte_for_byte(tmp_path, capsys):
+    params = load_parameters('arm.yaml', overrides={'seed': 3})
+    local = run_experiment(params, ['pnac', 'nac'], 2, 3, workers=2, progress=False)
+    ray = run_experiment(params, ['pnac', 'nac'], 2, 3, workers=2, progress=False,
+                         executor='ray')
+    assert len(ray) == 4 and [r['algorithm'] for r in ray] == ['pnac', 'pnac', 'nac', 'nac']
+    assert _untimed(ray) == _untimed(local)
+    # The command line: the same records through --executor ray, written to results.json.
+    out = tmp_path / 'exp'
+    assert main(['experiment', 'arm', '--algorithms', 'pnac,nac', '--trials', '2',
+                 '--episodes', '3', '--seed', '3', '--workers', '2', '--executor', 'ray',
+                 '--out', str(out), '--json', '--no-progress']) == 0
+    written = json.loads((out / 'results.json').read_text())['records']
+    assert _untimed(written) == _untimed(local)
+    capsys.readouterr()
+
+
+def test_address_without_ray_is_refused(tmp_path, capsys):
+    assert main(['experiment', 'ubot', '--trials', '1', '--episodes', '1', '--address',
+                 '127.0.0.1:6379', '--out', str(tmp_path / 'x'), '--no-progress']) == 1
+    assert '--address is for --executor ray' in capsys.readouterr().err
+    assert not (tmp_path / 'x').exists()
