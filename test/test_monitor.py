@@ -73,11 +73,11 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
 @pytest.mark.timeout(150)
 def test_ctrl_c_ends_the_live_monitor_cleanly_whenever_it_comes(ros_env):
     """
-    SIGINT shuts rclpy's context down; an rclpy call it cuts short is not an error.
+    SIGINT ends the view between callbacks; nothing it interrupts is an error.
 
     The signal comes after the first screen, and after the 2nd, 4th and 8th refresh (every
-    0.05 s, so it lands anywhere in a refresh); the race itself, an rclpy call failing
-    after the shutdown, is made to happen in the test below.
+    0.05 s, so it lands anywhere in a refresh); an rclpy call failing after a shutdown from
+    outside is made to happen in the test below.
     """
     budget = Deadline(120)
     for screens in (1, 2, 4, 8):
@@ -103,7 +103,8 @@ def test_monitor_treats_an_rclpy_error_after_shutdown_as_the_interrupt(ros_env, 
     assert main(['monitor', '--period', '0.1']) == 0
 
     def fail(executor, seconds, until=None):
-        assert get_current_signal_handlers_options() == SignalHandlerOptions.ALL
+        # the view's own flag handles SIGINT, not rclpy's handler (see run_command)
+        assert get_current_signal_handlers_options() == SignalHandlerOptions.NO
         raise RuntimeError('a real fault')
     monkeypatch.setattr(runner, 'drain', fail)
     with pytest.raises(RuntimeError, match='a real fault'):

@@ -76,29 +76,47 @@ def _region(path):
 
 
 def run_command(args):
-    """Run the live view (or one snapshot with --once)."""
+    """
+    Run the live view (or one snapshot with --once).
+
+    Ctrl-C (SIGINT) and SIGTERM only set a flag that ends the loop between callbacks, as in
+    the nodes' main: no KeyboardInterrupt can land inside a callback (in the middle of a
+    message's deserialization it surfaced as a TypeError and the view exited 1). The
+    signal handlers of the caller are restored afterwards.
+    """
+    import signal
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
     from pnac_ros.live.view import GraphView
     from pnac_ros.wire.rclpy_tools import drain, shutdown
     region = _region(args.config)
-    rclpy.init(args=[])
-    view = GraphView(window=args.window, region=region)
-    executor = SingleThreadedExecutor()
-    executor.add_node(view)
+    stop = []
+    saved = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
+             for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+        view = GraphView(window=args.window, region=region)
+        executor = SingleThreadedExecutor()
+        executor.add_node(view)
+    except BaseException:
+        _restore(saved)
+        raise
     try:
         if args.once:
-            drain(executor, args.timeout, lambda: view.watching('/pnac/step'))
+            drain(executor, args.timeout, lambda: bool(stop) or view.watching('/pnac/step'))
+            if stop:
+                return 0
             if not view.watching('/pnac/'):
                 print(f'pnac monitor: no pnac topic found within {args.timeout:g} s (is a '
                       'graph running on this ROS_DOMAIN_ID?)', file=sys.stderr)
                 return 1
-            drain(executor, args.window)
+            drain(executor, args.window, lambda: bool(stop))
             snap = view.snapshot()
             print(json.dumps(snap) if args.json else render(snap))
             return 0
-        while rclpy.ok():
-            drain(executor, args.period)
+        while rclpy.ok() and not stop:
+            drain(executor, args.period, lambda: bool(stop))
             snap = view.snapshot()
             if args.json:
                 print(json.dumps(snap), flush=True)
@@ -108,7 +126,7 @@ def run_command(args):
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):      # Ctrl-C ends the view
         return 0
-    except Exception:       # noqa: B902 - an rclpy call cut short by Ctrl-C's shutdown
+    except Exception:       # noqa: B902 - an rclpy call cut short by a shutdown from outside
         if rclpy.ok():
             raise
         return 0
@@ -116,3 +134,10 @@ def run_command(args):
         executor.shutdown()
         view.destroy_node()
         shutdown()
+        _restore(saved)
+
+
+def _restore(saved):
+    import signal
+    for signum, handler in saved.items():
+        signal.signal(signum, handler)
