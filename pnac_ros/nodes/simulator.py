@@ -69,8 +69,10 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         self.step_pub = self.create_publisher(JointState, 'pnac/step', qos.STEP)
         self.command_sub = self.create_subscription(Float64MultiArray, self.spec.command_topic,
                                                     self._on_command, qos.COMMAND)
+        # Every answer is handled: a burst of answers (to a flood of gains with authentication
+        # off) must not replace the one to the learner's gains in a one-sample queue.
         self.create_subscription(Float64MultiArray, 'pnac/applied_gains', self._on_applied,
-                                 qos.LATCHED)
+                                 qos.LATCHED_LOG)
         if self.spec.reference_topic:       # a joint task's set-points from a topic
             self.create_subscription(JointState, self.spec.reference_topic,
                                      self._on_reference, qos.LATCHED_LOG)
