@@ -208,3 +208,17 @@ def test_structured_policy_checks_its_structure_and_state():
         pol.load_state_dict(full.state_dict())
     with pytest.raises(ValueError, match='structure'):
         full.load_state_dict(pol.state_dict())
+
+
+@pytest.mark.parametrize('structure', [None, [0, 3, 5]])
+def test_sampler_draws_exactly_what_sample_draws(structure):
+    policy = GaussianLinearPolicy(2, 3, [0.3, 0.7], structure=structure)
+    theta = np.arange(policy.n_params, dtype=float) / 7.0 - 0.4
+    E = np.random.default_rng(1).normal(size=(50, 3))
+    one, two = np.random.default_rng(9), np.random.default_rng(9)
+    draw = policy.sampler(theta, two)
+    assert all(np.array_equal(policy.sample(theta, e, one), draw(e)) for e in E)
+    with pytest.raises(ValueError, match='e must have shape'):
+        draw(np.zeros(2))
+    with pytest.raises(ValueError, match='theta must be finite'):
+        policy.sampler(np.full(policy.n_params, np.nan), two)

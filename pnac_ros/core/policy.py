@@ -101,6 +101,23 @@ class GaussianLinearPolicy:
             raise ValueError(f'rng must be a numpy.random.Generator, got {type(rng)!r}')
         return self.mean(theta, e) + self.sigma * rng.standard_normal(self.n_actions)
 
+    def sampler(self, theta, rng):
+        """
+        Return draw(e): sample(theta, e, rng) for a fixed theta, checked once, not per call.
+
+        The same arithmetic as ``sample`` (K e + sigma z, z from ``rng``), so the draws are
+        identical; for a loop that keeps theta for many steps (an episode).
+        """
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f'rng must be a numpy.random.Generator, got {type(rng)!r}')
+        K = self._K(_finite_vector('theta', theta, self.n_params)).copy()
+        sigma, n, n_features, normal = self.sigma, self.n_actions, self.n_features, \
+            rng.standard_normal
+
+        def draw(e):
+            return K @ _finite_vector('e', e, n_features) + sigma * normal(n)
+        return draw
+
     def log_prob(self, theta, e, a):
         """Return log pi(a | s, theta)."""
         a = _finite_vector('a', a, self.n_actions)

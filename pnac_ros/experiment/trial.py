@@ -47,7 +47,8 @@ class Trial:
         outside = not self.region.contains(theta)
         agent.begin_episode()
         e, phi = spec.features(obs), spec.baseline_features(obs)
-        a = policy.sample(theta, e, rng)
+        draw = policy.sampler(theta, rng)       # the same draws as policy.sample
+        a = draw(e)
         steps, fell, total = 0, False, 0.0
         while True:
             obs, r, terminated, truncated, info = self.env.step(a)
@@ -61,9 +62,10 @@ class Trial:
             if truncated:           # the last state gets no action (see agent.observe)
                 agent.observe(phi, e, a, r, phi2, e2, None, done=False)
                 break
-            a2 = policy.sample(agent.theta, e2, rng)
+            a2 = draw(e2)
             if agent.observe(phi, e, a, r, phi2, e2, a2, done=False) is not None:
                 outside |= not self.region.contains(agent.theta)   # a mid-episode update
+                draw = policy.sampler(agent.theta, rng)
             e, phi, a = e2, phi2, a2
         agent.end_episode()
         return total, fell, theta, outside, steps
