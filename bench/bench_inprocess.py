@@ -9,7 +9,8 @@ algorithm pnac) on one core, and three figures are measured side by side in this
   ratio       learner cost per step / simulator cost per step.
 Method: one warm-up episode (excluded), then E episodes (--episodes, default 5 uBot, 40
 arm), each timed with perf_counter; the median over episodes of steps / seconds is
-reported. Targets: uBot >= 20,000 and arm >= 10,000 steps/s.
+reported. Targets: uBot >= 40,000 and arm >= 20,000 steps/s (learner cost at most 1.25x
+and 0.75x the simulator step).
 Usage: python bench/bench_inprocess.py [--json] [--episodes-scale F]
 """
 
@@ -28,7 +29,7 @@ except ImportError:                 # a source checkout that is not installed
 from pnac_ros.config.params import load_parameters
 from pnac_ros.config.seeding import episode_seed
 
-TASKS = {'ubot': (5, 20000), 'arm': (40, 10000)}
+TASKS = {'ubot': (5, 40000), 'arm': (40, 20000)}
 
 
 def _sim_only(run, k):

@@ -9,8 +9,9 @@ benchmark's run on this machine:
                'auto' solver; and a cached Projector with OSQP), the product's (fisher)
                family, n = 2, 12, 24, cvxpy with OSQP (its default) and CLARABEL; targets
                50x at n <= 12, 25x at n = 24 (none for the OSQP row)
-  learner      learner cost per step / simulator cost per step, per task (in-process)
-  in-process   steps/s of the whole training loop / the target (uBot 20,000, arm 10,000)
+  learner      simulator cost per step / learner cost per step, per task (in-process;
+               targets: learner at most 1.25x the simulator (uBot), 0.75x (arm))
+  in-process   steps/s of the whole training loop / the target (uBot 40,000, arm 20,000)
   lock-step    graph steps/s / raw rclpy ping-pong round trips/s (one and three processes)
   real time    simulated seconds / wall seconds in lock-step through the graph, per task
   bag          our bag writer's us/message / the raw mcap writer's
@@ -109,8 +110,11 @@ def rows_of(name, data):
     if name == 'inprocess':
         out = []
         for r in data:
-            out.append(_row('learner', f'{r["task"]} learner/sim per step', None, None,
-                            r['learner_over_sim'], 'cost ratio'))
+            limit = {'ubot': 1.25, 'arm': 0.75}.get(r['task'])
+            out.append(_row('learner', f'{r["task"]} sim / learner cost per step '
+                            f'(learner/sim {r["learner_over_sim"]:.2f}, target <= {limit})',
+                            None, None, 1.0 / r['learner_over_sim'], 'cost ratio',
+                            None if limit is None else 1.0 / limit))
             out.append(_row('in-process', f'{r["task"]} steps/s', r['steps_per_second'],
                             r['target'], r['steps_per_second'] / r['target'],
                             'steps/s / target', 1.0))
