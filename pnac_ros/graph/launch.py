@@ -15,7 +15,7 @@ import time
 
 from pnac_ros.nodes.monitor import MonitorNode
 from pnac_ros.wire.gains_auth import GainsKey
-from pnac_ros.wire.rclpy_tools import drain, make_executor
+from pnac_ros.wire.rclpy_tools import drain, make_executor, StopSignals
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -54,23 +54,6 @@ def node_overrides(s):
         'simulator': dict(common, **timeouts, episodes=s['episodes_requested'],
                           real_time=s['mode'] == 'real-time',
                           wait_for_nodes=waiting)}
-
-
-class _Signals:
-    """Catch SIGINT and SIGTERM while the graph runs; restore the handlers afterwards."""
-
-    def __enter__(self):
-        self.received = None
-        self.saved = {s: signal.signal(s, self._handle) for s in (signal.SIGINT,
-                                                                  signal.SIGTERM)}
-        return self
-
-    def _handle(self, signum, frame):
-        self.received = signum
-
-    def __exit__(self, *exc):
-        for s, handler in self.saved.items():
-            signal.signal(s, handler)
 
 
 def _monitor(ctx, s, printer):
@@ -290,7 +273,7 @@ def run_graph(s, printer):
         executor.add_node(bridge)
     start = time.monotonic()
     try:
-        with _Signals() as signals:
+        with StopSignals() as signals:
             run = _single if s['processes'] == 'single' else _multi
             status, codes = run(ctx, executor, monitor, s, printer, signals)
             if status == 'interrupted':

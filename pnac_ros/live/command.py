@@ -79,44 +79,42 @@ def run_command(args):
     """
     Run the live view (or one snapshot with --once).
 
-    Ctrl-C (SIGINT) and SIGTERM only set a flag that ends the loop between callbacks, as in
-    the nodes' main: no KeyboardInterrupt can land inside a callback (in the middle of a
+    Ctrl-C (SIGINT) and SIGTERM only end the loop between callbacks (StopSignals, as in the
+    nodes' main): no KeyboardInterrupt can land inside a callback (in the middle of a
     message's deserialization it surfaced as a TypeError and the view exited 1). The
     signal handlers of the caller are restored afterwards.
     """
-    import signal
+    from pnac_ros.wire.rclpy_tools import StopSignals
+    region = _region(args.config)
+    with StopSignals() as signals:
+        return _view(args, region, lambda: signals.received is not None)
+
+
+def _view(args, region, stopped):
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
     from pnac_ros.live.view import GraphView
     from pnac_ros.wire.rclpy_tools import drain, shutdown
-    region = _region(args.config)
-    stop = []
-    saved = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
-             for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-        view = GraphView(window=args.window, region=region)
-        executor = SingleThreadedExecutor()
-        executor.add_node(view)
-    except BaseException:
-        _restore(saved)
-        raise
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    view = GraphView(window=args.window, region=region)
+    executor = SingleThreadedExecutor()
+    executor.add_node(view)
     try:
         if args.once:
-            drain(executor, args.timeout, lambda: bool(stop) or view.watching('/pnac/step'))
-            if stop:
+            drain(executor, args.timeout, lambda: stopped() or view.watching('/pnac/step'))
+            if stopped():
                 return 0
             if not view.watching('/pnac/'):
                 print(f'pnac monitor: no pnac topic found within {args.timeout:g} s (is a '
                       'graph running on this ROS_DOMAIN_ID?)', file=sys.stderr)
                 return 1
-            drain(executor, args.window, lambda: bool(stop))
+            drain(executor, args.window, stopped)
             snap = view.snapshot()
             print(json.dumps(snap) if args.json else render(snap))
             return 0
-        while rclpy.ok() and not stop:
-            drain(executor, args.period, lambda: bool(stop))
+        while rclpy.ok() and not stopped():
+            drain(executor, args.period, stopped)
             snap = view.snapshot()
             if args.json:
                 print(json.dumps(snap), flush=True)
@@ -124,7 +122,7 @@ def run_command(args):
                 sys.stdout.write('\x1b[H\x1b[2J' + render(snap) + '\n')
                 sys.stdout.flush()
         return 0
-    except (KeyboardInterrupt, ExternalShutdownException):      # Ctrl-C ends the view
+    except ExternalShutdownException:
         return 0
     except Exception:       # noqa: B902 - an rclpy call cut short by a shutdown from outside
         if rclpy.ok():
@@ -134,10 +132,3 @@ def run_command(args):
         executor.shutdown()
         view.destroy_node()
         shutdown()
-        _restore(saved)
-
-
-def _restore(saved):
-    import signal
-    for signum, handler in saved.items():
-        signal.signal(signum, handler)

@@ -8,13 +8,14 @@ Nodes (pnac_ros.nodes.runner), bringup, the bag tools and the live views share t
 """
 
 import os
+import signal
 import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import uninstall_signal_handlers
 
-__all__ = ['drain', 'make_executor', 'shutdown']
+__all__ = ['drain', 'make_executor', 'shutdown', 'StopSignals']
 
 
 def make_executor(context=None):
@@ -42,3 +43,25 @@ def shutdown():
     """
     rclpy.try_shutdown()
     uninstall_signal_handlers()
+
+
+class StopSignals:
+    """
+    Catch SIGINT and SIGTERM in a with-block; ``received`` is the latest one (None before).
+
+    Nothing is raised: a loop checks ``received`` between callbacks, so no KeyboardInterrupt
+    can land inside one. The handlers in place before the block are restored after it.
+    """
+
+    def __enter__(self):
+        self.received = None
+        self.saved = {s: signal.signal(s, self._handle) for s in (signal.SIGINT,
+                                                                  signal.SIGTERM)}
+        return self
+
+    def _handle(self, signum, frame):
+        self.received = signum
+
+    def __exit__(self, *exc):
+        for s, handler in self.saved.items():
+            signal.signal(s, handler)
