@@ -16,18 +16,11 @@ import sys
 import time
 
 try:
-    from pnac_ros.experiment.run import run_experiment
+    from pnac_ros.experiment.run import run_experiment, untimed
 except ImportError:                 # a source checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from pnac_ros.experiment.run import run_experiment
+    from pnac_ros.experiment.run import run_experiment, untimed
 from pnac_ros.config.params import load_parameters
-
-TIMING = ('seconds', 'steps_per_second')
-
-
-def _untimed(records):
-    return json.dumps([{k: v for k, v in r.items() if k not in TIMING} for r in records],
-                      sort_keys=True)
 
 
 def main(argv=None):
@@ -44,7 +37,7 @@ def main(argv=None):
         start = time.perf_counter()
         records = run_experiment(params, ['pnac'], args.trials, args.episodes,
                                  workers=args.workers, progress=False, executor=executor)
-        out[executor] = (time.perf_counter() - start, _untimed(records))
+        out[executor] = (time.perf_counter() - start, untimed(records))
     result = {'trials': args.trials, 'episodes': args.episodes, 'workers': args.workers,
               'local_seconds': out['local'][0], 'ray_seconds': out['ray'][0],
               'ray_over_local': out['ray'][0] / out['local'][0],

@@ -8,6 +8,7 @@ index alone); only their timing fields differ.
 """
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
+import json
 import multiprocessing
 import queue
 import threading
@@ -15,19 +16,15 @@ import threading
 import numpy as np
 from pnac_ros.experiment.trial import run_trial
 
-__all__ = ['EXECUTORS', 'run_experiment', 'summarise']
+__all__ = ['EXECUTORS', 'TIMING_FIELDS', 'run_experiment', 'summarise', 'untimed']
 
 EXECUTORS = ('local', 'ray')
+TIMING_FIELDS = ('seconds', 'steps_per_second')     # the only fields that differ by run
 
 
 def _job(params, trial, episodes, ticks, evaluate):
     return run_trial(params, trial, episodes, progress=ticks.put if ticks else None,
                      evaluate=evaluate)
-
-
-def _ray_trial(params, trial, episodes, evaluate):
-    """One trial as a Ray task (no rclpy in the worker: the trial needs none)."""
-    return run_trial(params, trial, episodes, evaluate=evaluate)
 
 
 def _run_ray(jobs, episodes, evaluate, workers, address, bar):
@@ -45,8 +42,8 @@ def _run_ray(jobs, episodes, evaluate, workers, address, bar):
         else:
             ray.init(num_cpus=workers, **options)
     try:
-        task = ray.remote(num_cpus=1, max_retries=0)(_ray_trial)
-        refs = [task.remote(p, t, episodes, evaluate) for p, t in jobs]
+        task = ray.remote(num_cpus=1, max_retries=0)(_job)      # no rclpy in a worker
+        refs = [task.remote(p, t, episodes, None, evaluate) for p, t in jobs]
         where = {ref: i for i, ref in enumerate(refs)}
         records, pending = [None] * len(refs), list(refs)
         while pending:
@@ -104,6 +101,12 @@ def run_experiment(base_params, algorithms, trials, episodes, workers=1, progres
             pump.join(timeout=5)
             bar.close()
     return records
+
+
+def untimed(records):
+    """Return the records as canonical JSON text without their timing fields."""
+    return json.dumps([{k: v for k, v in r.items() if k not in TIMING_FIELDS}
+                       for r in records], sort_keys=True)
 
 
 def _pump(ticks, bar, stop):
