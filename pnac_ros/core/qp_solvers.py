@@ -69,8 +69,9 @@ class DAQPSolver:
         """Return the SolverAnswer of DAQP (its tolerances are tight already)."""
         x, _, flag, info = self._solve(G, -(G @ y), self.A, self.b, self.lower)
         # Not even DAQP's "infeasible" (-1) is taken as proof: at a badly conditioned G it
-        # can say so of a region that is not empty; OSQP then answers (or proves it).
-        if flag != 1 or not np.isfinite(x).all():
+        # can say so of a region that is not empty; OSQP then answers (or proves it). The
+        # point's shape and finiteness are checked by the Projector, for every solver.
+        if flag != 1:
             raise SolverFailure(f'DAQP did not solve the projection (exit flag {flag}: '
                                 f'{_DAQP_FLAGS.get(flag, "unknown")})')
         return SolverAnswer(x, info['lam'], 'solved', info['iterations'], True)
