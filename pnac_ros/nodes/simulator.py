@@ -154,8 +154,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         self.t, self.ep_return, self.phase, self.need_reset = 0, 0.0, 'running', False
         self.hold = np.zeros(self.spec.n_actions)
         if self.rewards is not None:
-            self.rewards.state_sent(first=True)
-            self._publish_joints(obs)
+            self._publish_joints(obs, first=True)
         self._publish(obs, 0.0, (False, False, False, False), self.hold)
 
     def _publish(self, obs, reward, flags, action):
@@ -173,9 +172,11 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         self.message = f'no /pnac/command for episode {self.episode} step {self.t}'
         self.deadline = time.monotonic() + self.p['step_timeout']
 
-    def _publish_joints(self, obs):
+    def _publish_joints(self, obs, first=False):
+        """Publish /joint_states; with a reward topic, return its index for the reward."""
         self.joint_pub.publish(self.joints.encode(messages.time_msg(
             self.sim_steps * self.dt_ns), obs))
+        return None if self.rewards is None else self.rewards.state_sent(first)
 
     def _on_command(self, msg):
         _, fields = messages.parse_tag(msg)
@@ -209,8 +210,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         flags = (terminated, truncated, bool(terminated and info.get('fell', False)), True)
         if self.rewards is None:
             return self._complete(obs, r, flags, a)
-        index = self.rewards.state_sent(first=False)
-        self._publish_joints(obs)
+        index = self._publish_joints(obs)
         if self.p['real_time']:
             return self._complete(obs, r + self.rewards.latest, flags, a)
         self.message = (f'no reward on {self.rewards.topic} for episode {self.episode} step '
