@@ -13,7 +13,8 @@ OUT ?= runs/demo
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt requirements-ray.txt requirements-test.txt setup.py setup.cfg package.xml
+$(STAMP): requirements.txt requirements-ray.txt requirements-docs.txt requirements-typing.txt \
+  requirements-test.txt setup.py setup.cfg package.xml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements-test.txt
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation -e .
