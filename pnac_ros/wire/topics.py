@@ -1,0 +1,92 @@
+"""
+The graph's topics: one table of name, message type, QoS profile, writers, readers, meaning.
+
+Every topic the pnac_ros nodes publish or subscribe to by name is a row of ``TOPICS``;
+``type_names.TOPIC_TYPES`` and the user guide's topic reference are built from it. ``qos``
+names the writer's profile in ``pnac_ros.wire.qos`` (a reader may use a compatible
+deeper one, e.g. ``GAINS_IN``). Publishers and subscribers are ROS node names: the
+``simulator``, ``controller``, ``learner`` and ``recorder`` nodes, ``bringup`` (the monitor
+node of ``pnac bringup``) and ``foxglove`` (``pnac foxglove`` / ``--foxglove``). Not listed
+per row: ``pnac_monitor`` (``pnac monitor``) subscribes to every topic that has a publisher,
+and ``replay`` (``pnac replay``) publishes every topic of a bag. A joint task's own topics
+(the plant's command topic, a reference or a reward topic) are named by its task file.
+"""
+
+from dataclasses import dataclass
+from typing import Final
+
+__all__ = ['FLOAT64_MULTI_ARRAY', 'Topic', 'TOPICS', 'topic']
+
+FLOAT64_MULTI_ARRAY: Final = 'std_msgs/msg/Float64MultiArray'
+_GRAPH: Final = ('simulator', 'controller', 'learner', 'recorder', 'bringup')
+
+
+@dataclass(frozen=True)
+class Topic:
+    """
+    One topic of the graph.
+
+    ``name`` is absolute (``/pnac/step``), ``msg_type`` is ``pkg/msg/Type``, ``qos`` is
+    the name of the writer's profile in ``pnac_ros.wire.qos``, ``publishers`` and
+    ``subscribers`` are node names and ``meaning`` says in one line what a message is.
+    """
+
+    name: str
+    msg_type: str
+    qos: str
+    publishers: tuple[str, ...]
+    subscribers: tuple[str, ...]
+    meaning: str
+
+
+TOPICS: Final[tuple[Topic, ...]] = (
+    Topic('/clock', 'rosgraph_msgs/msg/Clock', 'CLOCK', ('simulator',),
+          ('controller', 'learner', 'recorder'),
+          'simulated time, every control step (or every clock_period sim-seconds)'),
+    Topic('/joint_states', 'sensor_msgs/msg/JointState', 'STATE', ('simulator',),
+          ('recorder',), "the plant's joint positions and velocities every step, stamped "
+          'with sim time'),
+    Topic('/pnac/step', 'sensor_msgs/msg/JointState', 'STEP', ('simulator',),
+          ('controller', 'learner', 'recorder', 'bringup', 'foxglove'),
+          'the transition record of every state (episode, step, reward, flags, action, '
+          'observation), the only input the learner learns from'),
+    Topic('/pnac/command', FLOAT64_MULTI_ARRAY, 'COMMAND', ('controller',),
+          ('simulator', 'recorder'),
+          'the sampled action the controller applied, one per non-final state, tagged '
+          '"command episode=k step=t"'),
+    Topic('/pnac/gains', FLOAT64_MULTI_ARRAY, 'LATCHED', ('learner',),
+          ('controller', 'bringup', 'recorder', 'foxglove'),
+          "the learner's gains, at start and after every episode, tagged "
+          '"gains episode=k seq=S mac=HEX"'),
+    Topic('/pnac/applied_gains', FLOAT64_MULTI_ARRAY, 'APPLIED', ('controller',),
+          ('simulator', 'bringup', 'recorder', 'foxglove'),
+          'the gains the controller applies, at start and in answer to every gains message '
+          'of the learner, tagged "applied episode=k seq=S"'),
+    Topic('/pnac/safe_region', FLOAT64_MULTI_ARRAY, 'LATCHED', ('controller',),
+          ('bringup', 'recorder', 'foxglove'),
+          "the controller's safe region [A | b], once (layout dims rows, cols)"),
+    Topic('/pnac/matched', 'diagnostic_msgs/msg/DiagnosticStatus', 'LATCHED', _GRAPH, _GRAPH,
+          "the start-up handshake: how many writers each of a node's readers has matched "
+          '(not recorded)'),
+    Topic('/pnac/hold', 'std_msgs/msg/Bool', 'LATCHED', ('bringup',),
+          ('simulator', 'learner'),
+          'true while a respawned recorder joins: no new episode and no new gains until '
+          'released'),
+    Topic('/pnac/operator', 'std_msgs/msg/String', 'EVENTS', ('learner',), ('recorder',),
+          "every operator action on the learner's services (freeze, resume, roll-back) and "
+          'every refusal'),
+    Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'DIAGNOSTICS',
+          ('simulator', 'controller', 'learner', 'recorder'),
+          ('bringup', 'recorder', 'foxglove'),
+          "each node's status every diagnostics_period and at once on a rejection or "
+          'failure (OK/WARN/ERROR/STALE)'),
+)
+
+
+def topic(name: str) -> Topic:
+    """Return the row of topic `name` (absolute, or relative to the root namespace)."""
+    wanted = name if name.startswith('/') else '/' + name
+    for row in TOPICS:
+        if row.name == wanted:
+            return row
+    raise KeyError(f'{name!r} is not a topic of the graph (pnac_ros.wire.topics.TOPICS)')
