@@ -7,14 +7,17 @@ rows are the active set.
 """
 
 import numpy as np
+from pnac_ros.core.array_types import FloatArray
 
 __all__ = ['equality_projection', 'kkt_holds', 'refine']
 
 
-def equality_projection(A, b, y, G, work):
+def equality_projection(A: FloatArray, b: FloatArray, y: FloatArray, G: FloatArray,
+                        work: list[int]) -> tuple[FloatArray, FloatArray]:
     """
     Return the minimiser of (y-x)^T G (y-x) s.t. A_work x = b_work, and its multipliers.
 
+    Shapes: A (m, n), b (m,), y (n,), G (n, n); x (n,) and lam (len(work),).
     Range-space form with G = L L^T: with M = L^-1 A_w^T, (M^T M) lam = A_w y - b_w and
     x = y - L^-T M lam (multipliers of the objective's half, as the KKT system
     [[G, A_w^T], [A_w, 0]] [x; lam] = [G y; b_w] gives them). Unlike a least-squares solve
@@ -40,12 +43,14 @@ def equality_projection(A, b, y, G, work):
     return x, lam
 
 
-def refine(A, b, y, G, x, start_tol=1e-6):
+def refine(A: FloatArray, b: FloatArray, y: FloatArray, G: FloatArray, x: FloatArray,
+           start_tol: float = 1e-6) -> tuple[FloatArray, tuple[int, ...], bool]:
     """
     Run primal active-set iterations from the rows that are (nearly) tight or violated at x.
 
-    Returns (x, active rows, accepted). Accepted means the KKT conditions hold to round-off:
-    multipliers >= 0 and every other row satisfied. Otherwise x comes back unchanged.
+    Shapes: A (m, n), b (m,), y (n,), G (n, n), x (n,). Returns (x, active rows, accepted).
+    Accepted means the KKT conditions hold to round-off: multipliers >= 0 and every other
+    row satisfied. Otherwise x comes back unchanged.
     """
     slack = b - A @ x
     work = [int(i) for i in np.flatnonzero(slack <= start_tol * (1.0 + np.abs(b)))]
@@ -70,8 +75,13 @@ def refine(A, b, y, G, x, start_tol=1e-6):
     return x, tuple(sorted(work)), False
 
 
-def kkt_holds(A, At, b, y, G, x, lam, bscale):
-    """Check a candidate (x, lam): stationarity, lam >= 0, feasibility, complementarity."""
+def kkt_holds(A: FloatArray, At: FloatArray, b: FloatArray, y: FloatArray, G: FloatArray,
+              x: FloatArray, lam: FloatArray | None, bscale: float) -> bool:
+    """
+    Check a candidate (x, lam): stationarity, lam >= 0, feasibility, complementarity.
+
+    Shapes: A (m, n), At = A^T (n, m), b (m,), y (n,), G (n, n), x (n,), lam (m,).
+    """
     if lam is None or lam.shape != b.shape or not np.isfinite(lam).all():
         return False
     grad = G @ (x - y)

@@ -22,12 +22,13 @@ returned by 'pnac' or 'pnac-e'.
 
 from dataclasses import dataclass
 import math
-from typing import Optional
+from typing import cast
 
 import numpy as np
 
+from pnac_ros.core.array_types import ArrayLike, FloatArray, StateIn
 from pnac_ros.core.projection import InfeasibleRegionError, ProjectionError, Projector
-from pnac_ros.core.schedules import as_schedule
+from pnac_ros.core.schedules import as_schedule, ScheduleSpec
 
 __all__ = ['Actor', 'ActorStep', 'VARIANTS', 'NORMALISATIONS']
 
@@ -45,19 +46,20 @@ class ActorStep:
     from the agent, 'no_estimate' (the critic has no w yet), 'not_settled' (w still
     turning) or 'update_rejected' (w, G or the new theta non-finite or absurdly large,
     pnac_ros.core.numerics); theta_k is kept in all but the first three.
-    ``feasible`` is A theta_{k+1} <= b, or None when no region is set.
+    ``feasible`` is A theta_{k+1} <= b, or None when no region is set. ``theta`` (the
+    gains after the step) and ``y`` (theta_k + alpha_k d_k) have shape (n,).
     """
 
-    theta: np.ndarray
-    y: np.ndarray
+    theta: FloatArray
+    y: FloatArray
     k: int
     alpha: float
     status: str
-    feasible: Optional[bool]
+    feasible: bool | None
     message: str = ''
 
     @property
-    def kept(self):
+    def kept(self) -> bool:
         """Return True when theta_k was kept: no step, a failed projection or y not finite."""
         return self.status in ('projection_failed', 'verification_failed', 'step_not_finite',
                                'no_estimate', 'not_settled', 'update_rejected')
@@ -69,11 +71,17 @@ class Actor:
 
     ``alpha`` is a number or schedule indexed by the actor step count k.  ``A``, ``b``
     define Theta = {theta : A theta <= b}; required for 'pnac'/'pnac-e', optional for
-    'nac' (then only used to report ``feasible``).
+    'nac' (then only used to report ``feasible``). Shapes: A (m, n), b (m,); theta, w and
+    the step (n,), G (n, n).
     """
 
-    def __init__(self, n, variant, alpha, A=None, b=None, normalise='none', trust_region=0.0,
-                 solver='auto'):
+    A: FloatArray | None
+    b: FloatArray | None
+    _projector: Projector | None
+
+    def __init__(self, n: int, variant: str, alpha: ScheduleSpec, A: ArrayLike | None = None,
+                 b: ArrayLike | None = None, normalise: str = 'none', trust_region: float = 0.0,
+                 solver: str = 'auto') -> None:
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
         self.n = int(n)
@@ -103,14 +111,14 @@ class Actor:
         self._projector, self.solver = None, solver
         self.k = 0
 
-    def is_feasible(self, theta):
+    def is_feasible(self, theta: ArrayLike) -> bool:
         """Return A theta <= b checked exactly in floating point (True if no region)."""
         if self.A is None:
             return True
         theta = np.asarray(theta, dtype=float)
         return bool(np.all(np.isfinite(theta)) and np.all(self.A @ theta <= self.b))
 
-    def _check(self, name, x, shape):
+    def _check(self, name: str, x: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
         x = np.asarray(x, dtype=float)
         if x.shape != shape:
             raise ValueError(f'{name} must have shape {shape}, got {x.shape}')
@@ -118,7 +126,7 @@ class Actor:
             raise ValueError(f'{name} must be finite')
         return x
 
-    def direction(self, w, G):
+    def direction(self, w: FloatArray, G: FloatArray) -> FloatArray:
         """Return the step direction d_k: w, optionally normalised (module docstring)."""
         if self.normalise == 'none':
             return w.copy()
@@ -129,7 +137,7 @@ class Actor:
             return np.full_like(w, np.nan)
         return w / norm if norm > 0.0 else np.zeros_like(w)
 
-    def step(self, theta, w, G):
+    def step(self, theta: ArrayLike, w: ArrayLike, G: ArrayLike) -> ActorStep:
         """Take one actor step from theta_k with natural-gradient estimate w and Fisher G."""
         theta = self._check('theta', theta, (self.n,))
         w = self._check('w', w, (self.n,))
@@ -155,7 +163,9 @@ class Actor:
         metric = G if self.variant == 'pnac' else np.eye(self.n)
         try:
             if self._projector is None:
-                self._projector = Projector(self.A, self.b, solver=self.solver)
+                # pnac and pnac-e have their region (__init__ refuses them without one)
+                self._projector = Projector(cast(FloatArray, self.A), cast(FloatArray, self.b),
+                                            solver=self.solver)
             x = np.asarray(self._projector(y, metric), dtype=float)
         except (ProjectionError, InfeasibleRegionError) as exc:
             return ActorStep(theta.copy(), y, k, alpha, 'projection_failed',
@@ -166,10 +176,10 @@ class Actor:
                              'projection returned a point outside A theta <= b')
         return ActorStep(x.copy(), y, k, alpha, 'projected', True)
 
-    def state_dict(self):
+    def state_dict(self) -> dict[str, int]:
         """Return the step-schedule position k."""
         return {'k': self.k}
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore the step-schedule position k."""
         self.k = int(state['k'])

@@ -29,14 +29,18 @@ the critic's data are kept.
 """
 
 import math
+from typing import Any, cast
 
 import numpy as np
 from pnac_ros.core.actor import Actor, ActorStep
 from pnac_ros.core.agent_config import AgentConfig, check_config
 from pnac_ros.core.agent_state import agent_state, load_agent_state
+from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
 from pnac_ros.core.critics import make_critic
 from pnac_ros.core.episode import EpisodeBuffer
 from pnac_ros.core.numerics import Door, exceeds, Numerics, NumericsError
+from pnac_ros.core.policy import GaussianLinearPolicy
+from pnac_ros.core.schedules import Schedule
 
 __all__ = ['AgentConfig', 'NACAgent', 'STATUSES']
 
@@ -45,9 +49,32 @@ STATUSES = ('unconstrained', 'inside', 'projected', 'projection_failed', 'verifi
 
 
 class NACAgent:
-    """The PNAC learner: policy score, a critic with its Fisher metric, and the actor."""
+    """
+    The PNAC learner: policy score, a critic with its Fisher metric, and the actor.
 
-    def __init__(self, policy, theta0, n_phi, config=None, A=None, b=None):
+    Shapes: theta (n,) with n = policy.n_params, A (m, n), b (m,); per step phi (n_phi,),
+    e (policy.n_features,), a (policy.n_actions,); G (n, n).
+    """
+
+    episode: int
+    steps: int
+    since_update: int
+    episodes_since_update: int
+    t: int
+    rho: float
+    done: bool
+    ep_return: float
+    ep_disc_return: float
+    returns: list[float]
+    disc_returns: list[float]
+    # theta, status, episode and feasible of every update point (the latest history_len)
+    history: dict[str, list[Any]]
+    _next_score: tuple[FloatArray, FloatArray, FloatArray] | None
+    last_w: FloatArray | None
+
+    def __init__(self, policy: GaussianLinearPolicy, theta0: ArrayLike, n_phi: int,
+                 config: AgentConfig | None = None, A: ArrayLike | None = None,
+                 b: ArrayLike | None = None) -> None:
         self.policy = policy
         self.config = config = config if config is not None else AgentConfig()
         check_config(config)
@@ -80,28 +107,28 @@ class NACAgent:
         self.returns, self.disc_returns = [], []
 
     @property
-    def theta(self):
+    def theta(self) -> FloatArray:
         """Return the current policy parameters theta_k (a copy)."""
         return self._theta.copy()
 
     @property
-    def w(self):
+    def w(self) -> FloatArray | None:
         """Return the critic's current natural-gradient estimate w, or None."""
         est = self.critic.estimate()
         return None if est is None else est.w
 
     @property
-    def G(self):
+    def G(self) -> FloatArray | None:
         """Return the Fisher metric G the projection would use now, or None."""
         est = self.critic.estimate()
         return None if est is None else est.G
 
-    def set_step_sizes(self, actor_alpha, critic_alpha):
+    def set_step_sizes(self, actor_alpha: Schedule, critic_alpha: Schedule) -> None:
         """Change the actor's (and the critic's own, if any) step-size schedules."""
         self.actor.alpha = actor_alpha
         self.critic.set_alpha(critic_alpha)
 
-    def set_theta(self, theta):
+    def set_theta(self, theta: ArrayLike) -> None:
         """
         Move to theta at once (an operator's roll-back): theta_k := theta.
 
@@ -120,7 +147,7 @@ class NACAgent:
         self.since_update = self.episodes_since_update = 0
         self.critic.on_policy_update()
 
-    def begin_episode(self):
+    def begin_episode(self) -> None:
         """Start an episode: restart the episode clock t and the critic's trace."""
         if self.in_episode:
             raise RuntimeError('begin_episode() called twice; call end_episode() first')
@@ -130,7 +157,9 @@ class NACAgent:
         self.t, self.rho = 0, 1.0
         self.ep_return = self.ep_disc_return = 0.0
 
-    def observe(self, phi, e, a, r, phi_next=None, e_next=None, a_next=None, done=False):
+    def observe(self, phi: ArrayLike, e: ArrayLike, a: ArrayLike, r: float,
+                phi_next: ArrayLike | None = None, e_next: ArrayLike | None = None,
+                a_next: ArrayLike | None = None, done: bool = False) -> ActorStep | None:
         """
         Learn from one transition; returns the ActorStep if theta was updated, else None.
 
@@ -143,7 +172,7 @@ class NACAgent:
         if not self.in_episode or self.done:
             raise RuntimeError('observe() outside an episode: call begin_episode() first')
         r = float(r)
-        named = [('phi', phi), ('e', e), ('a', a)]
+        named: list[tuple[str, ArrayLike | None]] = [('phi', phi), ('e', e), ('a', a)]
         if self.critic.incremental and not done:
             named.append(('phi_next', phi_next))
             if a_next is not None:
@@ -170,11 +199,11 @@ class NACAgent:
         self.since_update += 1
         self.done = bool(done)
         ue = self.config.update_every
-        if ue != 'episode' and self.since_update >= ue:
+        if ue != 'episode' and self.since_update >= ue:     # type: ignore[operator]  # an int
             return self._policy_update()
         return None
 
-    def _array(self, name, x):
+    def _array(self, name: str, x: ArrayLike | None) -> FloatArray:
         """Return x as a float array of the shape of ``name`` (phi, e, a; or their _next)."""
         x = np.asarray(x, dtype=float)
         shape = self._shapes[name.split('_')[0]]
@@ -182,26 +211,28 @@ class NACAgent:
             raise ValueError(f'{name} must have shape {shape}, got {x.shape}')
         return x
 
-    def _skip(self, kind, reason, done):
+    def _skip(self, kind: str, reason: str, done: bool) -> ActorStep | None:
         """Count a rejected transition (or undone update); only ``done`` is taken from it."""
         self.numerics.reject(kind, f'episode {self.episode} step {self.t}: {reason}')
         self.done = bool(done)
         return None
 
-    def _step_incremental(self, phi, e, a, r, phi_next, e_next, a_next, done):
+    def _step_incremental(self, phi: ArrayLike, e: ArrayLike, a: ArrayLike, r: float,
+                          phi_next: ArrayLike | None, e_next: ArrayLike | None,
+                          a_next: ArrayLike | None, done: bool) -> None:
         psi = self._score(e, a)
         if done:
             psi_next = None
         elif a_next is None:    # truncation: E_a[Q(s', a)] = v^T phi(s') since E[psi] = 0
             psi_next = np.zeros(self.policy.n_params)
         else:
-            psi_next = self.policy.score(self._theta, e_next, a_next)
+            psi_next = self.policy.score(self._theta, cast(ArrayLike, e_next), a_next)
             # The next observe() usually scores this same (e, a) under the same theta.
             self._next_score = (np.array(e_next, dtype=float), np.array(a_next, dtype=float),
                                 psi_next)
         self.critic.step(phi, psi, r, phi_next, psi_next, bool(done), self.t, e)
 
-    def end_episode(self):
+    def end_episode(self) -> ActorStep | None:
         """Close the episode (terminal or truncated); returns the ActorStep or None."""
         if not self.in_episode:
             raise RuntimeError('end_episode() without begin_episode()')
@@ -225,25 +256,25 @@ class NACAgent:
                 return self._policy_update()
         return None
 
-    def abort_episode(self):
+    def abort_episode(self) -> None:
         """Discard the episode in progress (a broken transition stream): no return, no step."""
         self.in_episode = False
         self.buffer.clear()
         self._next_score = None
 
-    def _append(self, lst, item):
+    def _append(self, lst: list[Any], item: Any) -> None:
         lst.append(item)
         if len(lst) > self.config.history_len:
             del lst[0]
 
-    def _score(self, e, a):
+    def _score(self, e: ArrayLike, a: ArrayLike) -> FloatArray:
         """Return psi(e, a) under theta, reusing the previous step's psi_next when equal."""
         cached, self._next_score = self._next_score, None
         if cached is not None and np.array_equal(cached[0], e) and np.array_equal(cached[1], a):
             return cached[2]
         return self.policy.score(self._theta, e, a)
 
-    def _settled(self, w):
+    def _settled(self, w: FloatArray) -> bool:
         """Return True when w is within settle_angle degrees of the previous estimate."""
         prev, self.last_w = self.last_w, w.copy()
         if self.config.settle_angle <= 0.0:
@@ -256,7 +287,7 @@ class NACAgent:
         cos = min(1.0, max(-1.0, float(w @ prev) / norms))
         return math.degrees(math.acos(cos)) <= self.config.settle_angle
 
-    def _policy_update(self):
+    def _policy_update(self) -> ActorStep | None:
         """theta_{k+1} = Pi_Theta^G(theta_k + alpha_k w_k), then the critic forgets."""
         self.since_update = self.episodes_since_update = 0
         if self.episode < self.config.warmup_episodes:
@@ -293,16 +324,16 @@ class NACAgent:
             self._append(self.history[key], item)
         return res
 
-    def _kept(self, status, message):
+    def _kept(self, status: str, message: str) -> ActorStep:
         """Return the ActorStep of no step: theta_k kept."""
         return ActorStep(self._theta.copy(), self._theta.copy(), self.actor.k, 0.0, status,
                          self.actor.is_feasible(self._theta) if self.actor.A is not None
                          else None, message)
 
-    def state_dict(self):
+    def state_dict(self) -> State:
         """Flat dict of numpy arrays and Python scalars (np.savez-friendly); no generators."""
         return agent_state(self, STATUSES)
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore from ``state_dict`` output (config and policy must match this agent)."""
         load_agent_state(self, state, STATUSES)

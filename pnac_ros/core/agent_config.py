@@ -5,6 +5,7 @@ import math
 
 from pnac_ros.core.critics import CRITICS
 from pnac_ros.core.qp_solvers import SOLVERS
+from pnac_ros.core.schedules import ScheduleSpec
 
 __all__ = ['AgentConfig', 'check_config']
 
@@ -37,12 +38,12 @@ class AgentConfig:
     critic: str = 'npg'
     gamma: float = 0.99
     lam: float = 1.0
-    critic_alpha: object = 0.01
-    actor_alpha: object = 0.01
+    critic_alpha: ScheduleSpec = 0.01
+    actor_alpha: ScheduleSpec = 0.01
     variant: str = 'pnac'
     unbiased: bool = True
     normalise: str = 'none'
-    update_every: object = 'episode'
+    update_every: str | int = 'episode'
     update_episodes: int = 1
     warmup_episodes: int = 0
     w_after_update: str = 'keep'
@@ -54,8 +55,8 @@ class AgentConfig:
     trust_region: float = 0.0
     solver: str = 'auto'
     fisher_beta: float = 1.0
-    fisher_mu: object = 0.01
-    fisher_discounted: object = None
+    fisher_mu: ScheduleSpec = 0.01
+    fisher_discounted: bool | None = None
     fisher_closed_form: bool = False
     fisher_reset_on_update: bool = False
     history_len: int = 100000
@@ -66,11 +67,11 @@ class AgentConfig:
     numerics_error_after: int = 5
 
 
-def _integer(value, low):
+def _integer(value: object, low: float) -> bool:
     return not isinstance(value, bool) and isinstance(value, int) and value >= low
 
 
-def check_config(c):
+def check_config(c: AgentConfig) -> None:
     """Raise ValueError naming the first field of ``c`` that is out of range."""
     if c.critic not in CRITICS:
         raise ValueError(f'critic must be one of {CRITICS}, got {c.critic!r}')
@@ -79,6 +80,7 @@ def check_config(c):
     ue = c.update_every
     if ue != 'episode' and not _integer(ue, 1):
         raise ValueError(f"update_every must be 'episode' or an int >= 1, got {ue!r}")
+    low: float
     for name, low in (('update_episodes', 1), ('warmup_episodes', 0), ('window', 0),
                       ('history_len', 1), ('numerics_error_after', 1)):
         if not _integer(getattr(c, name), low):

@@ -6,9 +6,18 @@ Checkpoints written before the numerics fields (NUMERICS_FIELDS of AgentConfig, 
 defaults: the rejection counters and the door's data scales then start at zero.
 """
 
+from __future__ import annotations
+
+from collections.abc import Sequence
 from dataclasses import asdict, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
+from pnac_ros.core.array_types import State, StateIn
+
+if TYPE_CHECKING:       # the agent imports this module
+    from pnac_ros.core.agent import NACAgent
+    from pnac_ros.core.agent_config import AgentConfig
 
 __all__ = ['agent_state', 'load_agent_state']
 
@@ -17,7 +26,7 @@ NUMERICS_FIELDS = ('reward_bound', 'feature_bound', 'bound_multiple', 'state_bou
                    'numerics_error_after')
 
 
-def agent_state(agent, statuses):
+def agent_state(agent: NACAgent, statuses: Sequence[str]) -> State:
     """Return the flat state of ``agent`` (np.savez-friendly; no generators)."""
     n = agent.policy.n_params
     out = {'theta': agent._theta.copy(), 'episode': agent.episode, 'steps': agent.steps,
@@ -41,7 +50,7 @@ def agent_state(agent, statuses):
     return out
 
 
-def _config_reprs(config):
+def _config_reprs(config: AgentConfig) -> list[str]:
     """Return the config reprs a checkpoint of this agent may carry (also pre-numerics)."""
     d = asdict(config)
     out = [repr(d)]
@@ -51,12 +60,12 @@ def _config_reprs(config):
     return out
 
 
-def _part(state, part):
+def _part(state: StateIn, part: str) -> State:
     p = f'{part}.'
     return {k[len(p):]: v for k, v in state.items() if k.startswith(p)}
 
 
-def load_agent_state(agent, state, statuses):
+def load_agent_state(agent: NACAgent, state: StateIn, statuses: Sequence[str]) -> None:
     """Restore ``agent`` from ``agent_state`` output (config and policy must match)."""
     if str(state['config']) not in _config_reprs(agent.config):
         raise ValueError('state config does not match this agent')

@@ -3,13 +3,14 @@
 import math
 
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 
 __all__ = ['all_finite', 'finite_array']
 
 
-def all_finite(x):
+def all_finite(x: FloatArray) -> bool:
     """
-    Return True iff every entry of the float array x is finite.
+    Return True iff every entry of the float array x (any shape) is finite.
 
     The sum of finite numbers is finite unless it overflows, so one reduction settles the
     common case; only a non-finite sum needs the entry-by-entry check.
@@ -17,7 +18,8 @@ def all_finite(x):
     return math.isfinite(x.sum()) or bool(np.isfinite(x).all())
 
 
-def finite_array(name, x, shape, error=ValueError):
+def finite_array(name: str, x: ArrayLike, shape: tuple[int, ...],
+                 error: type[Exception] = ValueError) -> FloatArray:
     """Return x as a float array of `shape`, or raise `error` naming `name`."""
     x = np.asarray(x, dtype=float)
     if x.shape != shape:

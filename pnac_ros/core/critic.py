@@ -34,9 +34,9 @@ Truncated episodes: end with done=False (the last transition bootstraps from x_{
 import math
 
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
 from pnac_ros.core.checks import all_finite
-
-from pnac_ros.core.schedules import as_schedule
+from pnac_ros.core.schedules import as_schedule, ScheduleSpec
 
 __all__ = ['SarsaCritic', 'W_AFTER_UPDATE']
 
@@ -49,11 +49,13 @@ class SarsaCritic:
 
     ``alpha`` is a number or schedule indexed by the total number of critic steps;
     ``w_after_update`` says what ``on_policy_update`` does to w: 'keep', 'decay'
-    (w <- w_decay * w) or 'reset' (w <- 0).
+    (w <- w_decay * w) or 'reset' (w <- 0). Shapes: phi (n_phi,), psi and w (n_psi,),
+    v (n_phi,), the weights c and the trace (n_phi + n_psi,).
     """
 
-    def __init__(self, n_phi, n_psi, gamma, lam, alpha, unbiased=True,
-                 w_after_update='keep', w_decay=0.5):
+    def __init__(self, n_phi: int, n_psi: int, gamma: float, lam: float, alpha: ScheduleSpec,
+                 unbiased: bool = True, w_after_update: str = 'keep',
+                 w_decay: float = 0.5) -> None:
         for name, value in (('n_phi', n_phi), ('n_psi', n_psi)):
             if isinstance(value, bool) or int(value) != value or value < 0:
                 raise ValueError(f'{name} must be an integer >= 0, got {value!r}')
@@ -82,23 +84,24 @@ class SarsaCritic:
         self.in_episode = False
 
     @property
-    def v(self):
+    def v(self) -> FloatArray:
         """Return the value weights (a copy)."""
         return self.c[:self.n_phi].copy()
 
     @property
-    def w(self):
+    def w(self) -> FloatArray:
         """Return the advantage weights w, the natural-gradient estimate (a copy)."""
         return self.c[self.n_phi:].copy()
 
-    def begin_episode(self):
+    def begin_episode(self) -> None:
         """Zero the trace and restart the episode clock t (and gamma^t) at 0."""
         self.trace[:] = 0.0
         self.t = 0
         self.rho = 1.0
         self.in_episode = True
 
-    def _x(self, name_phi, phi, name_psi, psi):
+    def _x(self, name_phi: str, phi: ArrayLike | None, name_psi: str,
+           psi: ArrayLike | None) -> FloatArray:
         phi = np.asarray(phi, dtype=float)
         psi = np.asarray(psi, dtype=float)
         if phi.shape != (self.n_phi,):
@@ -110,7 +113,8 @@ class SarsaCritic:
             raise ValueError(f'{name_phi} and {name_psi} must be finite')
         return x
 
-    def step(self, phi, psi, r, phi_next=None, psi_next=None, done=False):
+    def step(self, phi: ArrayLike, psi: ArrayLike, r: float, phi_next: ArrayLike | None = None,
+             psi_next: ArrayLike | None = None, done: bool = False) -> float:
         """
         Process (s_t, a_t, r_t, s_{t+1}, a_{t+1}); returns the TD error delta_t.
 
@@ -141,19 +145,19 @@ class SarsaCritic:
             self.in_episode = False
         return delta
 
-    def on_policy_update(self):
+    def on_policy_update(self) -> None:
         """Apply ``w_after_update`` after an actor step (keep / decay / reset w)."""
         if self.w_after_update == 'decay':
             self.c[self.n_phi:] *= self.w_decay
         elif self.w_after_update == 'reset':
             self.c[self.n_phi:] = 0.0
 
-    def state_dict(self):
+    def state_dict(self) -> State:
         """Return weights, trace, episode clock and step-schedule position."""
         return {'c': self.c.copy(), 'trace': self.trace.copy(), 't': self.t,
                 'rho': self.rho, 'k': self.k, 'in_episode': self.in_episode}
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore from ``state_dict`` output."""
         c = np.array(state['c'], dtype=float)
         trace = np.array(state['trace'], dtype=float)

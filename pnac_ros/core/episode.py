@@ -11,6 +11,8 @@ scores of any policy (e.g. a logistic one on a finite MDP).
 from dataclasses import dataclass
 
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
+from pnac_ros.core.policy import GaussianLinearPolicy
 
 __all__ = ['Episode', 'EpisodeBuffer']
 
@@ -27,14 +29,14 @@ class Episode:
     that a user is shown is the finite episode's sum of rewards.
     """
 
-    psi: np.ndarray
-    e: object
-    phi: np.ndarray
-    r: np.ndarray
+    psi: FloatArray
+    e: FloatArray | None
+    phi: FloatArray
+    r: FloatArray
     terminal: bool = False
 
     @property
-    def steps(self):
+    def steps(self) -> int:
         """Return the number of transitions T."""
         return len(self.r)
 
@@ -42,24 +44,29 @@ class Episode:
 class EpisodeBuffer:
     """Growing per-episode arrays of phi_t, e_t, a_t and r_t (notes sec. 3)."""
 
-    def __init__(self, n_phi, n_features, n_actions, capacity=256):
+    def __init__(self, n_phi: int, n_features: int, n_actions: int,
+                 capacity: int = 256) -> None:
         self.n_phi, self.n_features, self.n_actions = int(n_phi), int(n_features), \
             int(n_actions)
         self._alloc(max(1, int(capacity)))
         self.t = 0
 
-    def _alloc(self, capacity):
+    def _alloc(self, capacity: int) -> None:
         self.phi = np.zeros((capacity, self.n_phi))
         self.e = np.zeros((capacity, self.n_features))
         self.a = np.zeros((capacity, self.n_actions))
         self.r = np.zeros(capacity)
 
-    def clear(self):
+    def clear(self) -> None:
         """Start a new episode (the arrays are kept for reuse)."""
         self.t = 0
 
-    def append(self, phi, e, a, r):
-        """Store transition t (shapes are checked by numpy's assignment)."""
+    def append(self, phi: ArrayLike, e: ArrayLike, a: ArrayLike, r: float) -> None:
+        """
+        Store transition t (shapes are checked by numpy's assignment).
+
+        Shapes: phi (n_phi,), e (n_features,), a (n_actions,).
+        """
         t = self.t
         if t == len(self.r):
             old = (self.phi, self.e, self.a, self.r)
@@ -69,19 +76,20 @@ class EpisodeBuffer:
         self.phi[t], self.e[t], self.a[t], self.r[t] = phi, e, a, r
         self.t = t + 1
 
-    def episode(self, policy, theta, terminal):
-        """Return the Episode of the stored steps, scored under ``theta`` in one pass."""
+    def episode(self, policy: GaussianLinearPolicy, theta: ArrayLike,
+                terminal: bool) -> Episode:
+        """Return the Episode of the stored steps, scored under ``theta`` (n,) in one pass."""
         t = self.t
         e, a = self.e[:t], self.a[:t]
         return Episode(policy.scores(theta, e, a), e, self.phi[:t], self.r[:t], terminal)
 
-    def state_dict(self):
+    def state_dict(self) -> State:
         """Return the stored steps (for a checkpoint taken in the middle of an episode)."""
         t = self.t
         return {'phi': self.phi[:t].copy(), 'e': self.e[:t].copy(), 'a': self.a[:t].copy(),
                 'r': self.r[:t].copy()}
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore the stored steps from ``state_dict`` output."""
         arrays = [np.asarray(state[k], dtype=float) for k in ('phi', 'e', 'a', 'r')]
         t = len(arrays[3])

@@ -26,18 +26,21 @@ An update whose result would overflow raises ValueError and leaves G unchanged.
 import math
 
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
 from pnac_ros.core.checks import all_finite
-
-from pnac_ros.core.schedules import as_schedule
+from pnac_ros.core.policy import GaussianLinearPolicy
+from pnac_ros.core.schedules import as_schedule, ScheduleSpec
 
 __all__ = ['FisherEstimate', 'spd_floor']
 
 
-def spd_floor(G, min_eig=1e-8, max_cond=1e10):
+def spd_floor(G: FloatArray, min_eig: float = 1e-8,
+              max_cond: float = 1e10) -> tuple[FloatArray, bool, float, float]:
     """
     Shift G by a multiple of I so that lambda_min >= max(min_eig, lambda_max / max_cond).
 
-    Returns (G, shifted, lambda_min, lambda_max) of the returned G (exactly symmetric).
+    Returns (G, shifted, lambda_min, lambda_max) of the returned G (exactly symmetric);
+    G is symmetric (n, n) in and out.
     """
     lam = np.linalg.eigvalsh(G)
     floor = max(min_eig, lam[-1] / max_cond)
@@ -60,11 +63,14 @@ class FisherEstimate:
     ``policy`` (enables closed-form mode), ``reset_on_update`` (if True, ``on_policy_update``
     restarts G at beta I and the mu schedule at 0, so G describes the current theta_k only;
     the paper's sec. 9 estimate is not reset, hence the default False), ``min_eig`` and
-    ``max_cond`` (the eigenvalue floor).
+    ``max_cond`` (the eigenvalue floor). Shapes: G (n, n), psi (n,), e (n_features,) and
+    S (n_features, n_features) of the policy (closed form), else (0, 0).
     """
 
-    def __init__(self, n, beta=1.0, mu=0.01, gamma=None, policy=None,
-                 reset_on_update=False, min_eig=1e-8, max_cond=1e10):
+    def __init__(self, n: int, beta: float = 1.0, mu: ScheduleSpec = 0.01,
+                 gamma: float | None = None, policy: GaussianLinearPolicy | None = None,
+                 reset_on_update: bool = False, min_eig: float = 1e-8,
+                 max_cond: float = 1e10) -> None:
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
         self.n = int(n)
@@ -94,31 +100,32 @@ class FisherEstimate:
         self.reset()
 
     @property
-    def closed_form(self):
+    def closed_form(self) -> bool:
         """Return True when samples are mapped through ``policy.fisher_closed_form``."""
         return self.policy is not None
 
     @property
-    def G(self):
+    def G(self) -> FloatArray:
         """Return the current estimate (a read-only view; symmetric positive definite)."""
         view = self._G.view()
         view.flags.writeable = False
         return view
 
-    def reset(self):
+    def reset(self) -> None:
         """Restart at G_0 = beta I, S = 0 and mu-schedule position 0 (paper sec. 9)."""
         self._G = self.beta * np.eye(self.n)
         self._eig_bounds = (self.beta, self.beta)     # lower bound of lambda_min, upper of max
-        nf = self.policy.n_features if self.closed_form else 0
+        nf = self.policy.n_features if self.policy is not None else 0   # closed form
         self.S = np.zeros((nf, nf))
         self.k = 0
 
-    def on_policy_update(self):
+    def on_policy_update(self) -> None:
         """Call after each actor step; resets only if ``reset_on_update`` is set."""
         if self.reset_on_update:
             self.reset()
 
-    def update(self, psi=None, t=0, e=None):
+    def update(self, psi: ArrayLike | None = None, t: int = 0,
+               e: ArrayLike | None = None) -> bool:
         """
         Fold in one sample: psi (sample mode) or e (closed-form mode) at episode time t.
 
@@ -130,7 +137,7 @@ class FisherEstimate:
         if not 0.0 < mu_k <= 1.0:
             raise ValueError(f'mu schedule gave {mu_k!r} at k={self.k}; need 0 < mu <= 1')
         m = mu_k * (self.gamma ** int(t) if self.gamma is not None else 1.0)
-        if self.closed_form:
+        if self.policy is not None:     # closed form
             x = self._vector('e', e, self.policy.n_features)
             sx = math.sqrt(m) * x
             with np.errstate(over='ignore', invalid='ignore'):
@@ -165,7 +172,7 @@ class FisherEstimate:
         self.n_regularised += int(regularised)
         return regularised
 
-    def _vector(self, name, x, size):
+    def _vector(self, name: str, x: ArrayLike | None, size: int) -> FloatArray:
         if x is None:
             raise ValueError(f'{name} is required in this mode')
         x = np.asarray(x, dtype=float)
@@ -175,17 +182,17 @@ class FisherEstimate:
             raise ValueError(f'{name} must be finite')
         return x
 
-    def _floor(self, G):
+    def _floor(self, G: FloatArray) -> tuple[FloatArray, bool, float, float]:
         """Apply ``spd_floor`` with this estimate's min_eig and max_cond."""
         return spd_floor(G, self.min_eig, self.max_cond)
 
-    def state_dict(self):
+    def state_dict(self) -> State:
         """Return G, S, the mu-schedule position and the regularisation counters."""
         return {'G': self._G.copy(), 'S': self.S.copy(), 'k': self.k,
                 'n_regularised': self.n_regularised,
                 'last_regularised': self.last_regularised}
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore from ``state_dict`` output (G is checked to be symmetric and finite)."""
         G = np.array(state['G'], dtype=float)
         S = np.array(state['S'], dtype=float)

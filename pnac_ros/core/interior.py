@@ -1,6 +1,7 @@
 """Interior and boundedness facts about a polytope {x : A x <= b}, from small LPs (HiGHS)."""
 
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 from scipy.optimize import linprog
 
 __all__ = ['chebyshev_centre', 'unbounded_direction', 'InfeasibleRegionError']
@@ -10,14 +11,16 @@ class InfeasibleRegionError(ValueError):
     """The polytope A x <= b is empty or has no interior."""
 
 
-def chebyshev_centre(A, b, *, radius_cap=None):
+def chebyshev_centre(A: ArrayLike, b: ArrayLike, *,
+                     radius_cap: float | None = None) -> FloatArray:
     """
     Return the centre c of the largest ball in A x <= b: max r, a_i^T c + r |a_i| <= b_i.
 
-    The returned point is verified strictly interior (A c < b in floating point). For an
-    unbounded region the radius is capped at 1 and the centre kept in a large box, which
-    keeps the LP bounded and still gives a strictly interior point. Raises
-    InfeasibleRegionError when the region is empty or flat (no interior).
+    Shapes: A (m, n), b (m,), c (n,). The returned point is verified strictly interior
+    (A c < b in floating point). For an unbounded region the radius is capped at 1 and the
+    centre kept in a large box, which keeps the LP bounded and still gives a strictly
+    interior point. Raises InfeasibleRegionError when the region is empty or flat (no
+    interior).
     """
     A = np.asarray(A, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -36,6 +39,7 @@ def chebyshev_centre(A, b, *, radius_cap=None):
         raise InfeasibleRegionError('the region A x <= b is empty (no point satisfies it)')
     if res.status != 0:
         raise InfeasibleRegionError(f'the Chebyshev-centre LP failed: {res.message}')
+    c: FloatArray
     c, r = res.x[:n], res.x[n]
     if not r > 1e-12 * (1.0 + np.max(np.abs(b))):
         raise InfeasibleRegionError('the region A x <= b has no interior (largest ball radius '
@@ -46,12 +50,13 @@ def chebyshev_centre(A, b, *, radius_cap=None):
     return c
 
 
-def unbounded_direction(A):
+def unbounded_direction(A: ArrayLike) -> FloatArray | None:
     """
     Return a unit direction d with A d <= 0 (the region is unbounded), or None if bounded.
 
-    The region {A x <= b}, when non-empty, is bounded iff the recession cone {d : A d <= 0}
-    is {0}; each coordinate of that cone is maximised and minimised within the unit box.
+    Shapes: A (m, n), d (n,). The region {A x <= b}, when non-empty, is bounded iff the
+    recession cone {d : A d <= 0} is {0}; each coordinate of that cone is maximised and
+    minimised within the unit box.
     """
     A = np.asarray(A, dtype=float)
     n = A.shape[1]
@@ -62,6 +67,6 @@ def unbounded_direction(A):
             res = linprog(cost, A_ub=A, b_ub=np.zeros(len(A)), bounds=[(-1, 1)] * n,
                           method='highs')
             if res.status == 0 and -res.fun > 1e-9:
-                d = res.x
+                d: FloatArray = res.x
                 return d / np.linalg.norm(d)
     return None

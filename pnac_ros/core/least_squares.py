@@ -7,16 +7,17 @@ window of identical episodes after centring) gives ``None``: a defined "no estim
 """
 
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 
 __all__ = ['ridge_solve', 'tikhonov_solve']
 
 
-def ridge_solve(M, v, ridge):
+def ridge_solve(M: ArrayLike, v: ArrayLike, ridge: float) -> FloatArray | None:
     """
     Return x solving (M + ridge * s I) x = v for symmetric PSD M, s = trace(M) / n.
 
-    Cholesky first; if round-off makes the shifted M indefinite, least squares. ``None``
-    when s is 0 or the data are not finite.
+    Shapes: M (n, n), v (n,), x (n,). Cholesky first; if round-off makes the shifted M
+    indefinite, least squares. ``None`` when s is 0 or the data are not finite.
     """
     M, v = np.asarray(M, dtype=float), np.asarray(v, dtype=float)
     n = len(v)
@@ -32,12 +33,12 @@ def ridge_solve(M, v, ridge):
     return x if np.all(np.isfinite(x)) else None
 
 
-def tikhonov_solve(A, b, ridge):
+def tikhonov_solve(A: ArrayLike, b: ArrayLike, ridge: float) -> FloatArray | None:
     """
     Return argmin |A x - b|^2 + ridge * s^2 |x|^2 (A square, not symmetric; s = |A|_F / sqrt n).
 
-    Solved as one stacked least-squares problem (lstsq, SVD based); ``None`` for a zero or
-    non-finite A.
+    Shapes: A (n, n), b (n,), x (n,). Solved as one stacked least-squares problem (lstsq,
+    SVD based); ``None`` for a zero or non-finite A.
     """
     A, b = np.asarray(A, dtype=float), np.asarray(b, dtype=float)
     n = len(b)

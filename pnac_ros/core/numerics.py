@@ -17,10 +17,12 @@ way, 'WARN' during one, 'ERROR' once ``consecutive`` >= ``error_after`` (WARN, t
 after N in a row).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 import math
 
 import numpy as np
+from pnac_ros.core.array_types import FloatArray, StateIn
 
 __all__ = ['Door', 'exceeds', 'LEVELS', 'magnitude', 'Numerics', 'NumericsError']
 
@@ -31,7 +33,7 @@ class NumericsError(FloatingPointError):
     """An update was refused: it would make the state non-finite or too large; kept as before."""
 
 
-def _why(name, m, limit):
+def _why(name: str, m: float, limit: float) -> str | None:
     """Return why magnitude ``m`` of ``name`` is not acceptable under ``limit``, else None."""
     if m <= limit:
         return None
@@ -39,14 +41,14 @@ def _why(name, m, limit):
         f'|{name}| = {m:.3g} > {limit:.3g}'
 
 
-def magnitude(x):
-    """Return max |x_i| (NaN if any entry is NaN, 0 for an empty array)."""
+def magnitude(x: FloatArray | float) -> float:
+    """Return max |x_i| (NaN if any entry is NaN, 0 for an empty array); x any shape."""
     if isinstance(x, np.ndarray):
         return float(abs(x).max()) if x.size else 0.0
     return abs(float(x))
 
 
-def exceeds(name, x, limit):
+def exceeds(name: str, x: FloatArray | float, limit: float) -> str | None:
     """Return why array ``x`` is non-finite or above ``limit`` in magnitude, else None."""
     return _why(name, magnitude(x), limit)
 
@@ -69,18 +71,18 @@ class Numerics:
     last_reason: str = ''
 
     @property
-    def consecutive(self):
+    def consecutive(self) -> int:
         """Return the longer of the two current runs of rejections."""
         return max(self.transitions_in_a_row, self.updates_in_a_row)
 
     @property
-    def level(self):
+    def level(self) -> str:
         """Return 'OK', 'WARN' (a run of rejections under way) or 'ERROR' (error_after)."""
         if self.consecutive >= self.error_after:
             return 'ERROR'
         return 'WARN' if self.consecutive else 'OK'
 
-    def reject(self, kind, reason):
+    def reject(self, kind: str, reason: str) -> None:
         """Count one rejected 'transition' or 'update' and say why."""
         if kind == 'transition':
             self.rejected_transitions += 1
@@ -90,14 +92,14 @@ class Numerics:
             self.updates_in_a_row += 1
         self.last_reason = f'{kind} rejected: {reason}'
 
-    def accept(self, kind):
+    def accept(self, kind: str) -> None:
         """End the run of rejections of ``kind``: a transition admitted, an update made."""
         if kind == 'transition':
             self.transitions_in_a_row = 0
         else:
             self.updates_in_a_row = 0
 
-    def summary(self):
+    def summary(self) -> dict[str, str | int]:
         """Return the counters and the level as a dict (for /diagnostics)."""
         return {'numerics': self.level, 'rejected transitions': self.rejected_transitions,
                 'rejected updates': self.rejected_updates,
@@ -107,13 +109,13 @@ class Numerics:
     _KEYS = ('rejected_transitions', 'rejected_updates', 'transitions_in_a_row',
              'updates_in_a_row')
 
-    def state_dict(self):
+    def state_dict(self) -> dict[str, str | int]:
         """Return the counters."""
         out = {k: getattr(self, k) for k in self._KEYS}
         out['last_reason'] = self.last_reason
         return out
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore the counters (absent keys, from older checkpoints: zero)."""
         for k in self._KEYS:
             setattr(self, k, int(state.get(k, 0)))
@@ -123,18 +125,20 @@ class Numerics:
 class Door:
     """The transition check at the learner's door (module docstring for the bounds)."""
 
-    def __init__(self, reward_bound=0.0, feature_bound=0.0, multiple=1e6):
+    def __init__(self, reward_bound: float = 0.0, feature_bound: float = 0.0,
+                 multiple: float = 1e6) -> None:
         self.reward_bound, self.feature_bound = float(reward_bound), float(feature_bound)
         self.multiple = float(multiple)
         self.reward_scale = self.feature_scale = 0.0
 
-    def limits(self):
+    def limits(self) -> tuple[float, float]:
         """Return the (reward, feature) bounds in force now."""
         rb, fb = self.reward_bound, self.feature_bound
         return (rb if rb > 0.0 else self.multiple * max(1.0, self.reward_scale),
                 fb if fb > 0.0 else self.multiple * max(1.0, self.feature_scale))
 
-    def check(self, r, arrays):
+    def check(self, r: float,
+              arrays: Sequence[tuple[str, FloatArray]]) -> tuple[str | None, float]:
         """Return (reason or None, largest |entry|) for reward r and (name, 1-d array)s."""
         rb, fb = self.limits()
         if not abs(r) <= rb:
@@ -145,16 +149,16 @@ class Door:
                         if not magnitude(x) <= fb), 0.0
         return None, m
 
-    def admit(self, r, m):
+    def admit(self, r: float, m: float) -> None:
         """Record an admitted transition's magnitudes (they scale the auto bounds)."""
         self.reward_scale = max(self.reward_scale, abs(r))
         self.feature_scale = max(self.feature_scale, m)
 
-    def state_dict(self):
+    def state_dict(self) -> dict[str, float]:
         """Return the data scales of the auto bounds."""
         return {'reward_scale': self.reward_scale, 'feature_scale': self.feature_scale}
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore the data scales (absent keys, from older checkpoints: zero)."""
         self.reward_scale = float(state.get('reward_scale', 0.0))
         self.feature_scale = float(state.get('feature_scale', 0.0))

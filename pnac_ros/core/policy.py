@@ -18,9 +18,11 @@ theta[j] = K.flat[structure[j]], the other entries are 0; the score and the Fish
 full ones restricted to those entries (the rows and columns of ``structure``).
 """
 
+from collections.abc import Callable
 import math
 
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray, IntArray, State, StateIn
 from pnac_ros.core.checks import finite_array
 
 __all__ = ['GaussianLinearPolicy']
@@ -28,7 +30,7 @@ __all__ = ['GaussianLinearPolicy']
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
-def _finite_vector(name, x, size):
+def _finite_vector(name: str, x: ArrayLike, size: int) -> FloatArray:
     return finite_array(name, x, (size,))
 
 
@@ -39,9 +41,16 @@ class GaussianLinearPolicy:
     ``sigma`` is the exploration standard deviation: a scalar or one value per action,
     each finite and > 0. ``structure`` (optional): the flat row-major indices of K that are
     parameters, in the order of theta; None means every entry (theta = vec_row(K)).
+
+    Shapes: theta (n_params,), e (n_features,), a (n_actions,), K (n_actions, n_features);
+    sigma a scalar or (n_actions,), structure (n_params,).
     """
 
-    def __init__(self, n_actions, n_features, sigma, structure=None):
+    sigma: FloatArray
+    structure: IntArray | None
+
+    def __init__(self, n_actions: int, n_features: int, sigma: ArrayLike,
+                 structure: ArrayLike | None = None) -> None:
         for name, value in (('n_actions', n_actions), ('n_features', n_features)):
             if isinstance(value, bool) or int(value) != value or value < 1:
                 raise ValueError(f'{name} must be a positive integer, got {value!r}')
@@ -60,7 +69,7 @@ class GaussianLinearPolicy:
         self._log_norm = float(np.sum(np.log(sigma)) + 0.5 * self.n_actions * _LOG_2PI)
         self.structure = None if structure is None else self._structure(structure)
 
-    def _structure(self, structure):
+    def _structure(self, structure: ArrayLike) -> IntArray:
         idx = np.asarray(structure)
         size = self.n_actions * self.n_features
         if (idx.ndim != 1 or len(idx) == 0 or idx.dtype.kind not in 'iu'
@@ -69,7 +78,7 @@ class GaussianLinearPolicy:
                              f'{structure!r}')
         return idx.astype(np.intp)
 
-    def _K(self, theta):
+    def _K(self, theta: FloatArray) -> FloatArray:
         """Return K (n_actions x n_features) for a checked theta."""
         if self.structure is None:
             return theta.reshape(self.n_actions, self.n_features)
@@ -78,30 +87,31 @@ class GaussianLinearPolicy:
         return K.reshape(self.n_actions, self.n_features)
 
     @property
-    def n_params(self):
+    def n_params(self) -> int:
         """Return the number of policy parameters: n_actions * n_features, or len(structure)."""
         if self.structure is not None:
             return len(self.structure)
         return self.n_actions * self.n_features
 
-    def gains(self, theta):
+    def gains(self, theta: ArrayLike) -> FloatArray:
         """Return K (n_actions x n_features) for the flattened theta (a reshaped copy)."""
         theta = _finite_vector('theta', theta, self.n_params)
         return self._K(theta).copy()
 
-    def mean(self, theta, e):
+    def mean(self, theta: ArrayLike, e: ArrayLike) -> FloatArray:
         """Return mu(s) = K e(s)."""
         theta = _finite_vector('theta', theta, self.n_params)
         e = _finite_vector('e', e, self.n_features)
         return self._K(theta) @ e
 
-    def sample(self, theta, e, rng):
+    def sample(self, theta: ArrayLike, e: ArrayLike, rng: np.random.Generator) -> FloatArray:
         """Draw a ~ N(K e, diag(sigma^2)) with the caller's numpy Generator ``rng``."""
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f'rng must be a numpy.random.Generator, got {type(rng)!r}')
         return self.mean(theta, e) + self.sigma * rng.standard_normal(self.n_actions)
 
-    def sampler(self, theta, rng):
+    def sampler(self, theta: ArrayLike,
+                rng: np.random.Generator) -> Callable[[ArrayLike], FloatArray]:
         """
         Return draw(e): sample(theta, e, rng) for a fixed theta, checked once, not per call.
 
@@ -114,17 +124,17 @@ class GaussianLinearPolicy:
         sigma, n, n_features, normal = self.sigma, self.n_actions, self.n_features, \
             rng.standard_normal
 
-        def draw(e):
+        def draw(e: ArrayLike) -> FloatArray:
             return K @ _finite_vector('e', e, n_features) + sigma * normal(n)
         return draw
 
-    def log_prob(self, theta, e, a):
+    def log_prob(self, theta: ArrayLike, e: ArrayLike, a: ArrayLike) -> float:
         """Return log pi(a | s, theta)."""
         a = _finite_vector('a', a, self.n_actions)
         z = (a - self.mean(theta, e)) / self.sigma
         return float(-0.5 * z @ z - self._log_norm)
 
-    def score(self, theta, e, a):
+    def score(self, theta: ArrayLike, e: ArrayLike, a: ArrayLike) -> FloatArray:
         """Return psi = d/dtheta log pi(a | s, theta), laid out like theta (notes sec. 3)."""
         a = _finite_vector('a', a, self.n_actions)
         e = np.asarray(e, dtype=float)
@@ -132,25 +142,29 @@ class GaussianLinearPolicy:
         psi = np.outer(u, e).ravel()
         return psi if self.structure is None else psi[self.structure]
 
-    def scores(self, theta, E, A):
+    def scores(self, theta: ArrayLike, E: ArrayLike, A: ArrayLike) -> FloatArray:
         """
         Return the scores psi_t of a whole episode at once: row t is score(theta, E[t], A[t]).
 
-        ``E`` is (T, n_features), ``A`` (T, n_actions); one vectorised pass (notes sec. 3).
+        ``E`` is (T, n_features), ``A`` (T, n_actions), the result (T, n_params); one
+        vectorised pass (notes sec. 3).
         """
         K = self._K(_finite_vector('theta', theta, self.n_params))
         E, A = np.asarray(E, dtype=float), np.asarray(A, dtype=float)
         U = (A - E @ K.T) * self._inv_var                       # (T, n_actions)
         if self.structure is not None:          # only the structure's (action, feature) pairs
             rows, cols = np.divmod(self.structure, self.n_features)
-            return U[:, rows] * E[:, cols]
-        return (U[:, :, None] * E[:, None, :]).reshape(len(E), self.n_params)
+            psi: FloatArray = U[:, rows] * E[:, cols]       # numpy types the product Any
+            return psi
+        psi = (U[:, :, None] * E[:, None, :]).reshape(len(E), self.n_params)
+        return psi
 
-    def fisher_closed_form(self, E_eeT):
+    def fisher_closed_form(self, E_eeT: ArrayLike) -> FloatArray:
         """
         Return E[psi psi^T] = kron(diag(sigma^-2), E[e e^T]) for a given E[e e^T].
 
-        ``E_eeT`` must be a finite symmetric (n_features x n_features) matrix.
+        ``E_eeT`` must be a finite symmetric (n_features x n_features) matrix; the result is
+        (n_params, n_params).
         """
         S = np.asarray(E_eeT, dtype=float)
         n = self.n_features
@@ -163,7 +177,7 @@ class GaussianLinearPolicy:
         F = np.kron(np.diag(self._inv_var), 0.5 * (S + S.T))
         return F if self.structure is None else F[np.ix_(self.structure, self.structure)]
 
-    def state_dict(self):
+    def state_dict(self) -> State:
         """Return the policy's configuration as plain numpy arrays and scalars."""
         state = {'n_actions': self.n_actions, 'n_features': self.n_features,
                  'sigma': self.sigma.copy()}
@@ -171,7 +185,7 @@ class GaussianLinearPolicy:
             state['structure'] = self.structure.copy()
         return state
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Check that ``state`` matches this policy (the policy itself is immutable)."""
         if (int(state['n_actions']) != self.n_actions
                 or int(state['n_features']) != self.n_features

@@ -12,11 +12,14 @@ satisfies A @ x <= b exactly, every time, or the call raises ProjectionError.
 
 from dataclasses import dataclass
 import math
+from typing import cast, Literal, overload
 
 import numpy as np
 from pnac_ros.core.active_set import kkt_holds, refine
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 from pnac_ros.core.interior import chebyshev_centre, InfeasibleRegionError
-from pnac_ros.core.qp_solvers import choose, DAQPSolver, OSQPSolver, SolverFailure
+from pnac_ros.core.qp_solvers import (choose, DAQPSolver, OSQPSolver, SolverAnswer,
+                                      SolverFailure)
 from scipy.linalg.lapack import dpotrf as _potrf
 
 __all__ = ['project', 'Projector', 'ProjectionCertificate', 'ProjectionError',
@@ -40,11 +43,11 @@ class ProjectionCertificate:
     repair_t: float                # fraction of the way kept from the interior point (1 = none)
     repair_distance: float         # how far the repair moved the point (round-off: ~1e-16)
     min_margin: float              # min(b - A x) of the returned point; >= 0 always
-    active_rows: tuple             # rows with zero slack in the returned point's refinement
+    active_rows: tuple[int, ...]   # rows with zero slack in the returned point's refinement
     solver: str = ''               # the solver that answered ('daqp', 'osqp'; '' if none)
 
 
-def _finite(name, value):
+def _finite(name: str, value: ArrayLike) -> FloatArray:
     arr = np.asarray(value, dtype=float)
     # A sum is finite iff every entry is (bar overflow, which the exact check then settles).
     if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
@@ -52,7 +55,7 @@ def _finite(name, value):
     return arr
 
 
-def check_metric(G, n):
+def check_metric(G: ArrayLike, n: int) -> FloatArray:
     """
     Return G as a symmetric positive definite (n, n) array or raise ProjectionError.
 
@@ -84,10 +87,16 @@ class Projector:
     answers it (counted in ``fallbacks``; the certificate says which solver answered). The
     strictly interior point used for repairs (the Chebyshev centre unless one is given) is
     computed on first need and remembered per region.
+
+    Shapes: A (m, n), b (m,), interior (n,); y and the returned point (n,), G (n, n).
     """
 
-    def __init__(self, A, b, interior=None, *, solver='auto', eps=1e-4, max_iter=20000,
-                 time_limit=None):
+    _solvers: dict[str, DAQPSolver | OSQPSolver]
+    fallbacks: int
+
+    def __init__(self, A: ArrayLike, b: ArrayLike, interior: ArrayLike | None = None, *,
+                 solver: str = 'auto', eps: float = 1e-4, max_iter: int = 20000,
+                 time_limit: float | None = None) -> None:
         self.A = _finite('A', A)
         self.b = _finite('b', b)
         if self.A.ndim != 2 or self.b.shape != (self.A.shape[0],):
@@ -98,37 +107,38 @@ class Projector:
             self.solver = choose(solver, self.n, len(self.b))
         except ValueError as exc:
             raise ProjectionError(str(exc)) from None
-        self._interior = None
+        self._interior: FloatArray | None = None
         if interior is not None:
             self._interior = _finite('interior', interior).reshape(self.n)
             if not np.all(self.A @ self._interior < self.b):
                 raise ProjectionError('the interior point is not strictly inside A x <= b')
         self._eps, self._osqp_args = eps, (eps, max_iter, time_limit)
         self._solvers, self.fallbacks = {}, 0
-        self._room_cache = None
+        self._room_cache: FloatArray | None = None
         self._At = np.ascontiguousarray(self.A.T)
         self._bscale = 1.0 + float(abs(self.b).max())
 
     @property
-    def interior(self):
+    def interior(self) -> FloatArray:
         """Return a point with A c < b in every row (Chebyshev centre unless given)."""
         if self._interior is None:
             self._interior = _cached_centre(self.A, self.b)
         return self._interior
 
-    def _room(self):
+    def _room(self) -> FloatArray:
         if self._room_cache is None:
             self._room_cache = self.b - self.A @ self.interior
         return self._room_cache
 
-    def _backend(self, name):
+    def _backend(self, name: str) -> DAQPSolver | OSQPSolver:
         solver = self._solvers.get(name)
         if solver is None:
             solver = self._solvers[name] = (DAQPSolver(self.A, self.b) if name == 'daqp' else
                                             OSQPSolver(self.A, self.b, *self._osqp_args))
         return solver
 
-    def _answer(self, y, G, name, tight=False):
+    def _answer(self, y: FloatArray, G: FloatArray, name: str,
+                tight: bool = False) -> tuple[SolverAnswer, str]:
         """Return (SolverAnswer, the solver that answered): `name`, or OSQP if it fails."""
         failures = []
         for solver in ((name, 'osqp') if name != 'osqp' else (name,)):
@@ -142,7 +152,7 @@ class Projector:
                 self.fallbacks += solver != 'osqp'
         raise ProjectionError('; '.join(failures))
 
-    def _repair(self, x):
+    def _repair(self, x: FloatArray) -> tuple[FloatArray, float]:
         """Move x toward the interior point until A x <= b holds exactly in floating point."""
         c = self.interior
         d = x - c
@@ -158,14 +168,29 @@ class Projector:
             t *= max(0.0, 1.0 - 1e-15 * 4.0 ** i)
         return c.copy(), 0.0
 
-    def _accurate(self, y, G, ans):
+    def _accurate(self, y: FloatArray, G: FloatArray,
+                  ans: SolverAnswer) -> tuple[FloatArray, tuple[int, ...], bool]:
         """Return (x, active rows, exact): the answer if its KKT check holds, else refine."""
         if ans.polished and kkt_holds(self.A, self._At, self.b, y, G, ans.x, ans.lam,
                                       self._bscale):
-            return ans.x, tuple((ans.lam > 0).nonzero()[0].tolist()), True
+            lam = cast(FloatArray, ans.lam)         # kkt_holds is False for lam None
+            return ans.x, tuple((lam > 0).nonzero()[0].tolist()), True
         return refine(self.A, self.b, y, G, ans.x)
 
-    def __call__(self, y, G, certificate=False):
+    @overload
+    def __call__(self, y: ArrayLike, G: ArrayLike,
+                 certificate: Literal[False] = False) -> FloatArray: ...
+
+    @overload
+    def __call__(self, y: ArrayLike, G: ArrayLike,
+                 certificate: Literal[True]) -> tuple[FloatArray, ProjectionCertificate]: ...
+
+    @overload
+    def __call__(self, y: ArrayLike, G: ArrayLike, certificate: bool
+                 ) -> FloatArray | tuple[FloatArray, ProjectionCertificate]: ...
+
+    def __call__(self, y: ArrayLike, G: ArrayLike, certificate: bool = False
+                 ) -> FloatArray | tuple[FloatArray, ProjectionCertificate]:
         """Return Pi(y) (and its ProjectionCertificate when certificate is True)."""
         y = _finite('y', y).reshape(-1)
         if y.shape != (self.n,):
@@ -179,6 +204,7 @@ class Projector:
                 return x
             return x, ProjectionCertificate('inside', 0, False, 0.0, False, 1.0, 0.0, smin,
                                             (), '')
+        active: tuple[int, ...]
         x, active, refined, status, iterations, used = y, (), False, 'active-set', 0, ''
         if -smin <= 10.0 * self._eps * self._bscale:
             # y within the solver's tolerance of the region: the rows it violates are the
@@ -208,10 +234,10 @@ class Projector:
                                         violation > 0.0, float(t), moved, smin, active, used)
 
 
-_CENTRES = {}
+_CENTRES: dict[tuple[tuple[int, ...], bytes, bytes], FloatArray] = {}
 
 
-def _cached_centre(A, b):
+def _cached_centre(A: FloatArray, b: FloatArray) -> FloatArray:
     """Return the Chebyshev centre of A x <= b, remembered for the last few regions."""
     A = np.ascontiguousarray(A, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
@@ -223,10 +249,31 @@ def _cached_centre(A, b):
     return _CENTRES[key]
 
 
-def project(y, G, A, b, *, certificate=False, interior=None, solver='auto'):
+@overload
+def project(y: ArrayLike, G: ArrayLike, A: ArrayLike, b: ArrayLike, *,
+            certificate: Literal[False] = False, interior: ArrayLike | None = None,
+            solver: str = 'auto') -> FloatArray: ...
+
+
+@overload
+def project(y: ArrayLike, G: ArrayLike, A: ArrayLike, b: ArrayLike, *,
+            certificate: Literal[True], interior: ArrayLike | None = None,
+            solver: str = 'auto') -> tuple[FloatArray, ProjectionCertificate]: ...
+
+
+@overload
+def project(y: ArrayLike, G: ArrayLike, A: ArrayLike, b: ArrayLike, *, certificate: bool,
+            interior: ArrayLike | None = None, solver: str = 'auto'
+            ) -> FloatArray | tuple[FloatArray, ProjectionCertificate]: ...
+
+
+def project(y: ArrayLike, G: ArrayLike, A: ArrayLike, b: ArrayLike, *,
+            certificate: bool = False, interior: ArrayLike | None = None,
+            solver: str = 'auto') -> FloatArray | tuple[FloatArray, ProjectionCertificate]:
     """
     Pi_Theta^G(y) = argmin_{A x <= b} (y - x)^T G (y - x) (paper eq. 5; QP of section 9).
 
+    Shapes: y (n,), G (n, n), A (m, n), b (m,), interior (n,); the point x (n,).
     G = I gives the Euclidean projection; `solver` as for Projector ('auto', 'daqp',
     'osqp'). The result satisfies A @ x <= b exactly in
     floating point; y already inside is returned unchanged. With certificate=True the

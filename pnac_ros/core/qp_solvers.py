@@ -13,9 +13,10 @@ large problems), ``auto`` = DAQP up to AUTO_DAQP_MAX_N gains and AUTO_DAQP_MAX_R
 else OSQP; when DAQP fails on a problem, the Projector asks OSQP (the fallback).
 """
 
-from typing import NamedTuple, Optional
+from typing import Any, NamedTuple
 
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 from pnac_ros.core.interior import InfeasibleRegionError
 
 __all__ = ['AUTO_DAQP_MAX_N', 'AUTO_DAQP_MAX_ROWS', 'DAQPSolver', 'OSQPSolver', 'SOLVERS',
@@ -35,16 +36,16 @@ class SolverFailure(RuntimeError):
 
 
 class SolverAnswer(NamedTuple):
-    """One solver's answer to the projection QP."""
+    """One solver's answer to the projection QP: x (n,), lam (m,) or None."""
 
-    x: np.ndarray
-    lam: Optional[np.ndarray]
+    x: FloatArray
+    lam: FloatArray | None
     status: str
     iterations: int
     polished: bool          # the solver claims an exact active-set answer
 
 
-def choose(solver, n, m):
+def choose(solver: str, n: int, m: int) -> str:
     """Return 'daqp' or 'osqp' for a problem of n gains and m rows (`solver` in SOLVERS)."""
     if solver not in SOLVERS:
         raise ValueError(f'solver must be one of {SOLVERS}, got {solver!r}')
@@ -58,15 +59,19 @@ class DAQPSolver:
 
     name = 'daqp'
 
-    def __init__(self, A, b):
+    def __init__(self, A: ArrayLike, b: ArrayLike) -> None:
         import daqp
         self._solve = daqp.solve
         self.A = np.ascontiguousarray(A, dtype=float)
         self.b = np.ascontiguousarray(b, dtype=float)
         self.lower = np.full(len(self.b), -np.inf)
 
-    def solve(self, y, G, tight=False):
-        """Return the SolverAnswer of DAQP (its tolerances are tight already)."""
+    def solve(self, y: FloatArray, G: FloatArray, tight: bool = False) -> SolverAnswer:
+        """
+        Return the SolverAnswer of DAQP (its tolerances are tight already).
+
+        Shapes: y (n,), G (n, n); A (m, n) and b (m,) as given to the constructor.
+        """
         x, _, flag, info = self._solve(G, -(G @ y), self.A, self.b, self.lower)
         # Not even DAQP's "infeasible" (-1) is taken as proof: at a badly conditioned G it
         # can say so of a region that is not empty; OSQP then answers (or proves it). The
@@ -81,12 +86,15 @@ class OSQPSolver:
     """OSQP with its workspace set up once (P's dense upper triangle), then warm-started."""
 
     name = 'osqp'
+    _solver: Any            # the osqp.OSQP workspace, or None before setup
 
-    def __init__(self, A, b, eps=1e-4, max_iter=20000, time_limit=None):
+    def __init__(self, A: FloatArray, b: FloatArray, eps: float = 1e-4, max_iter: int = 20000,
+                 time_limit: float | None = None) -> None:
         self.A, self.b, self.n = A, b, A.shape[1]
         self.eps = eps
-        self._settings = {'verbose': False, 'eps_abs': eps, 'eps_rel': eps,
-                          'max_iter': max_iter, 'polishing': True, 'warm_starting': True}
+        self._settings: dict[str, Any] = {'verbose': False, 'eps_abs': eps, 'eps_rel': eps,
+                                          'max_iter': max_iter, 'polishing': True,
+                                          'warm_starting': True}
         if time_limit is not None:
             self._settings['time_limit'] = float(time_limit)
         self._solver = None
@@ -96,7 +104,7 @@ class OSQPSolver:
         self._rows, self._flat = rows, rows * n + cols
         self._indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
 
-    def _run(self, y, G, eps):
+    def _run(self, y: FloatArray, G: FloatArray, eps: float) -> Any:
         import osqp
         import scipy.sparse as sp
         Px, q = G.ravel().take(self._flat), -G @ y
@@ -110,7 +118,7 @@ class OSQPSolver:
             self._solver.update_settings(eps_abs=eps, eps_rel=eps)
         return self._solver.solve(raise_error=False)
 
-    def solve(self, y, G, tight=False):
+    def solve(self, y: FloatArray, G: FloatArray, tight: bool = False) -> SolverAnswer:
         """Return OSQP's SolverAnswer (`tight`: to 1e-10 instead of eps, warm-started)."""
         try:
             res = self._run(y, G, 1e-10 if tight else self.eps)

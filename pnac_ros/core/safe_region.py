@@ -1,9 +1,13 @@
 """The safe region Theta = {theta : A theta <= b} over named gains (paper section 9)."""
 
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, Literal, overload
+
 import numpy as np
 
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 from pnac_ros.core.interior import chebyshev_centre, InfeasibleRegionError, unbounded_direction
-from pnac_ros.core.projection import Projector
+from pnac_ros.core.projection import ProjectionCertificate, Projector
 
 __all__ = ['SafeRegion', 'SafeRegionBuilder', 'SafeRegionError']
 
@@ -18,9 +22,12 @@ class SafeRegion:
 
     Every row must be finite and non-zero, the region must have an interior (a strictly
     interior Chebyshev centre exists) and be bounded. `contains` is exact: no tolerance.
+    Shapes: A (m, n) with n = len(gain_names), b (m,), theta (n,).
     """
 
-    def __init__(self, A, b, gain_names, row_labels=None, *, source='safe region'):
+    def __init__(self, A: ArrayLike, b: ArrayLike, gain_names: Iterable[object],
+                 row_labels: Iterable[str] | None = None, *,
+                 source: str = 'safe region') -> None:
         self.source = source
         names = [str(g) for g in gain_names]
         if len(set(names)) != len(names):
@@ -56,52 +63,66 @@ class SafeRegion:
         self._projector = Projector(A, b, self._centre)
 
     @property
-    def n(self):
+    def n(self) -> int:
         """Return the number of gains (the dimension of theta)."""
         return len(self.gain_names)
 
-    def _describe(self, i):
+    def _describe(self, i: int) -> str:
         terms = ' '.join(f'{a:+g}*{g}' for a, g in zip(self.A[i], self.gain_names) if a != 0)
         return f'{terms} <= {self.b[i]:g}'
 
-    def _theta(self, theta):
+    def _theta(self, theta: ArrayLike) -> FloatArray:
         theta = np.asarray(theta, dtype=float).reshape(-1)
         if theta.size != self.n:
             raise SafeRegionError(f'{self.source}: {theta.size} gains given, expected '
                                   f'{self.n} ({", ".join(self.gain_names)})')
         return theta
 
-    def contains(self, theta):
+    def contains(self, theta: ArrayLike) -> bool:
         """Return True iff A theta <= b holds exactly in every row (NaN/Inf never do)."""
         theta = self._theta(theta)
         return bool(np.all(np.isfinite(theta)) and np.all(self.A @ theta <= self.b))
 
-    def margins(self, theta):
-        """Return the slack b - A theta of every row (negative where violated)."""
+    def margins(self, theta: ArrayLike) -> FloatArray:
+        """Return the slack b - A theta of every row (negative where violated); (m,)."""
         return self.b - self.A @ self._theta(theta)
 
-    def violated_rows(self, theta):
+    def violated_rows(self, theta: ArrayLike) -> list[int]:
         """Return the indices of the rows that theta violates."""
         return [int(i) for i in np.flatnonzero(self.margins(theta) < 0)]
 
-    def interior_point(self):
+    def interior_point(self) -> FloatArray:
         """Return the Chebyshev centre: strictly inside every row."""
         return self._centre.copy()
 
-    def project(self, y, G, certificate=False):
+    @overload
+    def project(self, y: ArrayLike, G: ArrayLike,
+                certificate: Literal[False] = False) -> FloatArray: ...
+
+    @overload
+    def project(self, y: ArrayLike, G: ArrayLike,
+                certificate: Literal[True]) -> tuple[FloatArray, ProjectionCertificate]: ...
+
+    @overload
+    def project(self, y: ArrayLike, G: ArrayLike, certificate: bool
+                ) -> FloatArray | tuple[FloatArray, ProjectionCertificate]: ...
+
+    def project(self, y: ArrayLike, G: ArrayLike, certificate: bool = False
+                ) -> FloatArray | tuple[FloatArray, ProjectionCertificate]:
         """Pi_Theta^G(y) (paper eq. 5), exact feasibility guaranteed; see Projector."""
         return self._projector(y, G, certificate=certificate)
 
-    def matrix(self):
+    def matrix(self) -> FloatArray:
         """Return the rows x (n + 1) matrix [A | b]."""
         return np.hstack([self.A, self.b[:, None]])
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f'SafeRegion({self.n} gains, {len(self.b)} rows, from {self.source})'
 
     @classmethod
-    def box(cls, gain_names, lower, upper, **kwargs):
-        """Build the box lower <= theta <= upper."""
+    def box(cls, gain_names: Sequence[str], lower: ArrayLike, upper: ArrayLike,
+            **kwargs: Any) -> 'SafeRegion':
+        """Build the box lower <= theta <= upper (lower, upper: scalars or (n,))."""
         builder = SafeRegionBuilder(gain_names)
         for g, lo, hi in zip(builder.gain_names, np.broadcast_to(lower, (len(gain_names),)),
                              np.broadcast_to(upper, (len(gain_names),))):
@@ -112,17 +133,22 @@ class SafeRegion:
 class SafeRegionBuilder:
     """Collects rows of A theta <= b by gain name: box limits, l1 pair limits, linear rows."""
 
-    def __init__(self, gain_names):
+    _rows: list[FloatArray]
+    _b: list[float]
+    _labels: list[str]
+
+    def __init__(self, gain_names: Iterable[object]) -> None:
         self.gain_names = [str(g) for g in gain_names]
         self._index = {g: i for i, g in enumerate(self.gain_names)}
         self._rows, self._b, self._labels = [], [], []
 
-    def _col(self, name):
+    def _col(self, name: str) -> int:
         if name not in self._index:
             raise SafeRegionError(f'unknown gain {name!r}; gains are {self.gain_names}')
         return self._index[name]
 
-    def row(self, coefficients, rhs, label=None):
+    def row(self, coefficients: Mapping[str, float], rhs: float,
+            label: str | None = None) -> 'SafeRegionBuilder':
         """Add sum_g coefficients[g] * theta_g <= rhs (coefficients a dict by gain name)."""
         a = np.zeros(len(self.gain_names))
         for name, value in coefficients.items():
@@ -133,7 +159,8 @@ class SafeRegionBuilder:
                                               coefficients.items()) + f' <= {float(rhs):g}')
         return self
 
-    def bounds(self, name, lower=None, upper=None):
+    def bounds(self, name: str, lower: float | None = None,
+               upper: float | None = None) -> 'SafeRegionBuilder':
         """Add lower <= theta_name <= upper (either side may be None)."""
         if lower is not None and upper is not None and not float(lower) < float(upper):
             raise SafeRegionError(f'gain {name!r}: lower bound {lower} is not below '
@@ -144,7 +171,7 @@ class SafeRegionBuilder:
             self.row({name: -1.0}, -float(lower), f'{name} >= {float(lower):g}')
         return self
 
-    def l1_pair(self, gi, gj, c):
+    def l1_pair(self, gi: str, gj: str, c: float) -> 'SafeRegionBuilder':
         """Add |theta_gi| + |theta_gj| <= c as the four rows +-theta_gi +-theta_gj <= c."""
         if gi == gj:
             raise SafeRegionError(f'l1 pair needs two different gains, got {gi!r} twice')
@@ -156,7 +183,7 @@ class SafeRegionBuilder:
                          f'({"+" if si > 0 else "-"}{gi} {"+" if sj > 0 else "-"}{gj})')
         return self
 
-    def build(self, **kwargs):
+    def build(self, **kwargs: Any) -> SafeRegion:
         """Return the validated SafeRegion of the rows collected so far."""
         if not self._rows:
             raise SafeRegionError(f'{kwargs.get("source", "safe region")}: no constraint rows')

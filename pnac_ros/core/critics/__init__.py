@@ -12,11 +12,19 @@ every critic is a transaction (undone, NumericsError, when its state would becom
 non-finite or exceed ``config.state_bound``).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from pnac_ros.core.critics.base import Critic, Estimate
 from pnac_ros.core.critics.enac import EpisodicNAC
 from pnac_ros.core.critics.lstd import LSTDQNAC
 from pnac_ros.core.critics.npg import NaturalPolicyGradient, reward_to_go
 from pnac_ros.core.critics.sarsa import SarsaNAC
+from pnac_ros.core.policy import GaussianLinearPolicy
+
+if TYPE_CHECKING:       # pnac_ros.core.agent_config imports this package (CRITICS)
+    from pnac_ros.core.agent_config import AgentConfig
 
 __all__ = ['CRITICS', 'Critic', 'Estimate', 'EpisodicNAC', 'LSTDQNAC', 'make_critic',
            'NaturalPolicyGradient', 'reward_to_go', 'SarsaNAC']
@@ -24,14 +32,14 @@ __all__ = ['CRITICS', 'Critic', 'Estimate', 'EpisodicNAC', 'LSTDQNAC', 'make_cri
 CRITICS = ('sarsa', 'enac', 'lstd', 'npg')
 
 
-def make_critic(config, n_phi, policy):
+def make_critic(config: AgentConfig, n_phi: int, policy: GaussianLinearPolicy) -> Critic:
     """Return the critic named by ``config.critic`` for the policy's n parameters."""
     critic = _make(config, n_phi, policy)
     critic.bound = float(config.state_bound)
     return critic
 
 
-def _make(config, n_phi, policy):
+def _make(config: AgentConfig, n_phi: int, policy: GaussianLinearPolicy) -> Critic:
     n = policy.n_params
     closed = policy if config.fisher_closed_form else None
     if config.critic == 'sarsa':

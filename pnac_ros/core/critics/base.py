@@ -20,45 +20,60 @@ if it raised an arithmetic error or left any state array non-finite or above ``b
 back and ``NumericsError`` raised. Subclasses implement ``_step`` / ``_end_episode``.
 """
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, cast, TypeAlias
 
 import numpy as np
+from numpy.typing import NDArray
+from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
+from pnac_ros.core.episode import Episode
 from pnac_ros.core.fisher import spd_floor
 from pnac_ros.core.numerics import exceeds, NumericsError
+from pnac_ros.core.policy import GaussianLinearPolicy
+from pnac_ros.core.schedules import Schedule
 
-__all__ = ['Critic', 'Estimate', 'FisherSums']
+__all__ = ['Critic', 'Estimate', 'FisherSums', 'StateArrays']
+
+# (name, array or scalar, scale) of every state entry an update can change (module doc).
+StateArrays: TypeAlias = Sequence[tuple[str, FloatArray | float, float]]
 
 
 @dataclass(frozen=True)
 class Estimate:
     """The natural-gradient estimate w (n,) and the Fisher metric G (n, n) it goes with."""
 
-    w: np.ndarray
-    G: np.ndarray
+    w: FloatArray
+    G: FloatArray
 
 
 class Critic:
-    """Base class: no-op hooks, the update transaction; subclasses implement the rest."""
+    """
+    Base class: no-op hooks, the update transaction; subclasses implement the rest.
+
+    Shapes: phi, phi_next (n_phi,); psi, psi_next (n,); e (n_features,) of the policy.
+    """
 
     name = ''
     incremental = False         # True: the agent calls step() at every transition
     bound = 1e12                # state_bound (module docstring); make_critic sets it
 
-    def begin_episode(self):
+    def begin_episode(self) -> None:
         """Prepare for a new episode."""
 
-    def step(self, phi, psi, r, phi_next, psi_next, done, t, e):
+    def step(self, phi: ArrayLike, psi: ArrayLike, r: float, phi_next: ArrayLike | None,
+             psi_next: ArrayLike | None, done: bool, t: int, e: ArrayLike) -> None:
         """Learn from one transition (incremental critics only); NumericsError: undone."""
         if not self.incremental:
             raise NotImplementedError(f'{self.name} critic takes whole episodes')
         self._transaction(self._step, phi, psi, r, phi_next, psi_next, done, t, e)
 
-    def end_episode(self, episode):
+    def end_episode(self, episode: Episode) -> None:
         """Learn from a finished ``Episode`` (episodic critics); NumericsError: undone."""
         if not self.incremental:
             self._transaction(self._end_episode, episode)
 
-    def _transaction(self, update, *args):
+    def _transaction(self, update: Callable[..., None], *args: Any) -> None:
         saved = self._snapshot()
         try:
             with np.errstate(over='ignore', invalid='ignore'):
@@ -70,7 +85,7 @@ class Critic:
             self._restore(saved)
             raise NumericsError(f'{self.name} critic update undone: {reason}')
 
-    def check(self):
+    def check(self) -> str | None:
         """Return why the state is unusable (non-finite, or above bound), or None."""
         for name, x, scale in self._state():
             reason = exceeds(name, x, self.bound * scale)
@@ -78,84 +93,92 @@ class Critic:
                 return reason
         return None
 
-    def _step(self, phi, psi, r, phi_next, psi_next, done, t, e):
+    def _step(self, phi: ArrayLike, psi: ArrayLike, r: float, phi_next: ArrayLike | None,
+              psi_next: ArrayLike | None, done: bool, t: int, e: ArrayLike) -> None:
         raise NotImplementedError
 
-    def _end_episode(self, episode):
+    def _end_episode(self, episode: Episode) -> None:
         raise NotImplementedError
 
-    def _snapshot(self):
-        """Return what ``_restore`` needs to undo one update."""
+    def _snapshot(self) -> Any:
+        """Return what ``_restore`` needs to undo one update (a tuple of its own)."""
         raise NotImplementedError
 
-    def _restore(self, saved):
+    def _restore(self, saved: Any) -> None:
         raise NotImplementedError
 
-    def _state(self):
+    def _state(self) -> StateArrays:
         """Return (name, array, scale) of every state array an update can change."""
         raise NotImplementedError
 
-    def estimate(self):
+    def estimate(self) -> Estimate | None:
         """Return the Estimate (w, G), or None when the data do not define w yet."""
         raise NotImplementedError
 
-    def on_policy_update(self):
+    def on_policy_update(self) -> None:
         """Forget or drop the old policy's data after an actor step."""
 
-    def set_alpha(self, alpha):
+    def set_alpha(self, alpha: Schedule) -> None:
         """Change the critic's own step size, if it has one (runtime parameters)."""
 
     @property
-    def n_regularised(self):
+    def n_regularised(self) -> int:
         """Return how often G had to be floored to stay positive definite."""
         return 0
 
-    def state_dict(self):
+    def state_dict(self) -> State:
         """Return the critic's state as numpy arrays and Python scalars."""
         raise NotImplementedError
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore from ``state_dict`` output."""
         raise NotImplementedError
 
 
 class FisherSums:
-    """Weighted sums S = sum c_i (psi psi^T or e e^T) and N = sum c_i T_i (module doc)."""
+    """
+    Weighted sums S = sum c_i (psi psi^T or e e^T) and N = sum c_i T_i (module doc).
 
-    def __init__(self, n, policy=None):
+    S is (n, n), or (n_features, n_features) of ``policy`` (closed form); G is (n, n).
+    """
+
+    def __init__(self, n: int, policy: GaussianLinearPolicy | None = None) -> None:
         self.n, self.policy = int(n), policy
         m = policy.n_features if policy is not None else self.n
         self.S, self.N = np.zeros((m, m)), 0.0
         self.n_regularised = 0
 
-    def of(self, episode, weights=None):
-        """Return the (S_i, N_i) of one episode, its steps weighted by ``weights``."""
-        x = episode.e if self.policy is not None else episode.psi
+    def of(self, episode: Episode,
+           weights: NDArray[np.floating[Any]] | None = None) -> tuple[FloatArray, float]:
+        """Return the (S_i, N_i) of one episode, its steps weighted by ``weights`` (T,)."""
+        # closed form: the episode's features e (an Episode of the agent always has them)
+        x = cast(FloatArray, episode.e) if self.policy is not None else episode.psi
         if weights is None:
             return x.T @ x, float(len(x))
         return (x * weights[:, None]).T @ x, float(np.sum(weights))
 
-    def add(self, S_i, N_i, c=1.0):
+    def add(self, S_i: FloatArray, N_i: float, c: float = 1.0) -> None:
         """Add one episode's sums with weight c."""
         self.S += c * S_i
         self.N += c * N_i
 
-    def snapshot(self):
+    def snapshot(self) -> tuple[FloatArray, float]:
         """Return a copy of (S, N)."""
         return self.S.copy(), self.N
 
-    def restore(self, saved):
+    def restore(self, saved: tuple[FloatArray, float]) -> None:
         """Put back a ``snapshot``."""
         self.S, self.N = saved
 
-    def scale(self, beta):
+    def scale(self, beta: float) -> None:
         """Forget: S, N <- beta (S, N)."""
         self.S *= beta
         self.N *= beta
 
-    def G(self, S=None, N=None):
+    def G(self, S: FloatArray | None = None, N: float | None = None) -> FloatArray | None:
         """Return the floored per-step Fisher S / N (closed form if a policy is set)."""
-        S, N = (self.S, self.N) if S is None else (S, N)
+        # S and N are given together (or neither)
+        S, N = (self.S, self.N) if S is None else cast('tuple[FloatArray, float]', (S, N))
         if not N > 0.0:
             return None
         avg = S / N
@@ -167,11 +190,11 @@ class FisherSums:
         self.n_regularised += int(shifted)
         return G
 
-    def state_dict(self):
+    def state_dict(self) -> State:
         """Return S, N and the floor count."""
         return {'S': self.S.copy(), 'N': self.N, 'n_regularised': self.n_regularised}
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore from ``state_dict`` output."""
         S = np.array(state['S'], dtype=float)
         if S.shape != self.S.shape or not np.all(np.isfinite(S)):

@@ -16,20 +16,30 @@ each actor step A, b (and the Fisher sums) are forgotten by ``forgetting`` (Pete
 For a whole episode the trace is a linear filter, so the sums are two matrix products.
 """
 
+from typing import Any
+
 import numpy as np
-from pnac_ros.core.critics.base import Critic, Estimate, FisherSums
+from pnac_ros.core.array_types import State, StateIn
+from pnac_ros.core.critics.base import Critic, Estimate, FisherSums, StateArrays
+from pnac_ros.core.episode import Episode
 from pnac_ros.core.least_squares import tikhonov_solve
+from pnac_ros.core.policy import GaussianLinearPolicy
 from scipy.signal import lfilter
 
 __all__ = ['LSTDQNAC']
 
 
 class LSTDQNAC(Critic):
-    """NAC-LSTD-Q(lambda): least-squares TD on the compatible features."""
+    """
+    NAC-LSTD-Q(lambda): least-squares TD on the compatible features.
+
+    Shapes: A (n_phi + n, n_phi + n), b (n_phi + n,); w (n,), G (n, n).
+    """
 
     name = 'lstd'
 
-    def __init__(self, n_phi, n, gamma, lam, forgetting, ridge, policy=None):
+    def __init__(self, n_phi: int, n: int, gamma: float, lam: float, forgetting: float,
+                 ridge: float, policy: GaussianLinearPolicy | None = None) -> None:
         self.n_phi, self.n = int(n_phi), int(n)
         self.gamma, self.lam = float(gamma), float(lam)
         self.forgetting, self.ridge = float(forgetting), float(ridge)
@@ -38,7 +48,7 @@ class LSTDQNAC(Critic):
         self.sums = FisherSums(self.n, policy)
         self.episodes = 0.0
 
-    def _end_episode(self, episode):
+    def _end_episode(self, episode: Episode) -> None:
         """Fold the episode into A, b and the Fisher sums."""
         X = np.hstack([episode.phi, episode.psi])
         Xt = np.zeros_like(X)
@@ -52,19 +62,19 @@ class LSTDQNAC(Critic):
         self.sums.add(*self.sums.of(episode))
         self.episodes += 1.0
 
-    def _snapshot(self):
+    def _snapshot(self) -> tuple[Any, ...]:
         return self.A.copy(), self.b.copy(), self.sums.snapshot(), self.episodes
 
-    def _restore(self, saved):
+    def _restore(self, saved: Any) -> None:
         self.A, self.b, sums, self.episodes = saved
         self.sums.restore(sums)
 
-    def _state(self):
+    def _state(self) -> StateArrays:
         n = max(1.0, self.sums.N)           # sums over N steps: checked per step
         return (('A', self.A, n), ('b', self.b, n), ('fisher S', self.sums.S, n),
                 ('N', self.sums.N, 1.0), ('episodes', self.episodes, 1.0))
 
-    def estimate(self):
+    def estimate(self) -> Estimate | None:
         """Return (w, G) from the LSTD solve, or None before enough data."""
         if self.episodes <= 0.0:
             return None
@@ -74,7 +84,7 @@ class LSTDQNAC(Critic):
             return None
         return Estimate(x[self.n_phi:], G)
 
-    def on_policy_update(self):
+    def on_policy_update(self) -> None:
         """Forget: A, b, the Fisher sums <- forgetting times themselves."""
         beta = self.forgetting
         self.A *= beta
@@ -83,17 +93,17 @@ class LSTDQNAC(Critic):
         self.episodes *= beta
 
     @property
-    def n_regularised(self):
+    def n_regularised(self) -> int:
         """Return how often G was floored."""
         return self.sums.n_regularised
 
-    def state_dict(self):
+    def state_dict(self) -> State:
         """Return A, b, the Fisher sums and the (forgotten) episode count."""
         out = {'A': self.A.copy(), 'b': self.b.copy(), 'episodes': self.episodes}
         out.update({f'fisher.{k}': v for k, v in self.sums.state_dict().items()})
         return out
 
-    def load_state_dict(self, state):
+    def load_state_dict(self, state: StateIn) -> None:
         """Restore from ``state_dict`` output."""
         A, b = np.array(state['A'], dtype=float), np.array(state['b'], dtype=float)
         if A.shape != self.A.shape or b.shape != self.b.shape or not (
