@@ -8,6 +8,7 @@ process) imports pybullet.
 
 import numpy as np
 from pnac_ros.config.task_spec import TaskSpec
+from pnac_ros.core.array_types import FloatArray
 
 __all__ = ['ARM_GAIN_NAMES', 'ARM_TASK', 'MUSCLES', 'SHOULDER_MUSCLES', 'UBOT_TASK',
            'W_ERROR', 'W_STIM']
@@ -22,20 +23,21 @@ _E = np.array([[-1.0, 0, 0, 0, 1, 0], [0, -1, 0, 0, 0, 1], [0, 0, -1, 0, 0, 0],
 _V = 5.0     # rad/s: the speed scale of the arm's baseline features
 
 
-def _ubot_features(obs):
+def _ubot_features(obs: FloatArray) -> FloatArray:
     return np.array((obs[0], obs[1]))
 
 
-def _ubot_baseline(obs):
+def _ubot_baseline(obs: FloatArray) -> FloatArray:
     a, b = obs[0] / 0.1, obs[1]
     return np.array((1.0, a * a, b * b, a * b, 1.0 - obs[5]))
 
 
-def _arm_features(obs):
-    return np.dot(_E, obs)
+def _arm_features(obs: FloatArray) -> FloatArray:
+    e: FloatArray = np.dot(_E, obs)
+    return e
 
 
-def _arm_baseline(obs):
+def _arm_baseline(obs: FloatArray) -> FloatArray:
     e1, e2, w1, w2 = obs[4] - obs[0], obs[5] - obs[1], obs[2] / _V, obs[3] / _V
     return np.array((1.0, e1 * e1, e2 * e2, e1 * w1, e2 * w2, w1 * w1 + w2 * w2))
 

@@ -12,26 +12,30 @@ checkpoint of another run (ConfigError naming the file and the field) and gains 
 region unless the algorithm is nac.
 """
 
+from collections.abc import Mapping
 import os
 from pathlib import Path
 import tempfile
+from typing import Any
 
 import numpy as np
 from pnac_ros.config.regions import ConfigError
+from pnac_ros.core import NACAgent, SafeRegion
 
 __all__ = ['load', 'save']
 
 _META = ('task', 'algorithm', 'seed', 'trial')
 
 
-def _meta(p, region):
-    out = {f'meta.{k}': str(p[k]) for k in _META}
+def _meta(p: Mapping[str, Any], region: SafeRegion) -> dict[str, Any]:
+    out: dict[str, Any] = {f'meta.{k}': str(p[k]) for k in _META}
     out['meta.A'] = np.asarray(region.A, dtype=float)
     out['meta.b'] = np.asarray(region.b, dtype=float)
     return out
 
 
-def save(path, agent, p, region, next_episode):
+def save(path: str | os.PathLike[str], agent: NACAgent, p: Mapping[str, Any],
+         region: SafeRegion, next_episode: int) -> None:
     """
     Write the agent's state for run parameters `p` atomically to `path`.
 
@@ -64,7 +68,8 @@ def save(path, agent, p, region, next_episode):
             stale.unlink(missing_ok=True)
 
 
-def load(path, agent, p, region):
+def load(path: str | os.PathLike[str], agent: NACAgent, p: Mapping[str, Any],
+         region: SafeRegion) -> int:
     """Restore `agent` from the checkpoint at `path`; return the next episode's index."""
     path = Path(path)
     try:

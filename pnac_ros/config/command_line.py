@@ -15,11 +15,13 @@ replaced), even if another run races for the same directory.
 """
 
 import argparse
+from collections.abc import Callable, Iterable, Iterator
 import contextlib
 import math
 import os
 from pathlib import Path
 import sys
+from typing import Any, BinaryIO, cast
 
 __all__ = ['CommandError', 'add_out_dir_arguments', 'open_out_dir', 'positive_float',
            'positive_int', 'quiet_stdout', 'write_json_and_report', 'write_new_file']
@@ -29,7 +31,7 @@ class CommandError(Exception):
     """A user-facing failure: reported as one line on stderr, exit status 1."""
 
 
-def positive_int(text):
+def positive_int(text: str) -> int:
     """Argparse type: an integer >= 1."""
     try:
         value = int(text)
@@ -40,7 +42,7 @@ def positive_int(text):
     return value
 
 
-def positive_float(text):
+def positive_float(text: str) -> float:
     """Argparse type: a finite number > 0."""
     try:
         value = float(text)
@@ -51,7 +53,8 @@ def positive_float(text):
     return value
 
 
-def add_out_dir_arguments(parser, default, artefacts):
+def add_out_dir_arguments(parser: argparse.ArgumentParser, default: str,
+                          artefacts: Iterable[str]) -> None:
     """Add --out and --if-exists; ``artefacts`` are the file names the command writes."""
     parser.add_argument('--out', default=default, metavar='DIR',
                         help=f'output directory, created if needed (default {default})')
@@ -61,11 +64,11 @@ def add_out_dir_arguments(parser, default, artefacts):
     parser.set_defaults(artefacts=tuple(artefacts))
 
 
-def _holds_results(path, artefacts):
+def _holds_results(path: Path, artefacts: Iterable[str]) -> bool:
     return any((path / name).exists() for name in artefacts)
 
 
-def open_out_dir(args):
+def open_out_dir(args: argparse.Namespace) -> Path:
     """Return the directory to write into, following the policy in the module docstring."""
     path = Path(args.out)
     if path.exists() and not path.is_dir():
@@ -89,7 +92,7 @@ def open_out_dir(args):
     raise CommandError(f'no free numbered sibling of {path} (tried {base.name}_1 .. _9999)')
 
 
-def write_new_file(path, writer):
+def write_new_file(path: str | os.PathLike[str], writer: Callable[[BinaryIO], object]) -> Path:
     """Create ``path`` exclusively and call ``writer(binary_file)``; never replaces a file."""
     path = Path(path)
     try:
@@ -106,7 +109,8 @@ def write_new_file(path, writer):
     return path
 
 
-def write_json_and_report(path, result, as_json, table, note):
+def write_json_and_report(path: str | os.PathLike[str], result: Any, as_json: bool,
+                          table: str, note: str) -> Path:
     """Write `result` as JSON to `path` (a new file); print it (--json) or `table` + `note`."""
     import json
     text = json.dumps(result, indent=2) + '\n'
@@ -119,7 +123,7 @@ def write_json_and_report(path, result, as_json, table, note):
     return written
 
 
-def _flush_c_stdio():
+def _flush_c_stdio() -> None:
     """Flush C stdio buffers (a C library's printf output may still sit in them)."""
     try:
         import ctypes
@@ -129,7 +133,7 @@ def _flush_c_stdio():
 
 
 @contextlib.contextmanager
-def quiet_stdout():
+def quiet_stdout() -> Iterator[None]:
     """Send everything written to stdout, by Python or by C libraries, to stderr meanwhile."""
     sys.stdout.flush()
     try:
@@ -145,5 +149,6 @@ def quiet_stdout():
     finally:
         _flush_c_stdio()
         if fd is not None:
+            saved = cast(int, saved)        # set together with fd
             os.dup2(saved, fd)
             os.close(saved)

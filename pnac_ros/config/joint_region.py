@@ -26,7 +26,11 @@ Coriolis terms is not part of this model; the derivation checks it by simulation
 (``pnac joint-region``, sims/urdf_region.py).
 """
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 import numpy as np
+from pnac_ros.core.array_types import FloatArray
 
 __all__ = ['DESIGN', 'certificate', 'closed_loop_radius', 'design_joint_region']
 
@@ -34,23 +38,29 @@ DESIGN = {'omega_low': 4.0, 'omega_high': 30.0, 'zeta_min': 0.4, 'kd_dt_max': 1.
           'speed_fraction': 0.5, 'initial': (0.2, 0.5)}
 
 
-def closed_loop_radius(kp, kd, M, dt):
+def closed_loop_radius(kp: float, kd: float, M: float, dt: float) -> float:
     """Return the spectral radius of the sampled closed loop of one joint (module doc)."""
     A = np.array([[1.0, dt], [0.0, 1.0]])
     B = np.array([[dt * dt / (2.0 * M)], [dt / M]])
     return float(np.max(np.abs(np.linalg.eigvals(A - B @ np.array([[kp, kd]])))))
 
 
-def design_joint_region(joints, m_min, m_max, e_max, v_max, effort, dt, design=None):
+def design_joint_region(joints: Sequence[str], m_min: FloatArray, m_max: FloatArray,
+                        e_max: FloatArray, v_max: FloatArray, effort: FloatArray, dt: float,
+                        design: Mapping[str, Any] | None = None
+                        ) -> tuple[list[dict[str, Any]], dict[str, float], list[dict[str, Any]]]:
     """
     Return (constraints, initial gains, rows of figures) for the region YAML (module doc).
 
-    Arrays are per joint, in the order of ``joints``; constraints are the safe-region
-    file's items over the gains kp_<joint>, kd_<joint>. Initial gains lie at the fractions
-    ``design['initial']`` of the way from each box's lower to its upper corner in kp and kd,
-    pulled inside the effort row.
+    Arrays are per joint (shape (len(joints),)), in the order of ``joints``; constraints are
+    the safe-region file's items over the gains kp_<joint>, kd_<joint>. Initial gains lie at
+    the fractions ``design['initial']`` of the way from each box's lower to its upper corner
+    in kp and kd, pulled inside the effort row.
     """
     d = dict(DESIGN, **(design or {}))
+    constraints: list[dict[str, Any]]
+    initial: dict[str, float]
+    rows: list[dict[str, Any]]
     constraints, initial, rows = [], {}, []
     v_max = d['speed_fraction'] * np.asarray(v_max, dtype=float)
     for i, j in enumerate(joints):
@@ -89,7 +99,7 @@ def design_joint_region(joints, m_min, m_max, e_max, v_max, effort, dt, design=N
     return constraints, initial, rows
 
 
-def certificate(rows, dt):
+def certificate(rows: Sequence[Mapping[str, Any]], dt: float) -> float:
     """Return the largest sampled pole radius over every box corner at M_min and M_max."""
     worst = 0.0
     for row in rows:
@@ -100,6 +110,6 @@ def certificate(rows, dt):
     return worst
 
 
-def _r(x):
+def _r(x: float) -> float:
     """Round to 4 significant digits for the file (the region is what the file says)."""
     return float(f'{float(x):.4g}')

@@ -7,8 +7,11 @@ the ``/**`` section (shared by every node) with the ``learner`` and ``controller
 so a run in-process and a run through the ROS graph use identical settings.
 """
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 import math
+import os
+from typing import Any
 
 from pnac_ros.config.regions import ConfigError, load_yaml
 from pnac_ros.config.tasks import NAMES as TASK_NAMES
@@ -24,13 +27,13 @@ ALGORITHMS = tuple(VARIANTS)
 class Parameter:
     """One parameter: default, type, allowed range or choices, and what it means."""
 
-    default: object
+    default: Any                    # its type is the parameter's: bool, int, float, str, list
     description: str
-    low: float = None
-    high: float = None
-    choices: tuple = None
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[object, ...] | None = None
 
-    def check(self, name, value, where):
+    def check(self, name: str, value: Any, where: str) -> Any:
         """Return value converted to the parameter's type, or raise ConfigError."""
         kind = type(self.default)
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
@@ -154,11 +157,11 @@ PARAMETERS = {
 }
 
 
-def _schedule(alpha, tau):
+def _schedule(alpha: float, tau: float) -> float | dict[str, Any]:
     return alpha if tau == 0.0 else {'kind': 'decaying', 'alpha_0': alpha, 'tau': tau}
 
 
-def agent_config(p):
+def agent_config(p: Mapping[str, Any]) -> AgentConfig:
     """Build the core AgentConfig from a validated parameter dict."""
     return AgentConfig(
         critic=p['critic'], gamma=p['gamma'], lam=p['lambda'], unbiased=p['unbiased'],
@@ -177,7 +180,8 @@ def agent_config(p):
         state_bound=p['state_bound'], numerics_error_after=p['numerics_error_after'])
 
 
-def load_parameters(name, nodes=('learner', 'controller'), overrides=None):
+def load_parameters(name: str | os.PathLike[str], nodes: Iterable[str] = ('learner', 'controller'),
+                    overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """
     Read a ROS parameter YAML file and return the validated parameters of `nodes`.
 
@@ -188,7 +192,7 @@ def load_parameters(name, nodes=('learner', 'controller'), overrides=None):
     path, data = load_yaml(name)
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: expected node sections with ros__parameters')
-    merged = {}
+    merged: dict[str, tuple[Any, str]] = {}
     for section in ('/**',) + tuple(nodes):
         if section not in data:
             continue

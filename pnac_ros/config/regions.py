@@ -19,10 +19,13 @@ the fraction of the available improvement that the tuned gains reach.
 """
 
 import math
+import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from pnac_ros.core import SafeRegionBuilder, SafeRegionError
+from pnac_ros.core import SafeRegion, SafeRegionBuilder, SafeRegionError
+from pnac_ros.core.array_types import FloatArray
 import yaml
 
 __all__ = ['config_path', 'load_reference', 'load_safe_region', 'load_yaml', 'parse_safe_region',
@@ -33,7 +36,7 @@ class ConfigError(ValueError):
     """A configuration file that cannot be used; the message names the file and key."""
 
 
-def config_path(name):
+def config_path(name: str | os.PathLike[str]) -> Path:
     """
     Resolve a configuration file name: an existing path, else the package's config/ folder.
 
@@ -43,7 +46,7 @@ def config_path(name):
     path = Path(name)
     if path.is_file():
         return path
-    candidates = []
+    candidates: list[Path] = []
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory('pnac_ros')) / 'config' / name)
@@ -56,20 +59,20 @@ def config_path(name):
     raise ConfigError(f'{name}: no such file (looked in {", ".join(map(str, candidates))})')
 
 
-def _number(value, where):
+def _number(value: object, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
             float(value)):
         raise ConfigError(f'{where}: expected a finite number, got {value!r}')
     return float(value)
 
 
-def _gain(value, names, where):
+def _gain(value: object, names: list[str], where: str) -> str:
     if not isinstance(value, str) or value not in names:
         raise ConfigError(f'{where}: unknown gain {value!r}; gains are {names}')
     return value
 
 
-def _constraint(builder, item, names, where):
+def _constraint(builder: SafeRegionBuilder, item: object, names: list[str], where: str) -> None:
     if not isinstance(item, dict):
         raise ConfigError(f'{where}: expected a mapping, got {item!r}')
     kinds = [k for k in ('bounds', 'l1_pair', 'row') if k in item]
@@ -108,8 +111,9 @@ def _constraint(builder, item, names, where):
         builder.row(coefficients, _number(item['upper'], f'{where}.upper'), item.get('label'))
 
 
-def parse_safe_region(data, source):
-    """Build (SafeRegion, initial gains or None) from the parsed YAML mapping `data`."""
+def parse_safe_region(data: object,
+                      source: str | os.PathLike[str]) -> tuple[SafeRegion, FloatArray | None]:
+    """Build (SafeRegion, initial gains (n,) or None) from the parsed YAML mapping `data`."""
     if not isinstance(data, dict) or 'safe_region' not in data:
         raise ConfigError(f'{source}: missing top-level key safe_region')
     spec = data['safe_region']
@@ -146,8 +150,9 @@ def parse_safe_region(data, source):
     return region, _named_gains(initial, names, region, f'{source}: safe_region.initial_gains')
 
 
-def _named_gains(values, names, region, where):
-    """Return the gains vector of a {name: value} mapping that must lie inside `region`."""
+def _named_gains(values: object, names: list[str], region: SafeRegion,
+                 where: str) -> FloatArray:
+    """Return the gains vector (n,) of a {name: value} mapping that must lie inside `region`."""
     if not isinstance(values, dict) or sorted(values) != sorted(names):
         raise ConfigError(f'{where}: expected a value for every gain {names}')
     theta = np.array([_number(values[g], f'{where}.{g}') for g in names])
@@ -157,7 +162,7 @@ def _named_gains(values, names, region, where):
     return theta
 
 
-def load_yaml(name):
+def load_yaml(name: str | os.PathLike[str]) -> tuple[Path, Any]:
     """Return (path, parsed YAML) of a configuration file; ConfigError naming the file."""
     path = config_path(name)
     try:
@@ -168,14 +173,14 @@ def load_yaml(name):
         raise ConfigError(f'{path}: cannot be read: {exc}') from None
 
 
-def load_safe_region(name):
+def load_safe_region(name: str | os.PathLike[str]) -> tuple[SafeRegion, FloatArray | None]:
     """Load a safe-region YAML file (a path or a name in config/): (region, initial gains)."""
     path, data = load_yaml(name)
     return parse_safe_region(data, path)
 
 
-def load_reference(name):
-    """Return (reference gains or None, its note) of a safe-region YAML file, validated."""
+def load_reference(name: str | os.PathLike[str]) -> tuple[FloatArray | None, str]:
+    """Return (reference gains (n,) or None, its note) of a safe-region YAML file, validated."""
     path, data = load_yaml(name)
     region, _ = parse_safe_region(data, path)
     reference = data['safe_region'].get('reference')

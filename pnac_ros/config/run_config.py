@@ -6,14 +6,20 @@ so they agree on the gains' names and order. No ROS and no simulator here: a tas
 task file is read without its simulator, a built-in task imports its module in pnac_ros.sims.
 """
 
+from collections.abc import Mapping
+from typing import Any
+
 from pnac_ros.config.regions import ConfigError, load_safe_region
+from pnac_ros.config.task_spec import TaskSpec
 from pnac_ros.config.tasks import task_spec
+from pnac_ros.core import SafeRegion
+from pnac_ros.core.array_types import FloatArray
 
 __all__ = ['load_region']
 
 
-def load_region(p):
-    """Return (task spec, safe region, initial gains) for validated parameters `p`."""
+def load_region(p: Mapping[str, Any]) -> tuple[TaskSpec, SafeRegion, FloatArray]:
+    """Return (task spec, safe region, initial gains (n,)) for validated parameters `p`."""
     try:
         spec = task_spec(p)
     except ValueError as exc:

@@ -35,7 +35,10 @@ i's effort kp_i (r_i - q_i) - kd_i qdot_i (rate feedback on the measurement, no 
 set-point change). The observation a node sees on /pnac/step is (q, qdot, r, t / T).
 """
 
+from collections.abc import Callable
 import math
+import os
+from typing import Any
 
 import numpy as np
 from pnac_ros.config.regions import ConfigError, load_yaml
@@ -43,6 +46,7 @@ from pnac_ros.config.task_spec import TaskSpec
 from pnac_ros.config.yaml_checks import (mapping_keys as _unknown, names as _names,
                                          need as _need, number as _number,
                                          positive as _positive, text as _text)
+from pnac_ros.core.array_types import ArrayLike, FloatArray, IntArray
 
 __all__ = ['JointTask', 'load_task_file', 'parse_task']
 
@@ -53,9 +57,23 @@ _COSTS = ('position_error', 'velocity', 'effort')
 
 
 class JointTask:
-    """A validated task file: layout, reference, cost and the TaskSpec the nodes use."""
+    """
+    A validated task file: layout, reference, cost and the TaskSpec the nodes use.
 
-    def __init__(self, data, source):
+    Shapes, for n joints: q, qdot and a set-point (n,), an observation (3 n + 1,), the
+    features e (2 n,), the baseline features phi (2 + 3 n,), per-joint values (n,),
+    ``setpoints`` (k, n) with ``holds`` and ``switch_times`` (k,).
+    """
+
+    command_order: IntArray
+    setpoints: FloatArray
+    holds: FloatArray
+    switch_times: FloatArray
+    max_step: FloatArray | None
+    weights: dict[str, float]
+    robot: dict[str, Any]
+
+    def __init__(self, data: object, source: str | os.PathLike[str]) -> None:
         where = f'{source}: task'
         if not isinstance(data, dict) or not isinstance(data.get('task'), dict):
             raise ConfigError(f'{source}: missing top-level mapping task')
@@ -90,7 +108,7 @@ class JointTask:
         self.n_obs = 3 * n + 1
 
     # -- parsing ---------------------------------------------------------------------------
-    def _command(self, c, where):
+    def _command(self, c: object, where: str) -> None:
         if not isinstance(c, dict):
             raise ConfigError(f'{where}: expected a mapping with topic (and joints)')
         _unknown(c, {'topic', 'joints', 'type'}, where)
@@ -108,7 +126,7 @@ class JointTask:
         # command[k] = effort of joint command_order[k] (an index into joints)
         self.command_order = np.array([self.joints.index(j) for j in order])
 
-    def _reference(self, r, where):
+    def _reference(self, r: object, where: str) -> None:
         self.reference_topic, self.max_step = '', None
         if isinstance(r, dict) and 'topic' in r:
             return self._reference_topic(r, where)
@@ -134,7 +152,7 @@ class JointTask:
             raise ConfigError(f'{where}.{kind}: unknown key; expected setpoints, fixed or topic')
         self.switch_times = np.concatenate(([0.0], np.cumsum(self.holds)[:-1]))
 
-    def _reference_topic(self, r, where):
+    def _reference_topic(self, r: dict[str, Any], where: str) -> None:
         """Read a JointState topic reference: `initial` until its first message, `max_step`."""
         _unknown(r, {'topic', 'initial', 'max_step'}, where)
         self.reference_topic = _text(r['topic'], f'{where}.topic')
@@ -143,7 +161,7 @@ class JointTask:
         # the largest set-point change the region must allow for (pnac joint-region)
         self.max_step = self._per_joint(_need(r, 'max_step', where), f'{where}.max_step')
 
-    def _episode(self, e, where):
+    def _episode(self, e: object, where: str) -> None:
         if not isinstance(e, dict):
             raise ConfigError(f'{where}: expected a mapping with duration')
         _unknown(e, {'duration', 'initial_noise'}, where)
@@ -155,7 +173,7 @@ class JointTask:
         if self.initial_noise < 0:
             raise ConfigError(f'{where}.initial_noise: must be >= 0')
 
-    def _reward(self, r, where):
+    def _reward(self, r: object, where: str) -> None:
         if not isinstance(r, dict):
             raise ConfigError(f'{where}: expected a mapping with cost (and termination), or '
                               'topic')
@@ -171,7 +189,7 @@ class JointTask:
             self._cost(_need(r, 'cost', where), f'{where}.cost')
         self._termination(r.get('termination', {}), f'{where}.termination')
 
-    def _cost(self, cost, where):
+    def _cost(self, cost: object, where: str) -> None:
         if not isinstance(cost, dict) or not cost:
             raise ConfigError(f'{where}: expected weights of {list(_COSTS)}')
         _unknown(cost, set(_COSTS), where)
@@ -183,7 +201,7 @@ class JointTask:
         if not any(self.weights.values()):
             raise ConfigError(f'{where}: at least one weight must be > 0')
 
-    def _termination(self, term, where):
+    def _termination(self, term: object, where: str) -> None:
         if not isinstance(term, dict):
             raise ConfigError(f'{where}: expected a mapping')
         _unknown(term, {'joint_limits', 'margin', 'penalty'}, where)
@@ -195,15 +213,16 @@ class JointTask:
         if self.limit_margin < 0 or self.penalty < 0:
             raise ConfigError(f'{where}: margin and penalty must be >= 0')
 
-    def _positions(self, value, where):
+    def _positions(self, value: object, where: str) -> FloatArray:
         return self._joint_values(value, where, _number, 'position')
 
-    def _per_joint(self, value, where, scalar=False):
+    def _per_joint(self, value: object, where: str, scalar: bool = False) -> FloatArray:
         if scalar and not isinstance(value, dict):
             return np.full(self.n, _positive(value, where))
         return self._joint_values(value, where, _positive, 'value')
 
-    def _joint_values(self, value, where, check, what):
+    def _joint_values(self, value: object, where: str, check: Callable[[object, str], float],
+                      what: str) -> FloatArray:
         """Return one checked value per task joint from a {joint: value} mapping."""
         if not isinstance(value, dict):
             raise ConfigError(f'{where}: expected a mapping of joint to {what}')
@@ -214,27 +233,29 @@ class JointTask:
         return np.array([check(value[j], f'{where}.{j}') for j in self.joints])
 
     # -- the task's functions (used by every node; pure numpy) ----------------------------
-    def reference(self, t):
+    def reference(self, t: float) -> FloatArray:
         """Return the set-point at time t (a sequence holds its last point after its end)."""
-        return self.setpoints[int(np.searchsorted(self.switch_times, t, side='right')) - 1]
+        point: FloatArray = self.setpoints[
+            int(np.searchsorted(self.switch_times, t, side='right')) - 1]
+        return point
 
-    def observation(self, q, qdot, t):
+    def observation(self, q: ArrayLike, qdot: ArrayLike, t: float) -> FloatArray:
         """Return the observation: q, qdot, the set-point at t, and t / T."""
         return np.concatenate((q, qdot, self.reference(t), (t / self.duration,)))
 
-    def features(self, obs):
+    def features(self, obs: FloatArray) -> FloatArray:
         """Return e(s) = (r - q, -qdot)."""
         n = self.n
         return np.concatenate((obs[2 * n:3 * n] - obs[:n], -obs[n:2 * n]))
 
-    def baseline_features(self, obs):
+    def baseline_features(self, obs: FloatArray) -> FloatArray:
         """Return phi(s) = (1, 1 - t / T, (e/s_e)^2, (qdot/s_v)^2, (e/s_e)(qdot/s_v))."""
         n = self.n
         e = (obs[2 * n:3 * n] - obs[:n]) / self.scale_e
         v = obs[n:2 * n] / self.scale_v
         return np.concatenate(((1.0, 1.0 - obs[-1]), e * e, v * v, e * v))
 
-    def reward(self, obs, effort):
+    def reward(self, obs: FloatArray, effort: ArrayLike) -> float:
         """Return the declared cost's reward of one step: -dt (w_e |e|^2 + ...)."""
         n, w = self.n, self.weights
         e = obs[2 * n:3 * n] - obs[:n]
@@ -242,7 +263,7 @@ class JointTask:
                            + w['velocity'] * float(obs[n:2 * n] @ obs[n:2 * n])
                            + w['effort'] * float(np.dot(effort, effort)))
 
-    def gain_layout(self):
+    def gain_layout(self) -> tuple[list[str], tuple[int, ...] | None]:
         """Return (gain names, structure or None) in the order of theta."""
         n = self.n
         if self.coupling == 'full':
@@ -253,7 +274,7 @@ class JointTask:
         structure = tuple(idx for i in range(n) for idx in (i * 2 * n + i, i * 2 * n + n + i))
         return names, structure
 
-    def spec(self):
+    def spec(self) -> TaskSpec:
         """Return the TaskSpec of this task (pnac_ros.sims.make_env builds its simulator)."""
         names, structure = self.gain_layout()
         return TaskSpec(
@@ -269,12 +290,12 @@ class JointTask:
             notes={'features': 'e = (r - q, -qdot)', 'source': self.source})
 
 
-def parse_task(data, source):
+def parse_task(data: object, source: str | os.PathLike[str]) -> JointTask:
     """Return the JointTask of parsed YAML `data` read from `source`."""
     return JointTask(data, source)
 
 
-def load_task_file(name):
+def load_task_file(name: str | os.PathLike[str]) -> JointTask:
     """Load a task file (a path, or a name in config/) and return its JointTask."""
     path, data = load_yaml(name)
     return JointTask(data, path)

@@ -1,10 +1,12 @@
 """What the learner and the PD controller need to know about a task (no simulator here)."""
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from pnac_ros.core import GaussianLinearPolicy
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 
 
 @dataclass(frozen=True)
@@ -22,6 +24,8 @@ class TaskSpec:
     (pnac_ros.sims.make_env builds it with ``env_args``; nothing here imports a simulator).
     ``command_topic`` and
     ``command_order`` are the plant's command interface (a Float64MultiArray per step).
+    Shapes: obs (n_obs,) of the simulator, e(s) (n_features,), phi(s) (n_baseline,), an
+    action (n_actions,); theta (len(gain_names),).
     """
 
     name: str
@@ -29,24 +33,26 @@ class TaskSpec:
     gain_names: Sequence[str]
     n_actions: int
     n_features: int
-    features: Callable[[np.ndarray], np.ndarray]
-    baseline_features: Callable[[np.ndarray], np.ndarray]
+    features: Callable[[FloatArray], FloatArray]
+    baseline_features: Callable[[FloatArray], FloatArray]
     n_baseline: int
     sigma: float
     safe_region_file: str          # a file name in the package's config/ folder
     dt: float = 0.01               # s, the control period
-    notes: dict = field(default_factory=dict)
-    structure: tuple = None
-    sigma_weights: tuple = None
+    notes: dict[str, str] = field(default_factory=dict)
+    structure: tuple[int, ...] | None = None
+    sigma_weights: tuple[float, ...] | None = None
     source: str = ''               # the task file it came from, '' for a built-in task
     command_topic: str = 'pnac/command'     # where the plant takes its commands
-    command_order: tuple = None    # command data[k] = action[command_order[k]]; None: same
-    joint_names: tuple = None      # a joint task's joints (the effort order of the action)
+    # command data[k] = action[command_order[k]]; None: same
+    command_order: tuple[int, ...] | None = None
+    # a joint task's joints (the effort order of the action)
+    joint_names: tuple[str, ...] | None = None
     reference_topic: str = ''      # a joint task's set-points from a JointState topic
     reward_topic: str = ''         # a joint task's rewards from a Float64 topic, not its cost
-    env_args: tuple = ()           # the simulator's positional arguments (a joint task: it)
+    env_args: tuple[Any, ...] = ()  # the simulator's positional arguments (a joint task: it)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.structure is not None:
             if len(self.gain_names) != len(self.structure):
                 raise ValueError(f'task {self.name}: {len(self.gain_names)} gain names for '
@@ -55,19 +61,19 @@ class TaskSpec:
             raise ValueError(f'task {self.name}: {len(self.gain_names)} gain names for a '
                              f'{self.n_actions} x {self.n_features} gain matrix')
 
-    def make_policy(self, sigma):
+    def make_policy(self, sigma: float) -> GaussianLinearPolicy:
         """Return the task's GaussianLinearPolicy with exploration sigma (the parameter)."""
         weights = np.ones(self.n_actions) if self.sigma_weights is None else np.asarray(
             self.sigma_weights, dtype=float)
         return GaussianLinearPolicy(self.n_actions, self.n_features, float(sigma) * weights,
                                     structure=self.structure)
 
-    def command_data(self, action):
+    def command_data(self, action: ArrayLike) -> FloatArray:
         """Return the plant's command data (the layout of command_order) for an action."""
         action = np.asarray(action, dtype=float)
         return action if self.command_order is None else action[list(self.command_order)]
 
-    def action_from_command(self, data):
+    def action_from_command(self, data: ArrayLike) -> FloatArray:
         """Return the action (task order) of the plant's command data; inverse of above."""
         data = np.asarray(data, dtype=float)
         if self.command_order is None or data.shape != (len(self.command_order),):

@@ -6,7 +6,12 @@ A task is built in (its simulator and features in pnac_ros.sims) or a joint task
 parameter ``task_file``, which, when set, is the task (``task`` is then only its label).
 """
 
+from collections.abc import Mapping
 import importlib
+from typing import Any, TYPE_CHECKING
+
+if TYPE_CHECKING:       # for the checker only: the registry imports nothing more than before
+    from pnac_ros.config.task_spec import TaskSpec
 
 __all__ = ['TASK_FILES', 'TASKS', 'default_params', 'get_task', 'task_spec']
 
@@ -20,7 +25,7 @@ TASK_FILES = {'panda': 'panda_task.yaml', 'two_joint': 'two_joint_task.yaml'}
 NAMES = tuple(TASKS) + tuple(TASK_FILES) + ('file',)
 
 
-def get_task(name):
+def get_task(name: str) -> 'TaskSpec':
     """Return the TaskSpec of a task name, or raise ValueError listing the known names."""
     if name in TASK_FILES:
         from pnac_ros.config.task_file import load_task_file
@@ -29,10 +34,11 @@ def get_task(name):
         raise ValueError(f'unknown task {name!r}; known tasks: '
                          f'{", ".join(sorted(TASKS) + sorted(TASK_FILES))}')
     module, attribute = TASKS[name]
-    return getattr(importlib.import_module(module), attribute)
+    spec: TaskSpec = getattr(importlib.import_module(module), attribute)
+    return spec
 
 
-def task_spec(p):
+def task_spec(p: Mapping[str, Any]) -> 'TaskSpec':
     """Return the TaskSpec of a run's parameters: its task_file if set, else its task."""
     if p.get('task_file'):
         from pnac_ros.config.task_file import load_task_file
@@ -42,7 +48,7 @@ def task_spec(p):
     return get_task(p['task'])
 
 
-def default_params(task=None, task_file=None):
+def default_params(task: str | None = None, task_file: str | None = None) -> str:
     """Return the parameter file of a task: config/TASK.yaml, config/joint.yaml for files."""
     if task_file:
         return 'joint.yaml'

@@ -1,20 +1,23 @@
 """Checks of values read from YAML: each error names the file and the key (``where``)."""
 
+from collections.abc import Iterable
 import math
+from typing import Any
 
 from pnac_ros.config.regions import ConfigError
 
 __all__ = ['mapping_keys', 'names', 'need', 'number', 'positive', 'text']
 
 
-def need(mapping, key, where):
+def need(mapping: dict[str, Any], key: str, where: str) -> Any:
     """Return mapping[key]; ConfigError 'where.key: missing' without it."""
     if key not in mapping:
         raise ConfigError(f'{where}.{key}: missing')
     return mapping[key]
 
 
-def mapping_keys(mapping, allowed, where, why='unknown key'):
+def mapping_keys(mapping: object, allowed: Iterable[str], where: str,
+                 why: str = 'unknown key') -> None:
     """Check that `mapping` is a mapping with no key outside `allowed`."""
     if not isinstance(mapping, dict):
         raise ConfigError(f'{where}: expected a mapping')
@@ -23,14 +26,14 @@ def mapping_keys(mapping, allowed, where, why='unknown key'):
         raise ConfigError(f'{where}.{extra[0]}: {why}')
 
 
-def text(value, where):
+def text(value: object, where: str) -> str:
     """Return a non-empty string."""
     if not isinstance(value, str) or not value:
         raise ConfigError(f'{where}: expected a non-empty string, got {value!r}')
     return value
 
 
-def names(value, where):
+def names(value: object, where: str) -> list[str]:
     """Return a non-empty list of distinct non-empty names."""
     if not isinstance(value, list) or not value or not all(
             isinstance(v, str) and v for v in value):
@@ -40,7 +43,7 @@ def names(value, where):
     return list(value)
 
 
-def number(value, where):
+def number(value: object, where: str) -> float:
     """Return the value as a float; it must be a finite int or float, not a bool."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
             float(value)):
@@ -48,7 +51,7 @@ def number(value, where):
     return float(value)
 
 
-def positive(value, where):
+def positive(value: object, where: str) -> float:
     """Return a finite number > 0 as a float."""
     x = number(value, where)
     if x <= 0:
