@@ -38,7 +38,7 @@ def reference(task, episodes, **overrides):
 
 @pytest.mark.timeout(120)
 def test_ubot_lockstep_equals_run_trial(ros_domain):
-    probe, sim = run_graph(ros_domain, 'ubot', 3)
+    probe, sim = run_graph(ros_domain, 'ubot', 3, simulator={'clock_period': 0.0})
     record, expected = reference('ubot', 3)
     assert sim.exit_code == 0
     assert probe.by_episode(probe.gains) == expected            # exact, not approximate

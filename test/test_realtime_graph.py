@@ -45,11 +45,15 @@ def test_real_time_holds_the_latest_command_over_the_ticks(ros_domain):
             spinner.wait_for(lambda: seen(c2) is not None, 5, 'the second command')
             s2 = seen(c2)
             spinner.wait_for(lambda: sim.exit_code is not None, 10, 'the episode to end')
-            spinner.wait_for(lambda: ctl.latest() == (0, 200), 5, 'the final state')
+            spinner.wait_for(lambda: ctl.latest() == (0, 200) and ctl.clocks
+                             and ctl.clocks[-1] == 200 * 10_000_000, 5,
+                             'the final state and its clock')
         finally:
             spinner.close()
     records = ctl.records
     assert sim.exit_code == 0 and [r.step for r in records] == list(range(201))
+    # clock_period's default (-1) in real time: a /clock for every tick's state.
+    assert ctl.clocks == [r.step * 10_000_000 for r in records]
     held = [r.action.tolist() for r in records[1:]]          # the action of each tick
     assert held == ([[0.0] * 6] * (s1 - 1) + [c1.tolist()] * (s2 - s1)
                     + [c2.tolist()] * (201 - s2))
@@ -66,12 +70,13 @@ def test_real_time_holds_the_latest_command_over_the_ticks(ros_domain):
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize('period', [0.05, 0.025])
+@pytest.mark.parametrize('period', [0.05, 0.025, None])
 def test_clock_period_spaces_the_clock_messages(ros_domain, period):
-    overrides = {'simulator': {'episodes': 2, 'clock_period': period,
-                               'wait_for_nodes': ['controller', 'learner', 'probe', 'clocks']},
-                 'learner': {}, 'controller': {}}
-    dt, p_ns = 10_000_000, int(round(period * 1e9))
+    # None: the parameter's default (-1), which in lock-step is every 0.1 s of sim time.
+    given = {} if period is None else {'clock_period': period}
+    overrides = {'simulator': dict(given, episodes=2, wait_for_nodes=[
+        'controller', 'learner', 'probe', 'clocks']), 'learner': {}, 'controller': {}}
+    dt, p_ns = 10_000_000, int(round((0.1 if period is None else period) * 1e9))
     with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
         nodes = graph_nodes(context, overrides)
         clocks = StepLog('clocks', 6, context=context)

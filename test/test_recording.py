@@ -70,7 +70,13 @@ def test_bag_reads_with_the_plain_mcap_readers(recorded):
     assert sum(' step=' in t for t in tags) == steps
     assert [t for t in tags if ' step=' not in t] == ['command safe=1 final=1']
     assert tags[-1] == 'command safe=1 final=1'
-    assert counts['/clock'] == counts['/joint_states'] == steps + EPISODES
+    assert counts['/joint_states'] == steps + EPISODES
+    # /clock in lock-step (clock_period's default): every 0.1 s of sim time, from 0 to the
+    # last state's stamp (the uBot's 10 ms step divides 0.1 s).
+    clock = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for m in decoded['/clock']]
+    end = max(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+              for m in decoded['/pnac/step'])
+    assert clock == list(range(0, end + 1, 100_000_000)) and end > 0
     assert [list(m.data) for m in decoded['/pnac/gains']] == summary['published_gains']
     assert [list(m.data) for m in decoded['/pnac/applied_gains']] == summary['applied_gains']
     # the controller's startup gains, then one answer per gains message (all accepted)

@@ -126,8 +126,9 @@ PARAMETERS = {
     'controller_node': Parameter('controller', 'learner: node whose sigma parameter it uses'),
     'gains_readers': Parameter(['controller'], 'learner: nodes whose /pnac/gains '
                                'subscriptions must be matched before its first gains go out'),
-    'clock_period': Parameter(0.0, 'simulator: sim seconds between /clock messages; 0 = '
-                              'every control step', 0.0, 3600.0),
+    'clock_period': Parameter(-1.0, 'simulator: sim seconds between /clock messages; 0 = '
+                              'every control step; -1 = every control step in real time, '
+                              'every 0.1 s of sim time in lock-step', -1.0, 3600.0),
     'start_timeout': Parameter(30.0, 'seconds to wait for the other nodes at startup', 0.1,
                                3600.0),
     'step_timeout': Parameter(10.0, 'lock-step: seconds to wait for a command or for the '

@@ -43,6 +43,9 @@ class SimulatorNode(SimulatorStatus, GraphNode):
     """Simulate the task; publish /clock, /joint_states and /pnac/step; apply commands."""
 
     ROLE = 'simulator'
+    # clock_period -1 in lock-step: a /clock per control step would cost every node with
+    # use_sim_time a message and a callback per step (bench/profile_lockstep.py).
+    LOCKSTEP_CLOCK_PERIOD = 0.1
 
     def __init__(self, **kwargs):
         super().__init__('simulator', **kwargs)
@@ -55,7 +58,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
                                           p['task'])
         self.joints = messages.JointStateEncoder(p['task'], self.spec.joint_names)
         self.clock_msg = ClockMsg()
-        self.next_clock = 0
+        self.next_clock, self.clock_ns = 0, self._clock_ns(p)
         self.phase, self.episode, self.t, self.sim_steps = 'starting', 0, 0, 0
         self.applied_episode, self.stray, self.learner_timeouts = -1, 0, 0
         self.command_writers = self.step_readers = self.repeated = 0
@@ -137,6 +140,13 @@ class SimulatorNode(SimulatorStatus, GraphNode):
             self.deadline = time.monotonic() + self.p['step_timeout']
         self.command_writers, self.step_readers = writers, readers
 
+    def _clock_ns(self, p):
+        """Return the sim nanoseconds between /clock messages (clock_period; -1: by mode)."""
+        period = p['clock_period']
+        if period < 0:
+            period = 0.0 if p['real_time'] else self.LOCKSTEP_CLOCK_PERIOD
+        return int(round(period * 1e9))
+
     def _fail(self, message):
         self.get_logger().error(message)
         self.phase, self.message = 'failed', message
@@ -166,7 +176,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         if now >= self.next_clock:
             self.clock_msg.clock = stamp
             self.clock_pub.publish(self.clock_msg)
-            self.next_clock = now + int(self.p['clock_period'] * 1e9)
+            self.next_clock = now + self.clock_ns
         if self.rewards is None and self.joint_pub.get_subscription_count():
             self._publish_joints(obs)                   # nobody listening: skip the work
         self.message = f'no /pnac/command for episode {self.episode} step {self.t}'
