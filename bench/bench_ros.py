@@ -138,8 +138,12 @@ def ping_pong(n, processes):
         rclpy.try_shutdown(context=ctx)
 
 
-def graph(task, episodes, processes, clock_period=0.0):
-    """Return (steps/s, sim seconds / wall seconds) of the lock-step graph."""
+def graph(task, episodes, processes, clock_period=None):
+    """
+    Return (steps/s, sim seconds / wall seconds) of the lock-step graph.
+
+    `clock_period` None leaves the simulator's parameter at its default.
+    """
     from pnac_ros.graph.processes import ros_arguments
     from pnac_ros.nodes.simulator import SimulatorNode
     params = CONFIG / f'{task}.yaml'
@@ -157,9 +161,10 @@ def graph(task, episodes, processes, clock_period=0.0):
                                                                                    common)
             children.append(subprocess.Popen(cmd, env=_env(),
                                              stdout=subprocess.DEVNULL))
-    sim = SimulatorNode(context=ctx, parameter_overrides=[
-        Parameter('episodes', value=episodes), Parameter('task', value=task),
-        Parameter('clock_period', value=clock_period)])
+    overrides = [Parameter('episodes', value=episodes), Parameter('task', value=task)]
+    if clock_period is not None:
+        overrides.append(Parameter('clock_period', value=clock_period))
+    sim = SimulatorNode(context=ctx, parameter_overrides=overrides)
     nodes.append(sim)
     for node in nodes:
         executor.add_node(node)
@@ -203,8 +208,8 @@ def main():
     parser.add_argument('--episodes', type=int, default=3, help='uBot episodes per run')
     parser.add_argument('--round-trips', type=int, default=10000)
     parser.add_argument('--repeat', type=int, default=3, help='runs per figure (median)')
-    parser.add_argument('--clock-period', type=float, default=0.0, metavar='SEC',
-                        help="the simulator's clock_period (default 0: /clock every step)")
+    parser.add_argument('--clock-period', type=float, default=None, metavar='SEC',
+                        help="the simulator's clock_period (default: the parameter's)")
     parser.add_argument('--json', action='store_true')
     parser.add_argument('--pong', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
