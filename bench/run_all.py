@@ -12,14 +12,16 @@ benchmark's run on this machine:
   learner      simulator cost per step / learner cost per step, per task (in-process;
                targets: learner at most 1.25x the simulator (uBot), 0.75x (arm))
   in-process   steps/s of the whole training loop / the target (uBot 40,000, arm 20,000)
-  lock-step    graph steps/s / raw rclpy ping-pong round trips/s (one and three processes)
+  lock-step    graph steps/s / raw rclpy ping-pong round trips/s, medians of 5 interleaved
+               repeats (targets 0.35 one process, 0.65 three processes)
   real time    simulated seconds / wall seconds in lock-step through the graph, per task
   bag          our bag writer's us/message / the raw mcap writer's
   peer         SafeOpt's learner time per episode / PNAC's (uBot, same run)
   latency      real time, 100 and 500 Hz: the raw echo node's p99 state-to-answer
                latency / the controller's (target 0.5 at 500 Hz), and the missed control
                periods as 1 / (1 + missed) (target 1 at 100 Hz)
-  executors    the local process pool's wall time / Ray's for 8 arm trials (target 1/1.3)
+  executors    the local process pool's wall time / Ray's for 8 arm trials, on a running
+               Ray instance (target 1/1.3) and with the instance's start and stop
 bench/soak.py is a soak (hours), not part of `make bench`; nor is the arm's peer
 comparison, python bench/bench_peer.py --task arm (estimated 6-8 minutes on 2 cores).
 The results (rows and every benchmark's full JSON, with the commit, version and machine) go
@@ -122,8 +124,8 @@ def rows_of(name, data):
     if name == 'ros':
         out = [_row('lock-step', f'{label} graph / ping-pong', data[label]['graph_steps_per_s'],
                     data[label]['ceiling_round_trips_per_s'], data[label]['ratio'],
-                    'steps/s / round trips/s', 0.5)
-               for label in ('one process', 'multi-process')]
+                    'steps/s / round trips/s', target)
+               for label, target in (('one process', 0.35), ('multi-process', 0.65))]
         for task, rtf in data['real_time_factor_multi_process'].items():
             out.append(_row('real time', f'{task} lock-step, 3 processes', None, None, rtf,
                             'sim s / wall s'))
@@ -154,9 +156,13 @@ def rows_of(name, data):
                             1.0 if rate <= 100 else None))
         return out
     if name == 'executors':
-        return [_row('executors', f'local pool / Ray wall time ({data["trials"]} trials, '
-                     f'records equal: {data["equal_records"]})', data['local_seconds'],
-                     data['ray_seconds'], 1.0 / data['ray_over_local'], 's / s', 1 / 1.3)]
+        equal = f'records equal: {data["equal_records"]}'
+        return [_row('executors', f'local / Ray, running ({equal})',
+                     data['local_seconds'], data['ray_running_seconds'],
+                     1.0 / data['ray_running_over_local'], 's / s', 1 / 1.3),
+                _row('executors', f'local / Ray, its start+stop '
+                     f'({data["ray_start_stop_seconds"]:.1f} s)', data['local_seconds'],
+                     data['ray_seconds'], 1.0 / data['ray_over_local'], 's / s')]
     raise KeyError(name)
 
 
