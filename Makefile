@@ -9,7 +9,7 @@ PEER_VENV := bench/peer/.venv
 PEER_STAMP := $(PEER_VENV)/.pnac-peer-installed
 OUT ?= runs/demo
 
-.PHONY: setup test demo bench bench-env peer-env stress clean
+.PHONY: setup test demo bench bench-env peer-env stress docs clean
 
 setup: $(STAMP)
 
@@ -61,6 +61,11 @@ bench: bench-env
 # by busy loops (bench/stress_ci.py; STRESS_ARGS='--runs 1' for a shorter session).
 stress:
 	$(PYTHON) bench/stress_ci.py $(STRESS_ARGS)
+
+# The user guide into site/ (mkdocs --strict: a broken link or reference fails the build;
+# the reference pages are generated from the code by docs/hooks/reference.py).
+docs: setup
+	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --site-dir site
 
 clean:
 	rm -rf $(VENV) $(PEER_VENV) build install log *.egg-info
