@@ -42,7 +42,8 @@ class Topic:
 TOPICS: Final[tuple[Topic, ...]] = (
     Topic('/clock', 'rosgraph_msgs/msg/Clock', 'CLOCK', ('simulator',),
           ('controller', 'learner', 'recorder'),
-          'simulated time, every control step (or every clock_period sim-seconds)'),
+          'simulated time: every control step in real time, every 0.1 s of sim time in '
+          'lock-step (clock_period)'),
     Topic('/joint_states', 'sensor_msgs/msg/JointState', 'STATE', ('simulator',),
           ('recorder',), "the plant's joint positions and velocities every step, stamped "
           'with sim time'),
