@@ -26,11 +26,15 @@ Coriolis terms is not part of this model; the derivation checks it by simulation
 (``pnac joint-region``, sims/urdf_region.py).
 """
 
+from __future__ import annotations
+
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, TYPE_CHECKING
 
 import numpy as np
-from pnac_ros.core.array_types import FloatArray
+
+if TYPE_CHECKING:       # for the checker only: this module imports numpy alone
+    from pnac_ros.core.array_types import FloatArray
 
 __all__ = ['DESIGN', 'certificate', 'closed_loop_radius', 'design_joint_region']
 
