@@ -1,5 +1,12 @@
 """Episode returns from the /pnac/step stream (monitor, Foxglove bridge, operator services)."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:       # for the checker only: this module imports no message package
+    from pnac_ros.wire.messages import StepRecord
+
 __all__ = ['EpisodeReturn']
 
 
@@ -11,10 +18,13 @@ class EpisodeReturn:
     the middle of an episode reports nothing for it.
     """
 
-    def __init__(self):
+    episode: int | None
+    value: float
+
+    def __init__(self) -> None:
         self.episode, self.value = None, 0.0
 
-    def add(self, rec):
+    def add(self, rec: StepRecord) -> float | None:
         """Account the StepRecord `rec`; return the episode's return at its final state."""
         if not rec.has_action:
             self.episode, self.value = rec.episode, 0.0

@@ -11,6 +11,9 @@ applied (no replay). The key is never logged, published or written to a bag.
 ROS-free: used by the nodes, by bringup and by the bag audit.
 """
 
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
 import hashlib
 import hmac
 import os
@@ -18,8 +21,12 @@ from pathlib import Path
 import secrets
 import stat
 import time
+from typing import Any, TYPE_CHECKING, TypeVar
 
 import numpy as np
+
+if TYPE_CHECKING:       # for the checker only: this module imports no core module
+    from pnac_ros.core.array_types import ArrayLike
 
 __all__ = ['GainsKey', 'GainsKeyError', 'KEY_BYTES', 'MAC_FIELD', 'create_key_file',
            'learners_messages', 'load_key', 'next_seq', 'split_mac', 'unsigned']
@@ -28,13 +35,15 @@ KEY_BYTES = 32
 MIN_KEY_BYTES = 16
 MAC_FIELD = ' mac='
 _DOMAIN = b'pnac_ros gains v1\n'
+# An item of learners_messages: (label, values, ...), e.g. (tag, gains, the message).
+_Item = TypeVar('_Item', bound=Sequence[Any])
 
 
 class GainsKeyError(ValueError):
     """A key file that cannot be used (the message names the file)."""
 
 
-def create_key_file(path):
+def create_key_file(path: str | os.PathLike[str]) -> Path:
     """Write a new random key to `path` (mode 0600, never overwriting); return the path."""
     path = Path(path)
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
@@ -43,7 +52,7 @@ def create_key_file(path):
     return path
 
 
-def load_key(path):
+def load_key(path: str | os.PathLike[str]) -> bytes:
     """Return the key bytes of the hex key file `path` (ValueError naming the file)."""
     path = Path(path)
     try:
@@ -60,24 +69,24 @@ def load_key(path):
     return key
 
 
-def readable_by_others(path):
+def readable_by_others(path: str | os.PathLike[str]) -> bool:
     """Return True if the key file at `path` can be read by group or others."""
     return bool(Path(path).stat().st_mode & (stat.S_IRGRP | stat.S_IROTH))
 
 
-def split_mac(label):
+def split_mac(label: str) -> tuple[str, str]:
     """Return (the signed part of a tag, the hex code or '')."""
     head, sep, code = label.partition(MAC_FIELD)
     return (head, code.strip()) if sep else (label, '')
 
 
-def unsigned(label):
+def unsigned(label: str) -> str:
     """Return a tag without its sequence number and code ('gains episode=3 seq=9 mac=..')."""
     head = split_mac(label)[0]
     return ' '.join(w for w in head.split() if not w.startswith('seq='))
 
 
-def learners_messages(labelled, key=None):
+def learners_messages(labelled: Iterable[_Item], key: GainsKey | None = None) -> list[_Item]:
     """
     Return the items of `labelled` ((label, values, ...) in arrival order) the learner sent.
 
@@ -85,7 +94,8 @@ def learners_messages(labelled, key=None):
     number, in rising order (a replay is not the learner's). Items without a sequence
     number (older bags) are all kept.
     """
-    out, last = [], 0
+    out: list[_Item] = []
+    last = 0
     for item in labelled:
         label = item[0]
         if key is not None and not key.verify(label, item[1]):
@@ -100,7 +110,7 @@ def learners_messages(labelled, key=None):
     return out
 
 
-def next_seq(last):
+def next_seq(last: int) -> int:
     """Return a sequence number newer than `last`: wall-clock nanoseconds, strictly rising."""
     return max(time.time_ns(), int(last) + 1)
 
@@ -108,28 +118,28 @@ def next_seq(last):
 class GainsKey:
     """Sign and verify gains messages with one shared key."""
 
-    def __init__(self, key, source=''):
+    def __init__(self, key: bytes, source: object = '') -> None:
         self._key, self.source = bytes(key), str(source)
 
     @classmethod
-    def from_file(cls, path):
+    def from_file(cls, path: str | os.PathLike[str]) -> GainsKey:
         """Return the GainsKey of the key file at `path`."""
         return cls(load_key(path), path)
 
-    def __repr__(self):                     # never shows the key
+    def __repr__(self) -> str:              # never shows the key
         return f'GainsKey({self.source!r})'
 
-    def code(self, head, values):
+    def code(self, head: str, values: ArrayLike) -> str:
         """Return the hex HMAC-SHA256 of the signed tag `head` and the gains `values`."""
         data = np.ascontiguousarray(values, dtype='<f8').tobytes()
         return hmac.new(self._key, _DOMAIN + head.encode() + b'\n' + data,
                         hashlib.sha256).hexdigest()
 
-    def sign(self, head, values):
+    def sign(self, head: str, values: ArrayLike) -> str:
         """Return the full tag: `head` (which holds ``seq=``) and its code."""
         return f'{head}{MAC_FIELD}{self.code(head, values)}'
 
-    def verify(self, label, values):
+    def verify(self, label: str, values: ArrayLike) -> bool:
         """Return True if the tag `label` carries a valid code for `values`."""
         head, code = split_mac(label)
         return bool(code) and hmac.compare_digest(code, self.code(head, values))

@@ -11,13 +11,20 @@ step=17`` the action for that state. Messages without a tag (other publishers) a
 valid arrays; the tags only let the lock-step protocol pair answers with requests.
 """
 
+from __future__ import annotations
+
 from array import array
-from typing import NamedTuple
+from collections.abc import Iterable, Sequence
+from typing import Any, NamedTuple, TYPE_CHECKING
 
 from builtin_interfaces.msg import Time
 import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+if TYPE_CHECKING:       # for the checker only: the wire contract imports no core module
+    from pnac_ros.core import SafeRegion
+    from pnac_ros.core.array_types import ArrayLike, FloatArray
 
 __all__ = ['JOINTS', 'JointStateEncoder', 'STEP_FIELDS', 'StepDecoder', 'StepEncoder',
            'StepRecord', 'array_message', 'parse_tag', 'positions_by_name',
@@ -30,19 +37,19 @@ JOINTS = {'ubot': (('pitch', 0, 1), ('arm', 3, 4)),
 _N = len(STEP_FIELDS)
 
 
-def time_msg(nanoseconds):
+def time_msg(nanoseconds: int) -> Any:
     """Return a builtin_interfaces/Time for an integer number of nanoseconds."""
     return Time(sec=int(nanoseconds // 1_000_000_000), nanosec=int(nanoseconds % 1_000_000_000))
 
 
-def step_names(n_actions, n_obs):
+def step_names(n_actions: int, n_obs: int) -> list[str]:
     """Return the ``name`` list of a /pnac/step message."""
     return (list(STEP_FIELDS) + [f'action_{i}' for i in range(n_actions)]
             + [f'obs_{i}' for i in range(n_obs)])
 
 
 class StepRecord(NamedTuple):
-    """One decoded /pnac/step message."""
+    """One decoded /pnac/step message: action (n_actions,), obs (n_obs,)."""
 
     episode: int
     step: int
@@ -51,16 +58,16 @@ class StepRecord(NamedTuple):
     truncated: bool
     fell: bool
     has_action: bool
-    action: np.ndarray
-    obs: np.ndarray
+    action: FloatArray
+    obs: FloatArray
 
     @property
-    def final(self):
+    def final(self) -> bool:
         """Return True for a terminated or truncated state (no action is drawn for it)."""
         return self.terminated or self.truncated
 
 
-def _doubles(*parts):
+def _doubles(*parts: FloatArray | Iterable[float]) -> array[float]:
     """Return an array('d') of scalars and float64 arrays, in order (no per-element checks)."""
     out = array('d')
     for part in parts:
@@ -74,12 +81,13 @@ def _doubles(*parts):
 class StepEncoder:
     """Fill one reusable /pnac/step message; ``name`` is set once."""
 
-    def __init__(self, names, frame_id=''):
+    def __init__(self, names: Iterable[str], frame_id: str = '') -> None:
         self.msg = JointState()
         self.msg.name = list(names)
         self.msg.header.frame_id = frame_id
 
-    def encode(self, stamp, episode, step, reward, flags, action, obs):
+    def encode(self, stamp: Any, episode: int, step: int, reward: float,
+               flags: Iterable[bool], action: ArrayLike, obs: ArrayLike) -> Any:
         """Return the message for one state; flags = (terminated, truncated, fell, has_action)."""
         self.msg.header.stamp = stamp
         self.msg.position = _doubles((float(episode), float(step), float(reward)),
@@ -91,11 +99,14 @@ class StepEncoder:
 class StepDecoder:
     """Decode /pnac/step messages; the layout is read from ``name`` and cached."""
 
-    def __init__(self, n_actions=None):
+    _names: list[str] | None
+    _n_act: int
+
+    def __init__(self, n_actions: int | None = None) -> None:
         self.n_actions = n_actions
         self._names = None
 
-    def _layout(self, names):
+    def _layout(self, names: Iterable[str]) -> None:
         names = list(names)
         if tuple(names[:_N]) != STEP_FIELDS:
             raise ValueError(f'/pnac/step: names must start with {list(STEP_FIELDS)}')
@@ -107,13 +118,13 @@ class StepDecoder:
             raise ValueError(f'/pnac/step: {n_act} actions, the task has {self.n_actions}')
         self._names, self._n_act = names, n_act
 
-    def decode(self, msg):
+    def decode(self, msg: Any) -> StepRecord:
         """Return the StepRecord of `msg` (ValueError if its layout is not a step record)."""
         if self._names is None or len(msg.name) != len(self._names):
             self._layout(msg.name)
         v = np.frombuffer(msg.position, dtype=float) if isinstance(msg.position, array) \
             else np.array(msg.position, dtype=float)
-        if v.shape != (len(self._names),):
+        if v.shape != (len(self._names),):      # type: ignore[arg-type]  # set by _layout
             raise ValueError('/pnac/step: position and name differ in length')
         k = _N + self._n_act
         return StepRecord(int(v[0]), int(v[1]), float(v[2]), v[3] != 0.0, v[4] != 0.0,
@@ -127,8 +138,8 @@ class JointStateEncoder:
     A joint task (``joint_names``) observes (q, qdot, ...): positions first, then rates.
     """
 
-    def __init__(self, task, joint_names=None):
-        joints = JOINTS.get(task, ())
+    def __init__(self, task: str, joint_names: Sequence[str] | None = None) -> None:
+        joints: tuple[tuple[str, int, int], ...] = JOINTS.get(task, ())
         if joint_names:
             n = len(joint_names)
             joints = tuple((name, i, n + i) for i, name in enumerate(joint_names))
@@ -137,7 +148,7 @@ class JointStateEncoder:
         self._pos = [j[1] for j in joints]
         self._vel = [j[2] for j in joints]
 
-    def encode(self, stamp, obs):
+    def encode(self, stamp: Any, obs: ArrayLike) -> Any:
         """Return the message for observation `obs`."""
         self.msg.header.stamp = stamp
         self.msg.position = _doubles(np.asarray(obs, float)[self._pos])
@@ -145,7 +156,7 @@ class JointStateEncoder:
         return self.msg
 
 
-def positions_by_name(msg, names):
+def positions_by_name(msg: Any, names: Iterable[str]) -> FloatArray:
     """Return the positions of joints `names` from a JointState (ValueError naming a gap)."""
     index = {name: i for i, name in enumerate(msg.name)}
     missing = [n for n in names if n not in index]
@@ -155,12 +166,12 @@ def positions_by_name(msg, names):
     return np.array([msg.position[index[n]] for n in names], dtype=float)
 
 
-def tag(kind, **fields):
+def tag(kind: str, **fields: int) -> str:
     """Return a tag string, e.g. 'gains episode=3' for kind 'gains' and episode=3."""
     return ' '.join([kind] + [f'{k}={int(v)}' for k, v in fields.items()])
 
 
-def parse_tag(msg):
+def parse_tag(msg: Any) -> tuple[str, dict[str, int]]:
     """Return (kind, {key: int}) of a Float64MultiArray's tag; ('', {}) without one."""
     if not msg.layout.dim:
         return '', {}
@@ -173,7 +184,7 @@ def parse_tag(msg):
     return (words[0] if words else ''), fields
 
 
-def array_message(values, label='', msg=None):
+def array_message(values: ArrayLike, label: str = '', msg: Any = None) -> Any:
     """
     Return a one-dimensional Float64MultiArray whose dimension is labelled `label`.
 
@@ -190,7 +201,7 @@ def array_message(values, label='', msg=None):
     return msg
 
 
-def region_message(region):
+def region_message(region: SafeRegion) -> Any:
     """Return [A | b] as a rows x cols Float64MultiArray (dims 'rows' and 'cols')."""
     m = region.matrix()
     rows, cols = m.shape
@@ -201,8 +212,8 @@ def region_message(region):
     return Float64MultiArray(layout=layout, data=[float(x) for x in m.ravel()])
 
 
-def region_from_message(msg):
-    """Return (A, b) from a /pnac/safe_region message."""
+def region_from_message(msg: Any) -> tuple[FloatArray, FloatArray]:
+    """Return (A, b) from a /pnac/safe_region message: A (rows, cols - 1), b (rows,)."""
     dims = {d.label: d.size for d in msg.layout.dim}
     rows, cols = dims['rows'], dims['cols']
     m = np.array(msg.data, dtype=float).reshape(rows, cols)

@@ -1,6 +1,14 @@
 """The QoS profiles of the pnac_ros topics (one place, so every node agrees)."""
 
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+if TYPE_CHECKING:       # for the checker only: the imports at run time stay rclpy.qos
+    from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 __all__ = ['APPLIED', 'CLOCK', 'COMMAND', 'DIAGNOSTICS', 'EVENTS', 'GAINS_IN', 'LATCHED',
            'LATCHED_LOG', 'STATE', 'STEP', 'adapted']
@@ -47,7 +55,8 @@ DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 
 
-def adapted(infos, latched=False, history=HistoryPolicy.KEEP_ALL, depth=1000):
+def adapted(infos: Sequence[TopicEndpointInfo], latched: bool = False,
+            history: HistoryPolicy = HistoryPolicy.KEEP_ALL, depth: int = 1000) -> QoSProfile:
     """
     Return a subscription QoS that matches every publisher in `infos` (as rosbag2 does).
 

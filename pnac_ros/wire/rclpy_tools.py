@@ -7,18 +7,24 @@ full CPU and ignore Ctrl-C here. PNAC_EXECUTOR=single selects the SingleThreaded
 Nodes (pnac_ros.nodes.runner), bringup, the bag tools and the live views share these.
 """
 
+from collections.abc import Callable
 import os
 import signal
 import time
+from types import FrameType
+from typing import Any, TYPE_CHECKING
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.signals import uninstall_signal_handlers
+
+if TYPE_CHECKING:
+    from rclpy.context import Context
 
 __all__ = ['drain', 'make_executor', 'shutdown', 'StopSignals']
 
 
-def make_executor(context=None):
+def make_executor(context: 'Context | None' = None) -> Executor:
     """Return the executor for a context (see the module docstring)."""
     if os.environ.get('PNAC_EXECUTOR', 'events') == 'single':
         return SingleThreadedExecutor(context=context)
@@ -26,14 +32,14 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
-def drain(executor, seconds, until=None):
+def drain(executor: Executor, seconds: float, until: Callable[[], bool] | None = None) -> None:
     """Handle callbacks for `seconds` more (wall clock), or until `until()` is true."""
     end = time.monotonic() + seconds
     while time.monotonic() < end and not (until and until()):
         executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
 
 
-def shutdown():
+def shutdown() -> None:
     """
     Shut rclpy's default context down (if up) and remove rclpy's signal handlers.
 
@@ -53,15 +59,18 @@ class StopSignals:
     can land inside one. The handlers in place before the block are restored after it.
     """
 
-    def __enter__(self):
+    received: int | None
+    saved: dict[signal.Signals, Any]
+
+    def __enter__(self) -> 'StopSignals':
         self.received = None
         self.saved = {s: signal.signal(s, self._handle) for s in (signal.SIGINT,
                                                                   signal.SIGTERM)}
         return self
 
-    def _handle(self, signum, frame):
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.received = signum
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         for s, handler in self.saved.items():
             signal.signal(s, handler)

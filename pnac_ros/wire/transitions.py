@@ -19,12 +19,21 @@ large, is rejected and counted inside ``NACAgent`` (``agent.numerics``), not her
 stream and the in-process trial, which make the same agent calls, stay identical.
 """
 
-from pnac_ros.wire.messages import tag
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, cast, TYPE_CHECKING
+
+from pnac_ros.wire.messages import StepRecord, tag
+
+if TYPE_CHECKING:       # for the checker only: the wire contract imports no core module
+    from pnac_ros.config.task_spec import TaskSpec
+    from pnac_ros.core import ActorStep, NACAgent, SafeRegion
 
 __all__ = ['TransitionLearner', 'publishable']
 
 
-def publishable(region, algorithm, theta):
+def publishable(region: SafeRegion, algorithm: str, theta: Any) -> bool:
     """Return True if the learner may publish `theta`: inside the region, or any with nac."""
     return algorithm == 'nac' or bool(region.contains(theta))
 
@@ -32,7 +41,15 @@ def publishable(region, algorithm, theta):
 class TransitionLearner:
     """Feed decoded step records to an agent; say when new gains are due."""
 
-    def __init__(self, agent, spec, on_begin=None):
+    cur: tuple[Any, Any] | None         # (phi_t, e_t) of the latest state
+    held: tuple[Any, Any, Any, float] | None    # (phi, e, a, r) of the transition waiting
+    last_update: ActorStep | None
+    skipped_steps: int
+    repeated: int
+    last_key: tuple[int, int] | None
+
+    def __init__(self, agent: NACAgent, spec: TaskSpec,
+                 on_begin: Callable[[], object] | None = None) -> None:
         self.agent, self.spec, self.on_begin = agent, spec, on_begin
         self.cur = self.held = None
         self.last_update = None         # the PolicyStep (or None) of the latest episode end
@@ -40,12 +57,12 @@ class TransitionLearner:
         self.skipped_steps = self.repeated = 0
         self.last_key = None            # (episode, step) of the latest record
 
-    def abort(self):
+    def abort(self) -> None:
         """Drop the episode in progress (the agent learns nothing more from it)."""
         self.agent.abort_episode()
         self.cur = self.held = None
 
-    def feed(self, rec):
+    def feed(self, rec: StepRecord) -> str | None:
         """
         Learn from one StepRecord; return the tag of gains to publish now, or None.
 
@@ -73,9 +90,10 @@ class TransitionLearner:
             self.cur, self.held, self.skipping = (phi2, e2), None, False
             return None
         a, r, updates = rec.action, rec.reward, []
+        cur = cast('tuple[Any, Any]', self.cur)   # set: this episode's step 0 was fed
         if self.held is not None:               # a_{t-1} completes transition t-2 -> t-1
-            updates.append(agent.observe(*self.held, *self.cur, a, done=False))
-        phi, e = self.cur
+            updates.append(agent.observe(*self.held, *cur, a, done=False))
+        phi, e = cur
         if rec.terminated:
             agent.observe(phi, e, a, r, done=True)
         elif rec.truncated:                     # no action for the last state
