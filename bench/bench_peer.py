@@ -59,12 +59,15 @@ the safe grid point with the best lower bound; SafeOptSwarm: the greedy swarm's 
 are evaluated by pnac_ros.experiment.evaluate.evaluate_gains on --eval-episodes held-out
 episodes, the same for every method and trial (common random numbers), with the training
 noise and without it (noise-free); so are the initial gains, for the relative improvement.
-Method: every (method, trial) job on a pool of --workers processes; timing per episode with
+Method: every (method, trial) job on a pool of --workers processes (or, --executor ray, as
+Ray tasks on a local Ray instance of --workers CPUs or the cluster at --address: the same
+records, timing fields aside); timing per episode with
 perf_counter inside each job (learner's own time: our agent's calls; SafeOpt's requests in
 the worker spread over the block's episodes, the pipe excluded and reported apart).
 Output: the table, --out/peer.json (every record), --out/peer_returns.png.
 Usage: python bench/bench_peer.py [--task ubot|arm] [--seeds N] [--episodes N]
-       [--eval-episodes N] [--workers 2] [--methods a,b,...] [--out DIR] [--json]
+       [--eval-episodes N] [--workers 2] [--executor local|ray] [--address ADDR]
+       [--methods a,b,...] [--out DIR] [--json]
 """
 
 import argparse
@@ -88,6 +91,7 @@ from peer import report, trials  # noqa: E402
 from peer.settings import safeopt_settings, TASKS  # noqa: E402
 from pnac_ros.config.regions import load_safe_region  # noqa: E402
 from pnac_ros.experiment.evaluate import evaluate_gains  # noqa: E402
+from pnac_ros.experiment.ray_tasks import ray_map  # noqa: E402
 
 METHODS = TASKS['ubot']['methods']
 DEFAULT_PYTHON = ROOT / 'bench' / 'peer' / '.venv' / 'bin' / 'python'
@@ -119,6 +123,29 @@ def job(task, method, trial, episodes, eval_episodes, python, settings):
     return rec
 
 
+def _call(name, *args):
+    """Run `job` or `evaluation` by name (one function for every Ray task)."""
+    return {'job': job, 'evaluation': evaluation}[name](*args)
+
+
+def _run_all(args, settings, theta0):
+    """Return (records in the jobs' order, the initial gains' evaluation)."""
+    calls = [('job', args.task, m, t, args.episodes, args.eval_episodes, args.safeopt_python,
+              settings) for t in range(args.seeds) for m in args.methods]
+    calls.append(('evaluation', args.task, theta0.tolist(), args.eval_episodes))
+    if args.executor == 'ray':
+        # The workers import bench/peer and this checkout's pnac_ros, one BLAS thread each.
+        path = os.pathsep.join(p for p in (str(ROOT / 'bench'), str(ROOT),
+                                           os.environ.get('PYTHONPATH')) if p)
+        results = ray_map(_call, calls, args.workers, args.address, env_vars={
+            'PYTHONPATH': path, 'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1'})
+    else:
+        with ProcessPoolExecutor(args.workers) as pool:
+            futures = [pool.submit(_call, *c) for c in calls]
+            results = [f.result() for f in futures]
+    return results[:-1], results[-1]
+
+
 def _arguments(argv):
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--task', choices=sorted(TASKS), default='ubot')
@@ -126,6 +153,11 @@ def _arguments(argv):
     parser.add_argument('--episodes', type=int, help='per trial (ubot 100, arm 1000)')
     parser.add_argument('--eval-episodes', type=int, help='held-out (ubot 10, arm 100)')
     parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--executor', choices=('local', 'ray'), default='local',
+                        help='local: a process pool; ray: Ray tasks (pip install -r '
+                        'requirements-ray.txt)')
+    parser.add_argument('--address', help='with --executor ray: the Ray cluster to join '
+                        '(default: a local instance of --workers CPUs)')
     parser.add_argument('--methods', help="default: all of the task's (ubot: "
                         f'{",".join(TASKS["ubot"]["methods"])}; arm: '
                         f'{",".join(TASKS["arm"]["methods"])})')
@@ -145,6 +177,8 @@ def _arguments(argv):
     if unknown:
         parser.error(f'--methods: unknown for --task {args.task}: {unknown} (known: '
                      f'{", ".join(known)})')
+    if args.address and args.executor != 'ray':
+        parser.error('--address is for --executor ray')
     if args.seeds < 1 or args.episodes < 1 or args.eval_episodes < 1:
         parser.error('need --seeds, --episodes and --eval-episodes >= 1')
     if (any(m.startswith('safeopt') for m in args.methods)
@@ -160,13 +194,7 @@ def main(argv=None):
     start = time.perf_counter()
     settings, initial = safeopt_settings(args.task)
     _, theta0 = load_safe_region(TASKS[args.task]['region'])
-    with ProcessPoolExecutor(args.workers) as pool:
-        futures = [pool.submit(job, args.task, m, t, args.episodes, args.eval_episodes,
-                               args.safeopt_python, settings)
-                   for t in range(args.seeds) for m in args.methods]
-        baseline = pool.submit(evaluation, args.task, theta0.tolist(), args.eval_episodes)
-        records = [f.result() for f in futures]
-        baseline = baseline.result()
+    records, baseline = _run_all(args, settings, theta0)
     window = report.window(args.task, initial['block'])
     best, rows = report.summarise(records, args.methods, baseline, window)
     args.out.mkdir(parents=True, exist_ok=True)

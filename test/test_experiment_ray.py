@@ -1,6 +1,9 @@
-"""`pnac experiment --executor ray`: the trials as Ray tasks on a local Ray instance."""
+"""`pnac experiment --executor ray` and the peer benchmark's: trials as Ray tasks, locally."""
 
 import json
+from pathlib import Path
+import subprocess
+import sys
 
 from pnac_ros.cli import main
 from pnac_ros.config.params import load_parameters
@@ -8,6 +11,7 @@ from pnac_ros.experiment.run import run_experiment
 import pytest
 
 TIMING = ('seconds', 'steps_per_second')
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _untimed(records):
@@ -38,4 +42,31 @@ def test_address_without_ray_is_refused(tmp_path, capsys):
     assert main(['experiment', 'ubot', '--trials', '1', '--episodes', '1', '--address',
                  '127.0.0.1:6379', '--out', str(tmp_path / 'x'), '--no-progress']) == 1
     assert '--address is for --executor ray' in capsys.readouterr().err
+    assert not (tmp_path / 'x').exists()
+
+
+def _peer(out, *args):
+    done = subprocess.run([sys.executable, str(ROOT / 'bench' / 'bench_peer.py'), '--seeds',
+                           '2', '--episodes', '3', '--eval-episodes', '2', '--methods',
+                           'pnac,safeopt,initial', '--workers', '2', '--out', str(out),
+                           '--json', *args], capture_output=True, text=True, cwd=ROOT,
+                          timeout=240)
+    assert done.returncode == 0, done.stderr
+    data = json.loads((out / 'peer.json').read_text())
+
+    def untimed(rows):          # the records' and the table's timing fields aside
+        return [{k: v for k, v in r.items() if 'seconds' not in k and '_ms_' not in k}
+                for r in rows]
+    return json.dumps([untimed(data['records']), data['initial_evaluation'],
+                       untimed(data['rows'])], sort_keys=True)
+
+
+@pytest.mark.timeout(300)
+def test_the_peer_benchmark_on_ray_gives_the_local_pools_records(tmp_path):
+    local = _peer(tmp_path / 'local')
+    assert _peer(tmp_path / 'ray', '--executor', 'ray') == local
+    refused = subprocess.run([sys.executable, str(ROOT / 'bench' / 'bench_peer.py'),
+                              '--address', '127.0.0.1:6379', '--out', str(tmp_path / 'x')],
+                             capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert refused.returncode == 2 and '--address is for --executor ray' in refused.stderr
     assert not (tmp_path / 'x').exists()

@@ -14,6 +14,7 @@ import queue
 import threading
 
 import numpy as np
+from pnac_ros.experiment.ray_tasks import ray_map
 from pnac_ros.experiment.trial import run_trial
 
 __all__ = ['EXECUTORS', 'TIMING_FIELDS', 'run_experiment', 'summarise', 'untimed']
@@ -25,36 +26,6 @@ TIMING_FIELDS = ('seconds', 'steps_per_second')     # the only fields that diffe
 def _job(params, trial, episodes, ticks, evaluate):
     return run_trial(params, trial, episodes, progress=ticks.put if ticks else None,
                      evaluate=evaluate)
-
-
-def _run_ray(jobs, episodes, evaluate, workers, address, bar):
-    """Run the jobs as Ray tasks; records in the jobs' order."""
-    try:
-        import ray
-    except ImportError:
-        raise RuntimeError('--executor ray needs the ray package (pip install -r '
-                           'requirements-ray.txt)') from None
-    own = not ray.is_initialized()
-    if own:
-        options = {'include_dashboard': False, 'log_to_driver': False}
-        if address:
-            ray.init(address=address, **options)
-        else:
-            ray.init(num_cpus=workers, **options)
-    try:
-        task = ray.remote(num_cpus=1, max_retries=0)(_job)      # no rclpy in a worker
-        refs = [task.remote(p, t, episodes, None, evaluate) for p, t in jobs]
-        where = {ref: i for i, ref in enumerate(refs)}
-        records, pending = [None] * len(refs), list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                records[where[ref]] = ray.get(ref)
-                bar.update(episodes)
-        return records
-    finally:
-        if own:
-            ray.shutdown()
 
 
 def run_experiment(base_params, algorithms, trials, episodes, workers=1, progress=True,
@@ -74,7 +45,8 @@ def run_experiment(base_params, algorithms, trials, episodes, workers=1, progres
     bar = _bar(total, progress)
     if executor == 'ray':
         try:
-            return _run_ray(jobs, episodes, evaluate, workers, address, bar)
+            return ray_map(_job, [(p, t, episodes, None, evaluate) for p, t in jobs],
+                           workers, address, lambda _: bar.update(episodes))
         finally:
             bar.close()
     if workers <= 1:
