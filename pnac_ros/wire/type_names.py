@@ -7,8 +7,8 @@ from pnac_ros.wire.topics import FLOAT64_MULTI_ARRAY, TOPICS
 __all__ = ['TOPIC_TYPES', 'message_class', 'type_name']
 
 # The type of every pnac_ros topic that is not a Float64MultiArray (from the topic table).
-TOPIC_TYPES: dict[str, str] = {t.name: t.msg_type for t in TOPICS
-                             if t.msg_type != FLOAT64_MULTI_ARRAY}
+TOPIC_TYPES: dict[str, str] = {
+    t.name: t.msg_type for t in TOPICS if t.msg_type != FLOAT64_MULTI_ARRAY}
 
 
 def type_name(msg_class: type) -> str:
