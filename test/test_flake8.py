@@ -6,7 +6,7 @@ from ament_flake8.main import main_with_errors
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PATHS = [str(ROOT / p) for p in ('pnac_ros', 'test', 'bench', 'setup.py')]
+PATHS = [str(ROOT / p) for p in ('pnac_ros', 'test', 'bench', 'docs', 'setup.py')]
 
 
 @pytest.mark.flake8

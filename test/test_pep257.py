@@ -11,5 +11,5 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.linter
 @pytest.mark.pep257
 def test_pep257():
-    rc = main(argv=[str(ROOT / 'pnac_ros'), str(ROOT / 'test'), str(ROOT / 'bench')])
+    rc = main(argv=[str(ROOT / p) for p in ('pnac_ros', 'test', 'bench', 'docs')])
     assert rc == 0, 'Found code style errors / warnings'
