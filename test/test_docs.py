@@ -2,6 +2,7 @@
 
 import ast
 import html
+import json
 from pathlib import Path
 import re
 import shutil
@@ -58,9 +59,15 @@ def code_cells(site, path):
             re.findall(r'<code[^>]*>(.*?)</code>', raw, re.DOTALL)}
 
 
-def table_rows(site, path):
-    """Return {first cell: [cell texts]} of the table rows of built page `path`."""
+def table_rows(site, path, until=None):
+    """
+    Return {first cell: [cell texts]} of the table rows of built page `path`.
+
+    With `until`, only of the tables before the first occurrence of that text.
+    """
     raw = (site / path / 'index.html').read_text()
+    if until is not None:
+        raw = raw[:raw.index(until)]
     rows = {}
     for row in re.findall(r'<tr>(.*?)</tr>', raw, re.DOTALL):
         cells = [' '.join(html.unescape(re.sub(r'<[^>]+>', '', c)).split())
@@ -88,20 +95,46 @@ def test_every_parameter_is_on_the_parameter_page(site):
         assert name in codes, name
         assert ' '.join(spec.description.split()) in text, name
     rows = table_rows(site, 'reference/parameters')
-    for name in PARAMETERS:
+    for name, spec in PARAMETERS.items():
         nodes = [n for n, names in NODE_PARAMETERS.items() if name in names]
         runtime = [n for n in nodes if name in RUNTIME.get(n, ())]
+        _, kind, default, allowed = rows[name][:4]
+        python_type = type(spec.default).__name__
+        assert kind.split()[0] == python_type, name
+        assert shown_value(default) == spec.default, name
+        for bound in (spec.low, spec.high):
+            assert bound is None or repr(bound) in allowed.split(), name
+        assert all(str(c) in allowed.split('one of ')[-1].split(', ')
+                   for c in spec.choices or ()), name
         assert rows[name][4] == ', '.join(nodes), name
         assert rows[name][5] == (', '.join(runtime) or 'no'), name
+
+
+def shown_value(cell):
+    """Return the value a default or bound cell of the parameter page shows."""
+    try:
+        return json.loads(cell)
+    except ValueError:
+        return ast.literal_eval(cell)
 
 
 @pytest.mark.timeout(BUILD_SECONDS + 60)
 def test_every_topic_is_on_the_topic_page(site):
     text = page_text(site, 'reference/topics')
     codes = code_cells(site, 'reference/topics')
+    rows = table_rows(site, 'reference/topics', until='id="foxglove-channels"')
     for row in TOPICS:
         assert row.name in codes, row.name
         assert row.msg_type in text and row.meaning in text, row.name
+        _, msg_type, profile, publishers, subscribers, meaning = rows[row.name]
+        assert (msg_type, meaning) == (row.msg_type, row.meaning), row.name
+        assert profile.startswith(row.qos + ': '), row.name
+        writer = getattr(qos, row.qos)
+        assert writer.reliability.name.lower() in profile, row.name
+        assert writer.durability.name.lower() in profile, row.name
+        assert f'keep_last {writer.depth}' in profile or 'keep_all' in profile, row.name
+        assert publishers == ', '.join(row.publishers), row.name
+        assert subscribers == ', '.join(row.subscribers), row.name
     for channel in CHANNELS:
         assert channel in codes, channel
 
@@ -154,6 +187,16 @@ def test_the_topic_table_is_consistent():
                            if row.msg_type != FLOAT64_MULTI_ARRAY}
     with pytest.raises(KeyError):
         topic('/pnac/no_such_topic')
+
+
+def test_the_architecture_page_describes_every_topic():
+    # Its table of the graph's topics is written by hand (rates, tags, start-up rules):
+    # it must name exactly the topics of the wire contract.
+    text = (DOCS / 'architecture.md').read_text()
+    section = text[text.index('## The ROS 2 graph'):]
+    listed = re.findall(r'^\| `(/[a-z_/]+)` \|', section, re.MULTILINE)
+    assert len(listed) == len(set(listed)), listed
+    assert set(listed) == {row.name for row in TOPICS}, set(listed) ^ {r.name for r in TOPICS}
 
 
 def test_readme_is_a_front_page():
