@@ -120,12 +120,16 @@ class StepDecoder:
 
     def decode(self, msg: Any) -> StepRecord:
         """Return the StepRecord of `msg` (ValueError if its layout is not a step record)."""
-        if self._names is None or len(msg.name) != len(self._names):
-            self._layout(msg.name)
+        if self._names is None or list(msg.name) != self._names:
+            self._layout(msg.name)          # a new layout (another writer?) is checked
         v = np.frombuffer(msg.position, dtype=float) if isinstance(msg.position, array) \
             else np.array(msg.position, dtype=float)
         if v.shape != (len(self._names),):      # type: ignore[arg-type]  # set by _layout
             raise ValueError('/pnac/step: position and name differ in length')
+        return self.record(v)
+
+    def record(self, v: FloatArray) -> StepRecord:
+        """Return the StepRecord of the values ``v`` of a message whose layout was checked."""
         k = _N + self._n_act
         return StepRecord(int(v[0]), int(v[1]), float(v[2]), v[3] != 0.0, v[4] != 0.0,
                           v[5] != 0.0, v[6] != 0.0, v[_N:k], v[k:])

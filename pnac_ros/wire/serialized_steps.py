@@ -1,0 +1,114 @@
+"""
+/pnac/step records from serialized messages, without a message object per state.
+
+A raw subscription hands over the CDR bytes of each sensor_msgs/JointState. The bytes of
+one writer's records differ only in the stamp and the values: frame_id and the ``name``
+list, which fix the layout, are the same bytes every time (the alignment padding between
+them aside: the serializer leaves it uninitialised, so it is masked out). ``SerializedStepDecoder``
+deserializes a message the usual way (rclpy) and checks it as ``StepDecoder`` does the
+first time, and whenever those fixed bytes differ from the last ones seen; otherwise it
+reads the values straight from the bytes with numpy. The fast path is taken only for
+little-endian plain CDR whose values it has checked against rclpy's own reading of the same
+message, so both paths give the same record, bit for bit. (The fast path does not look at
+the empty velocity and effort sequences after the values.)
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from pnac_ros.wire.messages import StepDecoder, StepRecord
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+
+__all__ = ['SerializedStepDecoder']
+
+_CDR_LE = b'\x00\x01\x00\x00'      # encapsulation: plain CDR, little endian, no options
+_BODY = 4                          # CDR alignment counts from the end of the encapsulation
+_STAMP_END = _BODY + 8             # builtin_interfaces/Time: int32 sec, uint32 nanosec
+
+
+class _Layout(NamedTuple):
+    mask: int           # the bytes from the end of the stamp to the position count, as an
+    fixed: int          # integer: 0xff over lengths and characters, 0 over the padding
+    count_at: int       # offset of the position count
+    count_bytes: bytes  # its four bytes
+    n: int              # number of values
+    values_at: int      # offset of the first value (8-aligned)
+
+
+def _aligned(offset: int, size: int) -> int:
+    return _BODY + (offset - _BODY + size - 1) // size * size
+
+
+def _u32(data: bytes, offset: int) -> tuple[int, int]:
+    """Return (the uint32 at `offset` aligned to 4, the offset after it)."""
+    at = _aligned(offset, 4)
+    if at + 4 > len(data):
+        raise ValueError('truncated')
+    return int.from_bytes(data[at:at + 4], 'little'), at + 4
+
+
+def _layout(data: bytes, n: int) -> _Layout | None:
+    """Return where the `n` values of a plain little-endian JointState lie; None if not."""
+    if not data.startswith(_CDR_LE):
+        return None
+    meant = bytearray()             # 0xff for each byte that means something, 0 for padding
+
+    def cover(start: int, end: int) -> None:
+        meant.extend(b'\x00' * (start - _STAMP_END - len(meant)))
+        meant.extend(b'\xff' * (end - start))
+    try:
+        length, at = _u32(data, _STAMP_END)          # frame_id (with its NUL)
+        cover(at - 4, at + length)
+        at += length
+        names, at = _u32(data, at)
+        cover(at - 4, at)
+        for _ in range(names):
+            length, at = _u32(data, at)
+            cover(at - 4, at + length)
+            at += length
+        count_at = _aligned(at, 4)
+        count, at = _u32(data, count_at)
+    except ValueError:
+        return None
+    values_at = _aligned(at, 8)
+    if count != n or values_at + 8 * n > len(data):
+        return None
+    meant.extend(b'\x00' * (count_at - _STAMP_END - len(meant)))
+    mask = int.from_bytes(meant, 'little')
+    return _Layout(mask, int.from_bytes(data[_STAMP_END:count_at], 'little') & mask,
+                   count_at, data[count_at:count_at + 4], n, values_at)
+
+
+class SerializedStepDecoder:
+    """Decode serialized /pnac/step messages (a raw subscription's bytes); see the module."""
+
+    def __init__(self, n_actions: int | None = None) -> None:
+        self.decoder = StepDecoder(n_actions)
+        self._layout: _Layout | None = None
+        self.fast = self.slow = 0       # records read from the bytes / deserialized
+
+    def decode(self, data: bytes) -> StepRecord:
+        """Return the StepRecord of `data` (ValueError if it is not a step record)."""
+        lay = self._layout
+        if (lay is not None and data.startswith(_CDR_LE)
+                and data.startswith(lay.count_bytes, lay.count_at)
+                and int.from_bytes(data[_STAMP_END:lay.count_at], 'little') & lay.mask
+                == lay.fixed
+                and len(data) >= lay.values_at + 8 * lay.n):
+            self.fast += 1
+            return self.decoder.record(np.frombuffer(data, '<f8', lay.n, lay.values_at))
+        self.slow += 1
+        try:
+            msg = deserialize_message(data, JointState)
+        except RuntimeError as exc:         # rclpy's RMWError: not a JointState's bytes
+            raise ValueError(f'/pnac/step: not a sensor_msgs/JointState: {exc}') from None
+        rec = self.decoder.decode(msg)                  # checks names and length
+        lay = _layout(data, len(msg.position))
+        if lay is not None and np.frombuffer(data, '<f8', lay.n, lay.values_at).tobytes() \
+                != np.asarray(msg.position, dtype=float).tobytes():
+            lay = None                                  # not where it was expected
+        self._layout = lay
+        return rec
