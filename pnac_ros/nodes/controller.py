@@ -34,6 +34,7 @@ from pnac_ros.nodes.gate import GainsGate, node_key
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.serialized_steps import SerializedStepDecoder
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
@@ -54,7 +55,7 @@ class ControllerNode(GraphNode):
         self.spec, self.region, self.theta = load_region(p)
         self.policy = self.spec.make_policy(p['sigma'])
         self.rng = action_rng(p['seed'], p['trial'])
-        self.decoder = messages.StepDecoder(self.spec.n_actions)
+        self.decoder = SerializedStepDecoder(self.spec.n_actions)
         self.command_msg = messages.array_message(np.zeros(self.spec.n_actions))
         self.safe = self._safe_command(p['safe_command'])
         self.gate = GainsGate(self.region, self.policy.n_params, p['gate'], node_key(
@@ -78,7 +79,8 @@ class ControllerNode(GraphNode):
                                                  qos.APPLIED)
         self.region_pub = self.create_publisher(Float64MultiArray, 'pnac/safe_region',
                                                 qos.LATCHED)
-        self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP)
+        # raw: the records are read from their bytes (wire.serialized_steps)
+        self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP, raw=True)
         self.gains_sub = self.create_subscription(Float64MultiArray, 'pnac/gains',
                                                   self._on_gains, qos.GAINS_IN)
         self.create_timer(self.spec.dt, self._watch_state,

@@ -28,6 +28,7 @@ from pnac_ros.nodes.operator_commands import Operator
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.serialized_steps import SerializedStepDecoder
 from pnac_ros.wire.transitions import publishable, TransitionLearner
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
@@ -56,7 +57,7 @@ class LearnerNode(GraphNode):
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta0 = load_region(p)
         self.agent = self.stream = self.sigma = self.future = self.heard = None
-        self.decoder = messages.StepDecoder(self.spec.n_actions)
+        self.decoder = SerializedStepDecoder(self.spec.n_actions)
         self.steps = self.refused = self.dropped = self.rejected = 0
         self.reported_rejections, self.numerics_level = 0, 'OK'
         self.key = node_key(self, 'the gains go out without a code')
@@ -67,7 +68,7 @@ class LearnerNode(GraphNode):
         self.operator = Operator(self)
         self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
         self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
-                                                 qos.STEP)
+                                                 qos.STEP, raw=True)    # its bytes: below
         self.sigma_client = self.create_client(GetParameters,
                                                f'{p["controller_node"]}/get_parameters')
         self.deadline = time.monotonic() + p['start_timeout']
