@@ -2,6 +2,7 @@
 
 import ast
 import html
+import importlib.util
 import json
 from pathlib import Path
 import re
@@ -197,6 +198,35 @@ def test_the_architecture_page_describes_every_topic():
     listed = re.findall(r'^\| `(/[a-z_/]+)` \|', section, re.MULTILINE)
     assert len(listed) == len(set(listed)), listed
     assert set(listed) == {row.name for row in TOPICS}, set(listed) ^ {r.name for r in TOPICS}
+
+
+def reference_hook():
+    """Return the module docs/hooks/reference.py (the generator of the reference pages)."""
+    spec = importlib.util.spec_from_file_location('reference_hook',
+                                                  DOCS / 'hooks' / 'reference.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_no_import_goes_against_the_layers():
+    hook = reference_hook()
+    found = hook._imports()
+    assert set(found) - {'pnac_ros'} == set(hook.LAYERS), set(found) ^ set(hook.LAYERS)
+    against = {p: hook._against(p, own - {p}) for p, (own, _, _) in found.items()}
+    assert not any(against.values()), against
+    # The wire contract names core types for the checker only: seen, not held against it.
+    assert 'core' in found['wire'][2] and 'core' not in found['wire'][0]
+
+
+def test_the_import_scan_tells_checker_only_imports_apart():
+    hook = reference_hook()
+    tree = ast.parse('from typing import TYPE_CHECKING\nimport pnac_ros.core\n'
+                     'if TYPE_CHECKING:\n    from pnac_ros.nodes import x\n')
+    marked = hook._checker_only(tree)
+    imports = [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))]
+    assert [id(n) in marked for n in imports] == [False, False, True]
+    assert hook._against('wire', {'config'}) == ['config']
 
 
 def test_readme_is_a_front_page():

@@ -160,12 +160,31 @@ def _package_of(path):
     return parts[0]
 
 
+def _checker_only(tree):
+    """Return the ids of the import nodes of `tree` inside ``if TYPE_CHECKING:`` blocks."""
+    found = set()
+    for node in ast.walk(tree):
+        test = node.test if isinstance(node, ast.If) else None
+        if (isinstance(test, ast.Name) and test.id == 'TYPE_CHECKING') or (
+                isinstance(test, ast.Attribute) and test.attr == 'TYPE_CHECKING'):
+            found.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    return found
+
+
 def _imports():
-    """Return {package: (pnac_ros packages, third-party modules)} from the source."""
+    """
+    Return {package: (pnac_ros packages, third-party modules, typing-only packages)}.
+
+    Read from the source. The third set holds the pnac_ros packages imported only inside
+    ``if TYPE_CHECKING:`` blocks: for the type checker, never at run time.
+    """
     found = {}
     for path in sorted((ROOT / 'pnac_ros').rglob('*.py')):
-        own, other = found.setdefault(_package_of(path), (set(), set()))
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        package = _package_of(path)
+        own, other, typing = found.setdefault(package, (set(), set(), set()))
+        tree = ast.parse(path.read_text(), str(path))
+        checker = _checker_only(tree)
+        for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and node.module and not node.level:
                 modules = [node.module]
             elif isinstance(node, ast.Import):
@@ -175,9 +194,11 @@ def _imports():
             for module in modules:
                 top = module.split('.')
                 if top[0] == 'pnac_ros' and len(top) > 1:
-                    own.add(top[1])
+                    (typing if id(node) in checker else own).add(top[1])
                 elif top[0] != 'pnac_ros' and top[0] not in sys.stdlib_module_names:
                     other.add(top[0])
+    for own, _, typing in found.values():
+        typing -= own
     return found
 
 
@@ -193,13 +214,15 @@ def _against(package, own):
 def imports_page():
     """Return the import map of the package (Markdown)."""
     rows, broken = [], 0
-    for package, (own, other) in sorted(_imports().items()):
+    for package, (own, other, typing) in sorted(_imports().items()):
         own.discard(package)
+        typing.discard(package)
         against = _against(package, own)
         broken += len(against)
         rows.append([_code(package), _cell(LAYERS.get(package, '')),
                      _cell(', '.join(sorted(own)) or '(none)'),
                      _cell(', '.join(against) or 'none'),
+                     _cell(', '.join(sorted(typing)) or '(none)'),
                      _cell(', '.join(sorted(other, key=str.lower)) or '(none)')])
     verdict = ('No import goes against the layers.' if not broken else
                f'**{broken} imports go against the layers** (column "against the layers").')
@@ -208,10 +231,12 @@ def imports_page():
         'Generated from every `import` statement under `pnac_ros/` (also those inside '
         'functions): which of its packages each package imports, which of those go '
         'against [the layers](../architecture.md#layers) (a package may import only '
-        'packages of a lower layer; layer 0 is the bottom), and which packages it '
+        'packages of a lower layer; layer 0 is the bottom), which it imports only for '
+        'the type checker (inside `if TYPE_CHECKING:`, never at run time: such an import '
+        'names types, and is not held against the layers), and which packages it '
         f'imports from outside the standard library. {verdict}\n\n'
         + _table(['package', 'layer', 'imports from pnac_ros', 'against the layers',
-                  'imports from outside'], rows))
+                  'for the type checker only', 'imports from outside'], rows))
 
 
 def _source(module):
