@@ -34,7 +34,7 @@ from pnac_ros.nodes.gate import GainsGate, node_key
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
-from pnac_ros.wire.serialized_steps import SerializedStepDecoder
+from pnac_ros.wire.serialized import SerializedStepDecoder
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
@@ -53,6 +53,7 @@ class ControllerNode(GraphNode):
         self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta = load_region(p)
+        self.draw = self.draw_for = None    # policy.sampler of self.theta (see _on_step)
         self.policy = self.spec.make_policy(p['sigma'])
         self.rng = action_rng(p['seed'], p['trial'])
         self.decoder = SerializedStepDecoder(self.spec.n_actions)
@@ -79,7 +80,7 @@ class ControllerNode(GraphNode):
                                                  qos.APPLIED)
         self.region_pub = self.create_publisher(Float64MultiArray, 'pnac/safe_region',
                                                 qos.LATCHED)
-        # raw: the records are read from their bytes (wire.serialized_steps)
+        # raw: the records are read from their bytes (wire.serialized)
         self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP, raw=True)
         self.gains_sub = self.create_subscription(Float64MultiArray, 'pnac/gains',
                                                   self._on_gains, qos.GAINS_IN)
@@ -150,12 +151,14 @@ class ControllerNode(GraphNode):
         if not self.readers_matched:
             self._wait_for_command_readers()
         label = messages.tag('command', episode=rec.episode, step=rec.step)
-        if not (np.all(np.isfinite(rec.obs)) and np.all(np.isfinite(rec.action))):
+        if not (np.isfinite(rec.obs).all() and np.isfinite(rec.action).all()):
             self._fall_back(f'non-finite state at episode {rec.episode} step {rec.step}',
                             label)
             return
         self.last_state, self.fallback, self.armed = time.monotonic(), '', True
-        a = self.policy.sample(self.theta, self.spec.features(rec.obs), self.rng)
+        if self.draw_for is not self.theta:     # new gains: a sampler for them (same draws)
+            self.draw, self.draw_for = self.policy.sampler(self.theta, self.rng), self.theta
+        a = self.draw(self.spec.features(rec.obs))
         self.draws += 1
         self.answered = (rec.episode, rec.step)
         self._send(messages.array_message(a, label, self.command_msg))

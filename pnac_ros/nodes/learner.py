@@ -28,7 +28,7 @@ from pnac_ros.nodes.operator_commands import Operator
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
-from pnac_ros.wire.serialized_steps import SerializedStepDecoder
+from pnac_ros.wire.serialized import SerializedStepDecoder
 from pnac_ros.wire.transitions import publishable, TransitionLearner
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters

@@ -27,7 +27,7 @@ if TYPE_CHECKING:       # for the checker only: the wire contract imports no cor
     from pnac_ros.core.array_types import ArrayLike, FloatArray
 
 __all__ = ['JOINTS', 'JointStateEncoder', 'STEP_FIELDS', 'StepDecoder', 'StepEncoder',
-           'StepRecord', 'array_message', 'parse_tag', 'positions_by_name',
+           'StepRecord', 'array_message', 'parse_label', 'parse_tag', 'positions_by_name',
            'region_from_message', 'region_message', 'step_names', 'tag', 'time_msg']
 
 STEP_FIELDS = ('episode', 'step', 'reward', 'terminated', 'truncated', 'fell', 'has_action')
@@ -179,7 +179,12 @@ def parse_tag(msg: Any) -> tuple[str, dict[str, int]]:
     """Return (kind, {key: int}) of a Float64MultiArray's tag; ('', {}) without one."""
     if not msg.layout.dim:
         return '', {}
-    words = msg.layout.dim[0].label.split()
+    return parse_label(msg.layout.dim[0].label)
+
+
+def parse_label(label: str) -> tuple[str, dict[str, int]]:
+    """Return (kind, {key: int}) of a tag string, e.g. ('gains', {'episode': 3})."""
+    words = label.split()
     fields = {}
     for word in words[1:]:
         key, sep, value = word.partition('=')

@@ -1,5 +1,5 @@
 """
-/pnac/step records from serialized messages, without a message object per state.
+Records and commands from serialized messages, without a message object per message.
 
 A raw subscription hands over the CDR bytes of each sensor_msgs/JointState. The bytes of
 one writer's records differ only in the stamp and the values: frame_id and the ``name``
@@ -11,18 +11,26 @@ reads the values straight from the bytes with numpy. The fast path is taken only
 little-endian plain CDR whose values it has checked against rclpy's own reading of the same
 message, so both paths give the same record, bit for bit. (The fast path does not look at
 the empty velocity and effort sequences after the values.)
+
+``array_from_bytes`` reads a std_msgs/Float64MultiArray (a /pnac/command) the same way: its
+tag changes with every message, so its few fields are walked each time (plain
+little-endian CDR; any other encapsulation goes through rclpy).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, TYPE_CHECKING
 
 import numpy as np
 from pnac_ros.wire.messages import StepDecoder, StepRecord
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
-__all__ = ['SerializedStepDecoder']
+if TYPE_CHECKING:
+    from pnac_ros.core.array_types import FloatArray
+
+__all__ = ['SerializedStepDecoder', 'array_from_bytes']
 
 _CDR_LE = b'\x00\x01\x00\x00'      # encapsulation: plain CDR, little endian, no options
 _BODY = 4                          # CDR alignment counts from the end of the encapsulation
@@ -112,3 +120,42 @@ class SerializedStepDecoder:
             lay = None                                  # not where it was expected
         self._layout = lay
         return rec
+
+
+def _deserialized_array(data: bytes) -> tuple[str, FloatArray]:
+    try:
+        msg = deserialize_message(data, Float64MultiArray)
+    except RuntimeError as exc:         # rclpy's RMWError: not a Float64MultiArray's bytes
+        raise ValueError(f'not a std_msgs/Float64MultiArray: {exc}') from None
+    label = msg.layout.dim[0].label if msg.layout.dim else ''
+    return label, np.array(msg.data, dtype=float)
+
+
+def array_from_bytes(data: bytes) -> tuple[str, FloatArray]:
+    """
+    Return (the first dimension's label, data (n,)) of a serialized Float64MultiArray.
+
+    ValueError if `data` is not one. The label is '' without a dimension, as parse_tag
+    reads it; the values are a read-only view of `data`.
+    """
+    if not data.startswith(_CDR_LE):
+        return _deserialized_array(data)
+    try:
+        dims, at = _u32(data, _BODY)
+        label = ''
+        for k in range(dims):               # MultiArrayDimension: label, size, stride
+            length, at = _u32(data, at)
+            if k == 0:
+                if length < 1 or at + length > len(data) or data[at + length - 1] != 0:
+                    raise ValueError('bad string')
+                label = data[at:at + length - 1].decode()
+            _, at = _u32(data, at + length)
+            _, at = _u32(data, at)
+        _, at = _u32(data, at)              # data_offset
+        n, at = _u32(data, at)
+    except (ValueError, UnicodeDecodeError):
+        return _deserialized_array(data)    # rclpy says what is wrong with it
+    values_at = _aligned(at, 8)
+    if values_at + 8 * n > len(data):
+        return _deserialized_array(data)
+    return label, np.frombuffer(data, '<f8', n, values_at)

@@ -1,11 +1,12 @@
-"""/pnac/step read from its serialized bytes equals rclpy's reading, bit for bit."""
+"""Records and commands read from their serialized bytes equal rclpy's reading, bit for bit."""
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
 from pnac_ros.wire import messages
-from pnac_ros.wire.serialized_steps import SerializedStepDecoder
+from pnac_ros.wire.serialized import array_from_bytes, SerializedStepDecoder
 import pytest
 from rclpy.serialization import serialize_message
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 doubles = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
@@ -74,3 +75,25 @@ def test_the_padding_between_the_fixed_fields_is_not_compared():
     assert decoder.fast == 1 and (rec.step, rec.reward, rec.action.tolist()) == (2, 1.5, [-0.5])
     data[pad - 2] = ord('x')            # a character of frame_id is compared
     assert decoder.decode(bytes(data)).step == 2 and decoder.slow == 2
+
+
+@settings(max_examples=80, deadline=None)
+@given(labels=st.lists(st.text(max_size=12).filter(lambda t: '\x00' not in t), max_size=3),
+       values=st.lists(doubles, max_size=30), offset=st.integers(0, 2**32 - 1))
+def test_arrays_from_bytes_equal_rclpys_reading(labels, values, offset):
+    msg = Float64MultiArray(data=values)
+    msg.layout.dim = [MultiArrayDimension(label=t, size=len(t), stride=3) for t in labels]
+    msg.layout.data_offset = offset
+    label, data = array_from_bytes(serialize_message(msg))
+    assert label == (labels[0] if labels else '')
+    assert data.tobytes() == np.array(values, dtype=float).tobytes()
+
+
+def test_a_command_read_from_its_bytes_and_bad_bytes_refused():
+    data = serialize_message(messages.array_message([0.25, -1.0], 'command episode=2 step=7'))
+    label, values = array_from_bytes(data)
+    assert messages.parse_label(label) == ('command', {'episode': 2, 'step': 7})
+    assert values.tolist() == [0.25, -1.0]
+    for bad in (data[:9], data[:-4], b'junk'):
+        with pytest.raises(ValueError, match='not a std_msgs/Float64MultiArray'):
+            array_from_bytes(bad)
