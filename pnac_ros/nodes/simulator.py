@@ -31,6 +31,7 @@ from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.nodes.simulator_status import SimulatorStatus
 from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.serialized import array_from_bytes
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -71,7 +72,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         self.joint_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
         self.step_pub = self.create_publisher(JointState, 'pnac/step', qos.STEP)
         self.command_sub = self.create_subscription(Float64MultiArray, self.spec.command_topic,
-                                                    self._on_command, qos.COMMAND)
+                                                    self._on_command, qos.COMMAND, raw=True)
         # Every answer is handled: a burst of answers (to a flood of gains with authentication
         # off) must not replace the one to the learner's gains in a one-sample queue.
         self.create_subscription(Float64MultiArray, 'pnac/applied_gains', self._on_applied,
@@ -117,28 +118,6 @@ class SimulatorNode(SimulatorStatus, GraphNode):
             self._repeat_for_a_new_controller()
             if time.monotonic() > self.deadline:
                 self._fail(f'timed out after {self.p["step_timeout"]:g} s: {self.message}')
-
-    def _repeat_for_a_new_controller(self):
-        """
-        Publish the current state again when a new /pnac/command writer appears.
-
-        A controller that restarts in the middle of an episode never received the state
-        whose command is due (/pnac/step is not latched): it goes out again when the new
-        writer is seen, and once more whenever another /pnac/step reader matches before
-        the command arrives (the new controller's reader may match after its writer). The
-        repeated record has the same episode and step; readers that have it skip it.
-        """
-        writers = self.command_sub.get_publisher_count()
-        readers = self.step_pub.get_subscription_count()
-        if writers > self.command_writers or (self.repeat_for is not None
-                                              and readers > self.step_readers):
-            self.repeat_for = (self.episode, self.t)
-            self.repeated += 1
-            self.get_logger().warning(f'a new /pnac/command publisher: episode '
-                                      f'{self.episode} step {self.t} published again')
-            self.step_pub.publish(self.steps.msg)
-            self.deadline = time.monotonic() + self.p['step_timeout']
-        self.command_writers, self.step_readers = writers, readers
 
     def _clock_ns(self, p):
         """Return the sim nanoseconds between /clock messages (clock_period; -1: by mode)."""
@@ -188,15 +167,22 @@ class SimulatorNode(SimulatorStatus, GraphNode):
             self.sim_steps * self.dt_ns), obs))
         return None if self.rewards is None else self.rewards.state_sent(first)
 
-    def _on_command(self, msg):
-        _, fields = messages.parse_tag(msg)
+    def _on_command(self, data):
+        """Apply a command (read from its serialized bytes: wire.serialized)."""
+        try:
+            label, values = array_from_bytes(data)
+        except ValueError as exc:
+            self.get_logger().error(f'ignoring a command: {exc}', throttle_duration_sec=5.0)
+            self.stray += 1
+            return
+        _, fields = messages.parse_label(label)
         if self.phase != 'running' or (not self.p['real_time'] and (
                 fields.get('episode') != self.episode or fields.get('step') != self.t)):
             self.stray += 1         # not the answer to the current state: ignore it
             return
-        a = self.spec.action_from_command(np.array(msg.data, dtype=float))
-        if a.shape != (self.spec.n_actions,) or not np.all(np.isfinite(a)):
-            self.get_logger().error(f'ignoring a bad command {list(msg.data)}')
+        a = self.spec.action_from_command(np.array(values, dtype=float))
+        if a.shape != (self.spec.n_actions,) or not np.isfinite(a).all():
+            self.get_logger().error(f'ignoring a bad command {values.tolist()}')
             self.stray += 1
             return
         if self.p['real_time']:

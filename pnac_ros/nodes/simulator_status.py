@@ -1,5 +1,5 @@
 """
-What the simulator node waits for at start-up, and what it reports on /diagnostics.
+What the simulator node waits for at start-up, watches for, and reports on /diagnostics.
 
 A mixin of SimulatorNode (pnac_ros.nodes.simulator), kept apart so that the node's module
 holds the episode loop only.
@@ -13,7 +13,7 @@ __all__ = ['SimulatorStatus']
 
 
 class SimulatorStatus:
-    """The start-up conditions (``_missing``) and the diagnostics of the simulator node."""
+    """The start-up conditions, the new-controller watch and the simulator's diagnostics."""
 
     def _missing(self):
         missing = self.missing_readers(self.step_pub, self.p['wait_for_nodes'])
@@ -33,6 +33,28 @@ class SimulatorStatus:
             if pub.get_subscription_count() < known:
                 missing.append(f'{known} matched subscriptions on {pub.topic_name}')
         return missing
+
+    def _repeat_for_a_new_controller(self):
+        """
+        Publish the current state again when a new /pnac/command writer appears.
+
+        A controller that restarts in the middle of an episode never received the state
+        whose command is due (/pnac/step is not latched): it goes out again when the new
+        writer is seen, and once more whenever another /pnac/step reader matches before
+        the command arrives (the new controller's reader may match after its writer). The
+        repeated record has the same episode and step; readers that have it skip it.
+        """
+        writers = self.command_sub.get_publisher_count()
+        readers = self.step_pub.get_subscription_count()
+        if writers > self.command_writers or (self.repeat_for is not None
+                                              and readers > self.step_readers):
+            self.repeat_for = (self.episode, self.t)
+            self.repeated += 1
+            self.get_logger().warning(f'a new /pnac/command publisher: episode '
+                                      f'{self.episode} step {self.t} published again')
+            self.step_pub.publish(self.steps.msg)
+            self.deadline = time.monotonic() + self.p['step_timeout']
+        self.command_writers, self.step_readers = writers, readers
 
     def wall_seconds(self):
         """Return the wall-clock seconds since the first state (until the end, if done)."""
