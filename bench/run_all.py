@@ -173,7 +173,7 @@ def table(rows, previous):
             f'{"unit"}')
     lines = [head, '-' * len(head)]
     for r in rows:
-        target = '' if r['target'] is None else f'{r["target"]:g}'
+        target = '' if r['target'] is None else f'{r["target"]:.3g}'
         met = '' if r['met'] is None else ('met' if r['met'] else 'NOT met')
         prev = old.get((r['group'], r['name']))
         prev = '' if prev is None else f'{prev:.3g}'
