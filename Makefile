@@ -8,6 +8,7 @@ BENCH_STAMP := $(VENV)/.pnac-bench-installed
 PEER_VENV := bench/peer/.venv
 PEER_STAMP := $(PEER_VENV)/.pnac-peer-installed
 OUT ?= runs/demo
+EPISODES ?= 40
 
 .PHONY: setup test demo bench bench-env peer-env stress docs clean
 
@@ -47,10 +48,11 @@ test: setup peer-env
 
 # The ROS graph (simulator, controller, learner as three processes, lock-step) trains the
 # uBot's PD gains with PNAC for 40 episodes: progress per episode, then summary.json and
-# the figures in $(OUT) (a fresh runs/demo_N when it already holds a run).
+# the figures in $(OUT) (a fresh runs/demo_N when it already holds a run); EPISODES=N for
+# a shorter or longer run.
 demo: setup
 	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
-	$(VENV)/bin/pnac bringup --task ubot --algorithm pnac --episodes 40 --out $(OUT)
+	$(VENV)/bin/pnac bringup --task ubot --algorithm pnac --episodes $(EPISODES) --out $(OUT)
 
 # Every benchmark under bench/ (not the soak), one table of ratios, bench/results.json.
 bench: bench-env

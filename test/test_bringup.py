@@ -2,14 +2,18 @@
 
 import json
 import os
+from pathlib import Path
 import re
 import signal
+import subprocess
 
 from pnac_ros.bags.reader import read_bag
 from pnac_ros.config.params import load_parameters
 from pnac_ros.experiment.trial import run_trial
 from processes import Bringup, Deadline, gone, wait_until
 import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def expected_gains(episodes, **overrides):
@@ -110,3 +114,21 @@ def test_single_process_nac_run_says_the_gate_is_off(ros_env, tmp_path):
     run.wait_for(r'WARNING: safety gate OFF', 1)
     run.wait_for(r'controller \| \[WARN\].*safety gate OFF', 1)
     run.wait_for(r'completed: 2 episodes.*gate OFF', 1)
+
+
+@pytest.mark.timeout(200)
+def test_make_demo_the_front_pages_command_runs_and_its_bag_audits_safe(ros_env, tmp_path):
+    # The README's `make demo` recipe itself (in CI: on a fresh clone, after `make test`'s
+    # setup), three episodes instead of forty.
+    out = tmp_path / 'demo'
+    done = subprocess.run(['make', '--no-print-directory', 'demo', 'EPISODES=3',
+                           f'OUT={out}'], cwd=ROOT, env=ros_env, capture_output=True,
+                          text=True, timeout=180)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['status'] == 'completed' and summary['episodes'] == 3
+    assert summary['all_published_inside_region'] and summary['all_applied_inside_region']
+    audit = subprocess.run([str(ROOT / '.venv' / 'bin' / 'pnac'), 'audit',
+                            str(out / 'run.mcap')], env=ros_env, capture_output=True,
+                           text=True, timeout=60)
+    assert audit.returncode == 0 and 'SAFE' in audit.stdout, audit.stdout + audit.stderr
