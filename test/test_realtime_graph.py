@@ -2,7 +2,7 @@
 
 from graph_helpers import CONFIG, graph_nodes, GraphContext, Spinner
 import numpy as np
-from pnac_ros.config.regions import load_safe_region
+from pnac_ros.config.regions import ConfigError, load_safe_region
 from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import get_task
 from pnac_ros.nodes.simulator import SimulatorNode
@@ -96,3 +96,10 @@ def test_clock_period_spaces_the_clock_messages(ros_domain, period):
     if p_ns % dt == 0:                      # a multiple of the step: exactly every period
         assert ticks == list(range(0, end + 1, p_ns))
     assert len(ticks) < sim.sim_steps / 2   # far fewer than one per state
+
+
+def test_a_clock_period_between_minus_one_and_zero_is_refused(ros_domain):
+    with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
+        with pytest.raises(ConfigError, match='clock_period: -0.5'):
+            SimulatorNode(context=context, parameter_overrides=[
+                Parameter('clock_period', value=-0.5)])

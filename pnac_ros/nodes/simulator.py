@@ -22,6 +22,7 @@ import sys
 import time
 
 import numpy as np
+from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.nodes.diagnostics import Reporter
@@ -51,6 +52,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
     def __init__(self, **kwargs):
         super().__init__('simulator', **kwargs)
         self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
+        self.clock_ns = self._clock_ns(p)     # checked before the simulator starts
         self.spec = task_spec(p)
         self.env = make_env(self.spec)
         self.dt_ns = int(round(self.env.params.dt * 1e9))
@@ -59,7 +61,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
                                           p['task'])
         self.joints = messages.JointStateEncoder(p['task'], self.spec.joint_names)
         self.clock_msg = ClockMsg()
-        self.next_clock, self.clock_ns = 0, self._clock_ns(p)
+        self.next_clock = 0
         self.phase, self.episode, self.t, self.sim_steps = 'starting', 0, 0, 0
         self.applied_episode, self.stray, self.learner_timeouts = -1, 0, 0
         self.command_writers = self.step_readers = self.repeated = 0
@@ -122,6 +124,9 @@ class SimulatorNode(SimulatorStatus, GraphNode):
     def _clock_ns(self, p):
         """Return the sim nanoseconds between /clock messages (clock_period; -1: by mode)."""
         period = p['clock_period']
+        if -1.0 < period < 0.0:
+            raise ConfigError(f'simulator: clock_period: {period} (give -1 for the default '
+                              'of the mode, 0 for every control step, or a period in seconds)')
         if period < 0:
             period = 0.0 if p['real_time'] else self.LOCKSTEP_CLOCK_PERIOD
         return int(round(period * 1e9))
