@@ -3,10 +3,13 @@ The learner's /pnac/gains writer: sequence numbers, the authentication code, ack
 
 Each message's tag gets a rising ``seq=`` (gains_auth.next_seq) and, with a key, the HMAC
 code. The writer keeps one sample, so a reader that has not acknowledged the previous gains
-yet (a recorder still matching a respawned learner, a busy one) would lose them to the next:
-before publishing, it waits for that, bounded (``ack_timeout``); a reader that never answers
-is reported through ``on_problem``. While bringup holds the run (``hold(True)``: a respawned
-recorder is joining) gains wait and the latest goes out on release.
+yet (a recorder still matching a respawned learner, a busy one: a recorder taking a flood of
+foreign gains on a loaded machine fell tens of seconds behind) would lose them to the next:
+before publishing, it waits for that, reporting through ``on_problem`` after every
+``report_every`` seconds of waiting, up to ``ack_timeout`` in all (a reader that never
+answers); only then do the next gains replace them. While bringup holds the run
+(``hold(True)``: a respawned recorder is joining) gains wait and the latest goes out on
+release.
 """
 
 from pnac_ros.wire import messages, qos
@@ -20,10 +23,10 @@ __all__ = ['GainsWriter']
 class GainsWriter:
     """Publish gains on /pnac/gains, signed and numbered; hold them while told to."""
 
-    def __init__(self, node, key, on_problem, ack_timeout=2.0):
+    def __init__(self, node, key, on_problem, ack_timeout=120.0, report_every=2.0):
         self.pub = node.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
         self.key, self.on_problem = key, on_problem
-        self.ack_timeout = Duration(seconds=ack_timeout)
+        self.ack_timeout, self.report_every = float(ack_timeout), float(report_every)
         self.seq = self.published = self.unacknowledged = 0
         self.held, self.pending = False, None
         self.last = None                # the gains of the latest message
@@ -40,10 +43,8 @@ class GainsWriter:
         if self.held:           # a recorder is joining: these go out once it has the last
             self.pending = (theta, label)       # (later gains replace these)
             return
-        if self.published and not self.pub.wait_for_all_acked(self.ack_timeout):
-            self.unacknowledged += 1
-            self.on_problem(f'the previous gains were not acknowledged by every reader of '
-                            f'/pnac/gains within {self.ack_timeout.nanoseconds / 1e9:g} s')
+        if self.published:
+            self._wait_for_acknowledgements()
         self.seq = next_seq(self.seq)
         label = f'{label} seq={self.seq}'
         if self.key is not None:
@@ -51,6 +52,21 @@ class GainsWriter:
         self.pub.publish(messages.array_message(theta, label))
         self.published += 1
         self.last = theta.copy()
+
+    def _wait_for_acknowledgements(self):
+        """Wait until every reader has the previous gains, reporting, up to ack_timeout."""
+        waited, late = 0.0, False
+        while waited < self.ack_timeout:
+            step = min(self.report_every, self.ack_timeout - waited)
+            if self.pub.wait_for_all_acked(Duration(seconds=step)):
+                return
+            waited += step
+            if not late:
+                self.unacknowledged += 1
+                late = True
+            self.on_problem(f'the previous gains are not acknowledged by every reader of '
+                            f'/pnac/gains after {waited:g} s (waiting up to '
+                            f'{self.ack_timeout:g} s before the next gains replace them)')
 
     def flush(self, seconds=1.0):
         """Wait (bounded) until every reader has the last gains."""
