@@ -14,9 +14,11 @@ from pnac_ros.bags.reader import read_bag
 from pnac_ros.config.regions import load_safe_region
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.gains_auth import GainsKey, load_key
+from pnac_ros.wire.serialized import array_from_bytes
 from processes import Bringup, gone
 import pytest
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
@@ -32,14 +34,20 @@ class Attacker(Node):
         super().__init__('attacker', **kwargs)
         self.inside, self.sent, self.captured, self.kind = list(inside), 0, [], 0
         self.pub = self.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
-        self.create_subscription(Float64MultiArray, 'pnac/gains', self._capture,
-                                 qos.LATCHED_LOG)
+        # This reader gets the attacker's own flood too: raw (no message object per message)
+        # and deep, so that on a loaded machine the flood cannot push the learner's first
+        # gains out of its queue before they are taken.
+        self.create_subscription(Float64MultiArray, 'pnac/gains', self._capture, QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=50000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL), raw=True)
         self.create_timer(0.002, self._attack)
 
-    def _capture(self, msg):
-        label = msg.layout.dim[0].label if msg.layout.dim else ''
-        if ' mac=' in label and 'episode=0' in label and len(self.captured) < 1:
-            self.captured.append((label, list(msg.data)))
+    def _capture(self, data):
+        if len(self.captured) < 1 and b' mac=' in data and b'episode=0 ' in data:
+            label, values = array_from_bytes(data)
+            if ' mac=' in label and 'episode=0' in label:
+                self.captured.append((label, values.tolist()))
 
     def _attack(self):
         self.kind = (self.kind + 1) % 3
