@@ -7,6 +7,7 @@ import sys
 
 from pnac_ros.cli import main
 from pnac_ros.config.params import load_parameters
+from pnac_ros.experiment.ray_tasks import ray_map
 from pnac_ros.experiment.run import run_experiment
 import pytest
 
@@ -22,20 +23,41 @@ def _untimed(records):
 
 @pytest.mark.timeout(300)
 def test_ray_tasks_give_the_local_pools_records_byte_for_byte(tmp_path, capsys):
+    import ray as ray_package
     params = load_parameters('arm.yaml', overrides={'seed': 3})
     local = run_experiment(params, ['pnac', 'nac'], 2, 3, workers=2, progress=False)
-    ray = run_experiment(params, ['pnac', 'nac'], 2, 3, workers=2, progress=False,
-                         executor='ray')
+    # A Ray instance that is already running (as a cluster at --address is): both calls
+    # join it and leave it running. An instance the command starts itself is the peer
+    # benchmark's below.
+    ray_package.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        ray = run_experiment(params, ['pnac', 'nac'], 2, 3, workers=2, progress=False,
+                             executor='ray')
+        assert ray_package.is_initialized()
+        # The command line: the same records through --executor ray, in results.json.
+        out = tmp_path / 'exp'
+        assert main(['experiment', 'arm', '--algorithms', 'pnac,nac', '--trials', '2',
+                     '--episodes', '3', '--seed', '3', '--workers', '2', '--executor', 'ray',
+                     '--out', str(out), '--json', '--no-progress']) == 0
+    finally:
+        ray_package.shutdown()
     assert len(ray) == 4 and [r['algorithm'] for r in ray] == ['pnac', 'pnac', 'nac', 'nac']
     assert _untimed(ray) == _untimed(local)
-    # The command line: the same records through --executor ray, written to results.json.
-    out = tmp_path / 'exp'
-    assert main(['experiment', 'arm', '--algorithms', 'pnac,nac', '--trials', '2',
-                 '--episodes', '3', '--seed', '3', '--workers', '2', '--executor', 'ray',
-                 '--out', str(out), '--json', '--no-progress']) == 0
     written = json.loads((out / 'results.json').read_text())['records']
     assert _untimed(written) == _untimed(local)
     capsys.readouterr()
+
+
+def test_a_ray_instance_that_does_not_start_is_reported_and_stopped(monkeypatch):
+    import ray as ray_package
+    calls = []
+    monkeypatch.setattr(ray_package, 'init', lambda **kw: (_ for _ in ()).throw(
+        Exception('The current node timed out during startup.')))
+    monkeypatch.setattr(ray_package, 'shutdown', lambda: calls.append('shutdown'))
+    with pytest.raises(RuntimeError, match='a local Ray instance did not start: The current '
+                       'node timed out'):
+        ray_map(len, [([1],)], workers=1)
+    assert calls == ['shutdown']
 
 
 def test_address_without_ray_is_refused(tmp_path, capsys):
