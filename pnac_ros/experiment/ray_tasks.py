@@ -41,8 +41,8 @@ def ray_map(fn, calls, workers=1, address=None, on_result=None, env_vars=None):
                 ray.init(num_cpus=workers, **options)
         except Exception as exc:            # noqa: B902 - Ray raises plain Exceptions here
             ray.shutdown()                  # what it started before it gave up
-            where = f'the Ray cluster at {address}' if address else 'a local Ray instance'
-            raise RuntimeError(f'--executor ray: {where} did not start: {exc}') from exc
+            target = f'the Ray cluster at {address}' if address else 'a local Ray instance'
+            raise RuntimeError(f'--executor ray: {target} did not start: {exc}') from exc
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(fn)
         refs = [task.remote(*args) for args in calls]
