@@ -18,7 +18,12 @@ Every family and size has one region and K different (G, y) pairs.
 What is compared
   Projector   one pnac_ros Projector per region (solver 'auto': DAQP at these sizes), called
               on each QP in turn (answers verified exactly feasible).
-  project()   the plain function: a fresh Projector every call (DAQP needs no setup).
+  project()   the plain function as a user calls it, on the region's same arrays every call:
+              it reuses the Projector it made for them at the first call, after checking
+              that their contents are unchanged (pnac_ros.core.plain_projection).
+  project() new region  the plain function on copies of A and b made before each call: a
+              new Projector every call, the region's checks included (DAQP needs no
+              setup; no target, shown for the cost of a region seen for the first time).
   Projector osqp  the same with solver 'osqp' (workspace cached and warm-started).
   cvxpy       one Parameter problem per region, compiled once: the objective
               0.5 ||L^T x||^2 - q^T x with Parameters L = chol(G) and q = G y (DPP; it equals
@@ -132,9 +137,22 @@ def cvxpy_method(A, b, solver):
     return call
 
 
+def _new_region(A, b):
+    """Return call(y, G) -> project() onto copies of A and b made before the timed call."""
+    copies = []
+
+    def call(y, G):
+        At, bt = copies.pop()
+        return project(y, G, At, bt)
+    call.prepare = lambda: copies.append((A.copy(), b.copy()))
+    return call
+
+
 def measure(call, A, b, qps, repeats):
     """Warm up, then time ``call`` over the QPs ``repeats`` times; also every answer."""
+    prepare = getattr(call, 'prepare', lambda: None)     # untimed work before a call
     for i in range(WARMUP):
+        prepare()
         call(qps[i % len(qps)][1], qps[i % len(qps)][0])
     times, answers, bad, worst = [], [], 0, -np.inf
     gc.collect()
@@ -142,6 +160,7 @@ def measure(call, A, b, qps, repeats):
     try:
         for _ in range(repeats):
             for G, y in qps:
+                prepare()
                 t0 = time.perf_counter_ns()
                 xv = call(y, G)
                 times.append(time.perf_counter_ns() - t0)
@@ -166,6 +185,7 @@ def run(repeats, k, seed):
             ours = {'Projector': measure(projector, A, b, qps, repeats),
                     'project()': measure(lambda y, G: project(y, G, A, b), A, b, qps,
                                          repeats),
+                    'project() new region': measure(_new_region(A, b), A, b, qps, repeats),
                     'Projector osqp': measure(Projector(A, b, solver='osqp'), A, b, qps,
                                               repeats)}
             theirs, default = {}, None
@@ -181,6 +201,7 @@ def run(repeats, k, seed):
                     theirs[f'cvxpy {solver}'] = (stats, answers)
             for ours_name, their_name in ([('Projector', t) for t in theirs]
                                           + [('project()', t) for t in theirs]
+                                          + [('project() new region', next(iter(theirs)))]
                                           + [('Projector osqp', next(iter(theirs)))]):
                 stats, answers = theirs[their_name]
                 mine, ref = ours[ours_name]
@@ -198,14 +219,14 @@ def run(repeats, k, seed):
 
 def table(rows):
     """Format the rows as a text table."""
-    head = (f'{"family":<7}{"n":>3}{"rows":>5}  {"ours":<15}{"solver":<7}{"us/call":>9}  '
+    head = (f'{"family":<7}{"n":>3}{"rows":>5}  {"ours":<22}{"solver":<7}{"us/call":>9}  '
             f'{"cvxpy":<25}{"us/call":>9}{"ratio":>7}  {"ours infeas/max":>17}  '
             f'{"cvxpy infeas/max":>17}{"max |dx|":>10}{"obj +":>9}')
     lines = [head, '-' * len(head)]
     for r in rows:
         o, c = r['ours_stats'], r['cvxpy_stats']
         lines.append(
-            f'{r["family"]:<7}{r["n"]:>3}{r["rows"]:>5}  {r["ours"]:<15}{r["solver"]:<7}'
+            f'{r["family"]:<7}{r["n"]:>3}{r["rows"]:>5}  {r["ours"]:<22}{r["solver"]:<7}'
             f'{o["us_per_call"]:>9.0f}  {r["cvxpy"]:<25}{c["us_per_call"]:>9.0f}'
             f'{r["ratio"]:>7.1f}  {o["infeasible"]:>6}/{o["calls"]:<3} {o["max_violation"]:>7.1e}'
             f'  {c["infeasible"]:>6}/{c["calls"]:<3} {c["max_violation"]:>7.1e}'

@@ -1,9 +1,12 @@
 """The G-norm projection: exact feasibility, optimality, idempotence and defined errors."""
 
+import threading
+
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 from pnac_ros.core import InfeasibleRegionError, project, ProjectionError, Projector
+from pnac_ros.core.plain_projection import projector_for
 from pnac_ros.core.qp_solvers import SolverAnswer, SolverFailure
 from polytopes import enumerate_projection, kkt_residual, random_problem
 import pytest
@@ -241,3 +244,32 @@ def test_point_just_outside_is_projected_exactly_without_the_solver(seed, n):
     if n <= 3:
         ref = enumerate_projection(y, G, A, b)
         assert np.linalg.norm(x - ref) <= 1e-8 * (1.0 + np.linalg.norm(ref))
+
+
+def test_project_reuses_a_regions_projector_until_its_arrays_change():
+    A, b, G, y, _ = random_problem(11, 4)
+    first = projector_for(A, b)
+    assert projector_for(A, b) is first                       # the same, unchanged arrays
+    assert np.array_equal(project(y, G, A, b), Projector(A, b)(y, G))
+    b *= 0.5                                                  # the region changed in place
+    assert projector_for(A, b) is not first
+    x = project(y, G, A, b)
+    assert np.array_equal(x, Projector(A.copy(), b.copy())(y, G)) and np.all(A @ x <= b)
+    A[0] = -A[0]
+    assert np.all(A @ project(y, G, A, b) <= b)
+    # lists are not kept (no identity to find them by), and give the same answer
+    assert np.array_equal(project(y, G, A.tolist(), b.tolist()), project(y, G, A, b))
+
+
+def test_each_thread_keeps_its_own_projectors_and_only_the_recent_ones():
+    A, b, _, _, _ = random_problem(12, 3)
+    mine, theirs = projector_for(A, b), []
+    worker = threading.Thread(target=lambda: theirs.append(projector_for(A, b)))
+    worker.start()
+    worker.join(timeout=30)
+    assert theirs and theirs[0] is not mine and projector_for(A, b) is mine
+    others = [random_problem(100 + i, 3)[:2] for i in range(16)]    # 16 newer regions
+    for A2, b2 in others:
+        projector_for(A2, b2)
+    assert projector_for(A, b) is not mine                    # the oldest was dropped
+    assert projector_for(*others[-1]) is projector_for(*others[-1])

@@ -9,9 +9,10 @@ from pnac_ros.core.episode import Episode, EpisodeBuffer
 from pnac_ros.core.fisher import FisherEstimate
 from pnac_ros.core.interior import chebyshev_centre, InfeasibleRegionError
 from pnac_ros.core.numerics import Door, Numerics, NumericsError
+from pnac_ros.core.plain_projection import project
 from pnac_ros.core.policy import GaussianLinearPolicy
-from pnac_ros.core.projection import (check_metric, project, ProjectionCertificate,
-                                      ProjectionError, Projector)
+from pnac_ros.core.projection import (check_metric, ProjectionCertificate, ProjectionError,
+                                      Projector)
 from pnac_ros.core.qp_solvers import SOLVERS
 from pnac_ros.core.safe_region import SafeRegion, SafeRegionBuilder, SafeRegionError
 from pnac_ros.core.schedules import as_schedule, ConstantSchedule, DecayingSchedule, Schedule

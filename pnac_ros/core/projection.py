@@ -12,7 +12,7 @@ satisfies A @ x <= b exactly, every time, or the call raises ProjectionError.
 
 from dataclasses import dataclass
 import math
-from typing import cast, Literal, overload
+from typing import Literal, overload
 
 import numpy as np
 from pnac_ros.core.active_set import kkt_holds, refine
@@ -22,8 +22,8 @@ from pnac_ros.core.qp_solvers import (choose, DAQPSolver, OSQPSolver, SolverAnsw
                                       SolverFailure)
 from scipy.linalg.lapack import dpotrf as _potrf
 
-__all__ = ['project', 'Projector', 'ProjectionCertificate', 'ProjectionError',
-           'InfeasibleRegionError', 'check_metric']
+__all__ = ['Projector', 'ProjectionCertificate', 'ProjectionError', 'InfeasibleRegionError',
+           'check_metric']
 
 
 class ProjectionError(ValueError):
@@ -62,6 +62,14 @@ def check_metric(G: ArrayLike, n: int) -> FloatArray:
     A G that differs from its transpose by more than 1e-8 relative is rejected (the
     projection is defined for a metric only); a tiny asymmetry from round-off is removed.
     """
+    G = np.asarray(G, dtype=float)
+    if G.shape == (n, n) and math.isfinite(np.vdot(G, G)):
+        # The common case in a few operations: sum(G * G) is finite iff every entry is
+        # (bar an overflow, left to the checks below), and G - G^T is zero iff G is
+        # exactly symmetric.
+        d = G - G.T
+        if np.vdot(d, d) == 0.0 and _potrf(G, 0, 0)[1] == 0:
+            return G
     G = _finite('G', G)
     if G.shape != (n, n):
         raise ProjectionError(f'G has shape {G.shape}, expected ({n}, {n})')
@@ -115,7 +123,6 @@ class Projector:
         self._eps, self._osqp_args = eps, (eps, max_iter, time_limit)
         self._solvers, self.fallbacks = {}, 0
         self._room_cache: FloatArray | None = None
-        self._At = np.ascontiguousarray(self.A.T)
         self._bscale = 1.0 + float(abs(self.b).max())
 
     @property
@@ -137,45 +144,64 @@ class Projector:
                                             OSQPSolver(self.A, self.b, *self._osqp_args))
         return solver
 
-    def _answer(self, y: FloatArray, G: FloatArray, name: str,
-                tight: bool = False) -> tuple[SolverAnswer, str]:
-        """Return (SolverAnswer, the solver that answered): `name`, or OSQP if it fails."""
+    def _answer(self, y: FloatArray, G: FloatArray, name: str, tight: bool = False
+                ) -> tuple[SolverAnswer, str, FloatArray, float]:
+        """
+        Return (answer, the solver that answered, b - A x, its min): `name`, or OSQP.
+
+        Every row of A x sums over every entry of x, so the slack is finite in every row iff
+        x is (an overflow is refused too): one reduction checks the point.
+        """
         failures = []
         for solver in ((name, 'osqp') if name != 'osqp' else (name,)):
             try:
                 ans = self._backend(solver).solve(y, G, tight)
-                if ans.x.shape != (self.n,) or not np.isfinite(ans.x).all():
+                if ans.x.shape != (self.n,):
+                    raise SolverFailure(f'{solver} answered a point of shape {ans.x.shape}')
+                slack = self.b - self.A @ ans.x
+                smin = float(slack.min())
+                if not math.isfinite(smin):
                     raise SolverFailure(f'{solver} answered a non-finite point')
-                return ans, solver
+                return ans, solver, slack, smin
             except SolverFailure as exc:
                 failures.append(str(exc))
                 self.fallbacks += solver != 'osqp'
         raise ProjectionError('; '.join(failures))
 
-    def _repair(self, x: FloatArray) -> tuple[FloatArray, float]:
-        """Move x toward the interior point until A x <= b holds exactly in floating point."""
+    def _repair(self, x: FloatArray, slack: FloatArray) -> tuple[FloatArray, float, float]:
+        """
+        Move x toward the interior point c until A x <= b holds exactly in floating point.
+
+        With room = b - A c > 0 and slack = b - A x, A (x - c) = room - slack: row i of
+        c + t (x - c) holds for t <= room_i / (room_i - slack_i) where slack_i < 0 (a row x
+        satisfies holds on the whole segment). The candidate is then checked row by row and
+        t shrunk until every row holds. Returns (point, t, min(b - A point) >= 0).
+        """
         c = self.interior
         d = x - c
-        Ad = self.A @ d
         room = self._room()               # b - A c > 0 in every row
-        with np.errstate(divide='ignore', invalid='ignore'):
-            limits = np.where(Ad > 0, room / Ad, np.inf)
-        t = min(1.0, float(np.min(limits)))
+        t = min(1.0, float((room / (room - np.minimum(slack, 0.0))).min()))
         for i in range(40):
             cand = c + t * d
-            if np.all(self.A @ cand <= self.b):
-                return cand, t
+            smin = float((self.b - self.A @ cand).min())
+            if smin >= 0.0:
+                return cand, t, smin
             t *= max(0.0, 1.0 - 1e-15 * 4.0 ** i)
-        return c.copy(), 0.0
+        return c.copy(), 0.0, float(room.min())
 
-    def _accurate(self, y: FloatArray, G: FloatArray,
-                  ans: SolverAnswer) -> tuple[FloatArray, tuple[int, ...], bool]:
-        """Return (x, active rows, exact): the answer if its KKT check holds, else refine."""
-        if ans.polished and kkt_holds(self.A, self._At, self.b, y, G, ans.x, ans.lam,
+    def _accurate(self, y: FloatArray, G: FloatArray, ans: SolverAnswer, slack: FloatArray,
+                  smin: float) -> tuple[FloatArray, FloatArray | None, tuple[int, ...], bool]:
+        """
+        Return (x, multipliers, active rows, exact): the answer if it meets KKT, else refine.
+
+        The multipliers are the solver's checked ones (None after refine, which returns the
+        active rows instead; the certificate derives them from the multipliers otherwise).
+        """
+        if ans.polished and kkt_holds(self.A, self.b, y, G, ans.x, ans.lam, slack, smin,
                                       self._bscale):
-            lam = cast(FloatArray, ans.lam)         # kkt_holds is False for lam None
-            return ans.x, tuple((lam > 0).nonzero()[0].tolist()), True
-        return refine(self.A, self.b, y, G, ans.x)
+            return ans.x, ans.lam, (), True
+        x, active, refined = refine(self.A, self.b, y, G, ans.x)
+        return x, None, active, refined
 
     @overload
     def __call__(self, y: ArrayLike, G: ArrayLike,
@@ -192,9 +218,13 @@ class Projector:
     def __call__(self, y: ArrayLike, G: ArrayLike, certificate: bool = False
                  ) -> FloatArray | tuple[FloatArray, ProjectionCertificate]:
         """Return Pi(y) (and its ProjectionCertificate when certificate is True)."""
-        y = _finite('y', y).reshape(-1)
+        y = np.asarray(y, dtype=float)
         if y.shape != (self.n,):
-            raise ProjectionError(f'y has length {y.size}, expected {self.n}')
+            y = y.reshape(-1)
+            if y.shape != (self.n,):
+                raise ProjectionError(f'y has length {y.size}, expected {self.n}')
+        if not math.isfinite(y @ y):    # NaN or Inf in y (or an overflow: the full check)
+            y = _finite('y', y)
         G = check_metric(G, self.n)
         slack = self.b - self.A @ y
         smin = float(slack.min())
@@ -205,31 +235,36 @@ class Projector:
             return x, ProjectionCertificate('inside', 0, False, 0.0, False, 1.0, 0.0, smin,
                                             (), '')
         active: tuple[int, ...]
-        x, active, refined, status, iterations, used = y, (), False, 'active-set', 0, ''
+        lam: FloatArray | None
+        x, lam, active, refined = y, None, (), False
+        status, iterations, used = 'active-set', 0, ''
         if -smin <= 10.0 * self._eps * self._bscale:
             # y within the solver's tolerance of the region: the rows it violates are the
             # active set, and the exact KKT solve needs no solver call.
             x, active, refined = refine(self.A, self.b, y, G, y)
         if not refined:
-            ans, used = self._answer(y, G, self.solver)
-            x, active, refined = self._accurate(y, G, ans)
+            ans, used, slack, smin = self._answer(y, G, self.solver)
+            x, lam, active, refined = self._accurate(y, G, ans, slack, smin)
             status, iterations = ans.status, ans.iterations
         if not refined:         # rare: OSQP to a tight tolerance (warm-started if set up)
-            ans, used = self._answer(y, G, 'osqp', tight=True)
-            x, active, refined = self._accurate(y, G, ans)
+            ans, used, slack, smin = self._answer(y, G, 'osqp', tight=True)
+            x, lam, active, refined = self._accurate(y, G, ans, slack, smin)
             status, iterations = ans.status, iterations + ans.iterations
-        slack = self.b - self.A @ x
-        smin = float(slack.min())
+        if lam is None:         # not the solver's point as it was checked: its own slack
+            slack = self.b - self.A @ x
+            smin = float(slack.min())
         violation, t, moved = max(-smin, 0.0), 1.0, 0.0
         if violation > 0.0:
             x0 = x
-            x, t = self._repair(x)
-            moved = float(np.linalg.norm(x - x0))
-            smin = float((self.b - self.A @ x).min())
+            x, t, smin = self._repair(x, slack)
+            dx = x - x0
+            moved = math.sqrt(float(dx @ dx))
         if not smin >= 0.0:
             raise ProjectionError('no verified point could be produced')
         if not certificate:
             return x
+        if lam is not None:
+            active = tuple((lam > 0).nonzero()[0].tolist())
         return x, ProjectionCertificate(status, iterations, refined, violation,
                                         violation > 0.0, float(t), moved, smin, active, used)
 
@@ -247,37 +282,3 @@ def _cached_centre(A: FloatArray, b: FloatArray) -> FloatArray:
             _CENTRES.pop(next(iter(_CENTRES)))
         _CENTRES[key] = chebyshev_centre(A, b)
     return _CENTRES[key]
-
-
-@overload
-def project(y: ArrayLike, G: ArrayLike, A: ArrayLike, b: ArrayLike, *,
-            certificate: Literal[False] = False, interior: ArrayLike | None = None,
-            solver: str = 'auto') -> FloatArray: ...
-
-
-@overload
-def project(y: ArrayLike, G: ArrayLike, A: ArrayLike, b: ArrayLike, *,
-            certificate: Literal[True], interior: ArrayLike | None = None,
-            solver: str = 'auto') -> tuple[FloatArray, ProjectionCertificate]: ...
-
-
-@overload
-def project(y: ArrayLike, G: ArrayLike, A: ArrayLike, b: ArrayLike, *, certificate: bool,
-            interior: ArrayLike | None = None, solver: str = 'auto'
-            ) -> FloatArray | tuple[FloatArray, ProjectionCertificate]: ...
-
-
-def project(y: ArrayLike, G: ArrayLike, A: ArrayLike, b: ArrayLike, *,
-            certificate: bool = False, interior: ArrayLike | None = None,
-            solver: str = 'auto') -> FloatArray | tuple[FloatArray, ProjectionCertificate]:
-    """
-    Pi_Theta^G(y) = argmin_{A x <= b} (y - x)^T G (y - x) (paper eq. 5; QP of section 9).
-
-    Shapes: y (n,), G (n, n), A (m, n), b (m,), interior (n,); the point x (n,).
-    G = I gives the Euclidean projection; `solver` as for Projector ('auto', 'daqp',
-    'osqp'). The result satisfies A @ x <= b exactly in
-    floating point; y already inside is returned unchanged. With certificate=True the
-    call returns (x, ProjectionCertificate). For repeated projections onto one region use
-    Projector, which keeps the solver set up.
-    """
-    return Projector(A, b, interior, solver=solver)(y, G, certificate=certificate)
