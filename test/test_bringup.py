@@ -76,7 +76,7 @@ def test_signal_stops_every_node_cleanly(ros_env, tmp_path, signum, code):
         pids = run.pids()
         assert set(pids) == ROLES
         run.process.send_signal(signum)
-        assert run.wait(budget.left()) == code
+        assert run.wait(budget.left()) == code, '\n'.join(run.lines[-150:])
         assert all(gone(pid) for pid in pids.values())
     contents = read_bag(bag)                            # closed properly: footer, summary
     assert contents.complete and contents.problem is None
@@ -84,7 +84,7 @@ def test_signal_stops_every_node_cleanly(ros_env, tmp_path, signum, code):
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['status'] == 'interrupted' and summary['episodes'] >= 1
     codes = {role: summary['exit_codes'].get(role) for role in pids}
-    assert codes == dict.fromkeys(pids, 0)              # each stopped by the signal, cleanly
+    assert codes == dict.fromkeys(pids, 0), '\n'.join(run.lines[-150:])   # each cleanly
 
 
 @pytest.mark.timeout(150)

@@ -3,7 +3,10 @@ Child processes of `pnac bringup`: one per node, with prefixed output and a clea
 
 Each node runs as ``python -m pnac_ros.nodes.<role> --ros-args --params-file FILE -p ...``
 in its own session (so a Ctrl-C on the terminal reaches only bringup, which forwards it).
-Its stdout and stderr are merged and every line is printed as ``<role> | line``.
+Its stdout and stderr are merged and every line is printed as ``<role> | line``. A node
+that ignores SIGINT and SIGTERM is asked for its Python stacks (SIGUSR1, which the nodes'
+faulthandler answers: pnac_ros.nodes.runner) before it is killed, so the log says where it
+hung.
 """
 
 import os
@@ -12,8 +15,9 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
-from pnac_ros.nodes.runner import PARENT_ENV
+from pnac_ros.nodes.runner import PARENT_ENV, STACKS_SIGNAL
 
 __all__ = ['NodeProcess', 'Printer', 'ros_arguments']
 
@@ -68,12 +72,16 @@ class NodeProcess:
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                         env=env, start_new_session=True)
         self.pid = self.process.pid
+        self.stacks = threading.Event()     # set when the node prints its stacks
         self.reader = threading.Thread(target=self._pump, name=f'{role}-output', daemon=True)
         self.reader.start()
 
     def _pump(self):
         for raw in self.process.stdout:
-            self.printer.line(self.role, raw.decode(errors='replace').rstrip('\n'))
+            text = raw.decode(errors='replace').rstrip('\n')
+            self.printer.line(self.role, text)
+            if text.endswith('(most recent call first):'):
+                self.stacks.set()
         self.process.stdout.close()
 
     def poll(self):
@@ -98,6 +106,8 @@ class NodeProcess:
                              (signal.SIGKILL, 3.0)):
             if self.process.poll() is not None:
                 break
+            if signum == signal.SIGKILL:
+                self._dump_stacks()
             if not (interrupted and signum == signal.SIGINT):
                 self.signal(signum)
             try:
@@ -107,3 +117,12 @@ class NodeProcess:
                                   f'{signal.Signals(signum).name}')
         self.reader.join(timeout=2.0)
         return self.process.poll()
+
+    def _dump_stacks(self, timeout=2.0):
+        """Ask the hung node for its Python stacks; wait (bounded) until they are printed."""
+        self.printer.line('bringup', f'{self.role}: its stacks before SIGKILL:')
+        self.signal(STACKS_SIGNAL)
+        if self.stacks.wait(timeout):
+            end = time.monotonic() + 0.5        # the rest of the dump follows its first line
+            while time.monotonic() < end and self.process.poll() is None:
+                time.sleep(0.05)

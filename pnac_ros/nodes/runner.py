@@ -7,6 +7,7 @@ the node then exits 0). The executor and its bounded spinning: pnac_ros.wire.rcl
 (re-exported here for the nodes).
 """
 
+import faulthandler
 import os
 import signal
 import sys
@@ -27,6 +28,7 @@ __all__ = ['GraphNode', 'drain', 'make_executor', 'run_node', 'shutdown', 'spin_
 EXIT_CONFIG = 2         # a bad parameter or configuration file
 PARENT_ENV = 'PNAC_PARENT_PID'     # set by bringup: the node ends when that process does
 _PR_SET_PDEATHSIG = 1
+STACKS_SIGNAL = signal.SIGUSR1     # a node prints its Python stacks to stderr (faulthandler)
 
 
 def watch_parent():
@@ -175,6 +177,7 @@ def run_node(node_class, args=None):
     # SIGINT / SIGTERM only set a flag: the loop then stops between callbacks, instead of
     # rclpy's handler shutting the context down under a callback that is publishing.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)  # works while stuck in C code
     stop = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda received, frame: stop.append(received))
