@@ -54,12 +54,12 @@ def ros_arguments(params_file, overrides):
 
 
 class NodeProcess:
-    """One node in a child process."""
+    """One node in a child process (``command`` replaces the node's own command line)."""
 
-    def __init__(self, role, params_file, overrides, printer, env=None):
+    def __init__(self, role, params_file, overrides, printer, env=None, command=None):
         self.role, self.printer = role, printer
-        self.command = [sys.executable, '-m', f'pnac_ros.nodes.{role}'] + ros_arguments(
-            params_file, overrides)
+        self.command = command or [sys.executable, '-m', f'pnac_ros.nodes.{role}'] + \
+            ros_arguments(params_file, overrides)
         env = dict(os.environ if env is None else env)
         # The nodes import the same pnac_ros as bringup (also from an uninstalled checkout).
         here = str(Path(__file__).resolve().parents[2])

@@ -1,0 +1,65 @@
+"""Bringup's child processes: a node that will not stop is asked for its stacks, then killed."""
+
+import io
+import re
+import sys
+import time
+
+from graph_helpers import CONFIG
+from pnac_ros.graph.processes import NodeProcess, Printer
+from pnac_ros.nodes.runner import STACKS_SIGNAL
+import pytest
+
+STUBBORN = """
+import faulthandler, signal, time
+faulthandler.register(signal.SIGUSR1, all_threads=True)
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+print('ready', flush=True)
+def hang_here():
+    while True:
+        time.sleep(0.05)
+hang_here()
+"""
+
+
+def wait_for(stream, pattern, seconds):
+    """Wait (bounded) until the printed output matches `pattern`; return the output."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if re.search(pattern, stream.getvalue(), re.M):
+            return stream.getvalue()
+        time.sleep(0.02)
+    raise AssertionError(f'no {pattern!r} within {seconds} s in:\n{stream.getvalue()}')
+
+
+@pytest.mark.timeout(60)
+def test_a_node_that_ignores_sigint_and_sigterm_prints_its_stacks_before_sigkill():
+    out = io.StringIO()
+    proc = NodeProcess('stubborn', None, {}, Printer(out),
+                       command=[sys.executable, '-c', STUBBORN])
+    wait_for(out, r'^stubborn +\| ready$', 30)
+    assert proc.stop(timeout=0.5) == -9
+    text = out.getvalue()
+    for line in ('stubborn did not stop on SIGINT', 'stubborn did not stop on SIGTERM',
+                 'stubborn: its stacks before SIGKILL:'):
+        assert line in text
+    # the stacks came from the node itself, before the kill: where it hung
+    assert re.search(r'^stubborn +\| .*\(most recent call first\):$', text, re.M)
+    assert re.search(r'^stubborn +\| +File "<string>", line \d+ in hang_here$', text, re.M)
+
+
+@pytest.mark.timeout(90)
+def test_a_running_node_answers_sigusr1_with_its_stacks_and_goes_on(ros_env, tmp_path):
+    out = io.StringIO()
+    proc = NodeProcess('simulator', CONFIG / 'ubot.yaml', {'start_timeout': 60.0},
+                       Printer(out), env=ros_env)
+    try:
+        wait_for(out, r'simulator +\| .*lock-step', 60)         # the node is up
+        proc.signal(STACKS_SIGNAL)
+        wait_for(out, r'^simulator +\| .*\(most recent call first\):$', 30)
+        wait_for(out, r'^simulator +\| +File ".*runner\.py", line \d+ in run_node$', 10)
+        assert proc.poll() is None                              # printed, still running
+    finally:
+        code = proc.stop(timeout=20)
+    assert code == 0, out.getvalue()
