@@ -1,5 +1,6 @@
-"""Bringup's child processes: a node that will not stop is asked for its stacks, then killed."""
+"""Node processes: stacks of a node that will not stop, and the startup objects frozen."""
 
+import gc
 import io
 import re
 import sys
@@ -7,7 +8,7 @@ import time
 
 from graph_helpers import CONFIG
 from pnac_ros.graph.processes import NodeProcess, Printer
-from pnac_ros.nodes.runner import STACKS_SIGNAL
+from pnac_ros.nodes.runner import freeze_startup_objects, STACKS_SIGNAL
 import pytest
 
 STUBBORN = """
@@ -63,3 +64,21 @@ def test_a_running_node_answers_sigusr1_with_its_stacks_and_goes_on(ros_env, tmp
     finally:
         code = proc.stop(timeout=20)
     assert code == 0, out.getvalue()
+
+
+def test_a_node_freezes_its_startup_objects_so_collections_skip_them():
+    class Cycle:
+        pass
+    keep = [Cycle() for _ in range(1000)]      # long-lived objects, as a node's are
+    try:
+        frozen = freeze_startup_objects()
+        assert frozen == gc.get_freeze_count() >= len(keep)
+        scanned = {id(o) for o in gc.get_objects()}     # what collections still look at
+        assert not any(id(o) in scanned for o in keep)
+        junk = Cycle()
+        junk.me = junk                          # garbage made later is still collected
+        del junk
+        assert gc.collect() >= 1
+    finally:
+        gc.unfreeze()
+    assert gc.get_freeze_count() == 0

@@ -8,6 +8,7 @@ the node then exits 0). The executor and its bounded spinning: pnac_ros.wire.rcl
 """
 
 import faulthandler
+import gc
 import os
 import signal
 import sys
@@ -167,6 +168,20 @@ def _help(role, summary):
     return '\n'.join(lines)
 
 
+def freeze_startup_objects():
+    """
+    Collect, then move every object alive now out of the collector's reach (gc.freeze).
+
+    A node's imports and entities are some 80,000 objects; a full collection of them takes
+    ~50 ms on these machines (bench/gc_pause.py), five control periods at 100 Hz, and
+    Python runs one whenever enough survivors pile up. Frozen, they are never scanned again:
+    the collections during the run look at what the run allocates. Returns how many froze.
+    """
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
+
+
 def run_node(node_class, args=None):
     """Run one node in its own process: the body of every node's ``main``; returns exit code."""
     argv = sys.argv if args is None else args
@@ -187,6 +202,7 @@ def run_node(node_class, args=None):
         node = node_class()
         executor = make_executor()
         executor.add_node(node)
+        freeze_startup_objects()
         spin_nodes(executor, [node], until=lambda: bool(stop) or orphaned(), period=0.2)
         if orphaned() and not stop:
             node.get_logger().error('bringup (the parent process) is gone: stopping')
