@@ -124,9 +124,14 @@ class ControllerNode(GraphNode):
             self.recent_rejections += 1
             self.foreign += verdict.foreign
             self.last_rejection = f'rejected gains {list(msg.data)[:30]}: {verdict.reason}'
-            # Foreign messages may come as a flood: logged at most once a second.
-            self.get_logger().error(f'{self.last_rejection}; keeping {self.theta.tolist()}',
-                                    throttle_duration_sec=1.0 if verdict.foreign else 0.0)
+            # Foreign messages and those over the rate limit come as floods: logged at most
+            # once a second each (a logger call costs ~0.3 ms: nodes.throttle).
+            message = f'{self.last_rejection}; keeping {self.theta.tolist()}'
+            if verdict.foreign or verdict.flood:
+                self.log_throttled('error', message, 1.0,
+                                   key='foreign' if verdict.foreign else 'rate')
+            else:
+                self.get_logger().error(message)
             if verdict.foreign:
                 return                  # not answered: a flood must not flood applied_gains
             self.reporter.report('ERROR', self.last_rejection, self._values())
@@ -139,7 +144,7 @@ class ControllerNode(GraphNode):
             rec = self.decoder.decode(msg)
         except ValueError as exc:
             self.bad_steps += 1
-            self.get_logger().error(str(exc), throttle_duration_sec=5.0)
+            self.log_throttled('error', str(exc), 5.0)
             return
         self.episode = rec.episode
         if rec.final:                       # between episodes no command is due

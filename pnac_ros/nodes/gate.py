@@ -43,6 +43,7 @@ class Verdict(NamedTuple):
     reason: str         # '' when the gains may be applied
     foreign: bool       # not from the key holder (no or wrong code, or replayed)
     seq: int            # the message's sequence number (0 without one)
+    flood: bool = False     # rejected for coming too fast (its log line may be held back)
 
 
 class GainsGate:
@@ -73,7 +74,7 @@ class GainsGate:
                                f'{self.last_seq})', True, seq)
         if self._rate_exceeded():
             return Verdict(f'more than {self.max_rate:g} gains messages per second', False,
-                           seq)
+                           seq, flood=True)
         if theta.shape != (self.n,):
             return Verdict(f'wrong length {theta.size}, expected {self.n}', False, seq)
         if not np.all(np.isfinite(theta)):

@@ -199,7 +199,7 @@ class LearnerNode(GraphNode):
 
     def _problem(self, message):
         self.last_problem = message
-        self.get_logger().error(message, throttle_duration_sec=5.0)
+        self.log_throttled('error', message, 5.0)
         self.reporter.report()
 
     def _learn(self, rec):
@@ -208,8 +208,8 @@ class LearnerNode(GraphNode):
         before = numerics.rejected_transitions + numerics.rejected_updates
         label = self.stream.feed(rec)
         if numerics.rejected_transitions + numerics.rejected_updates > before:
-            self.get_logger().warning(f'rejected by the learner numerics: '
-                                      f'{numerics.last_reason}', throttle_duration_sec=5.0)
+            self.log_throttled('warning', 'rejected by the learner numerics: '
+                               f'{numerics.last_reason}', 5.0)
             if numerics.level != self.numerics_level:   # reported at once: WARN, ERROR
                 self.numerics_level = numerics.level
                 self.reporter.report()

@@ -17,6 +17,7 @@ import traceback
 from pnac_ros.config.params import PARAMETERS
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.nodes.matches import MatchAnnouncer, MATCHED_TOPIC
+from pnac_ros.nodes.throttle import Throttle
 from pnac_ros.wire.rclpy_tools import drain, make_executor, shutdown
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -73,6 +74,7 @@ class GraphNode(Node):
         self.exit_code = None
         self.done = Future()
         self.callback_errors, self.last_callback_error = 0, ''
+        self.log_limits = Throttle()
         self.matches = MatchAnnouncer(self)     # before this class's readers (nodes.matches)
         for sub in self._early_readers:
             self.matches.add(sub)
@@ -102,12 +104,28 @@ class GraphNode(Node):
         except Exception as exc:         # noqa: B902 - any bug in a callback is reported
             self.callback_errors += 1
             self.last_callback_error = f'{where}: {type(exc).__name__}: {exc}'
-            self.get_logger().error(f'exception in {where}:\n{traceback.format_exc()}',
-                                    throttle_duration_sec=5.0)
+            self.log_throttled('error', f'exception in {where}:\n{traceback.format_exc()}',
+                               5.0, key=where)
             try:
                 self.on_callback_error(self.last_callback_error)
             except Exception:           # noqa: B902 - reporting must not raise again
                 pass
+
+    def log_throttled(self, level, message, period, key=None):
+        """
+        Log `message` at `level` at most once per `period` seconds per key (nodes.throttle).
+
+        `key` defaults to the calling line. A message that goes out after some were held
+        back says how many.
+        """
+        if key is None:
+            caller = sys._getframe(1)
+            key = (caller.f_code, caller.f_lineno)
+        if not self.log_limits.allow(key, period):
+            return
+        held = self.log_limits.held(key)
+        note = f' ({held} more like it in the last {period:g} s not logged)' if held else ''
+        getattr(self.get_logger(), level)(message + note)
 
     def on_callback_error(self, message):
         """Report a callback exception (default: ERROR on /diagnostics, if a reporter)."""

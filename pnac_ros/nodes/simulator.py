@@ -177,7 +177,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         try:
             label, values = array_from_bytes(data)
         except ValueError as exc:
-            self.get_logger().error(f'ignoring a command: {exc}', throttle_duration_sec=5.0)
+            self.log_throttled('error', f'ignoring a command: {exc}', 5.0)
             self.stray += 1
             return
         _, fields = messages.parse_label(label)
@@ -251,8 +251,8 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         try:
             self.env.set_reference(messages.positions_by_name(msg, self.spec.joint_names))
         except ValueError as exc:
-            self.get_logger().error(f'{self.spec.reference_topic}: {exc}; set-point kept',
-                                    throttle_duration_sec=5.0)
+            self.log_throttled('error', f'{self.spec.reference_topic}: {exc}; set-point kept',
+                               5.0)
 
     def _on_hold(self, msg):
         self.held = bool(msg.data)
