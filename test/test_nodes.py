@@ -12,13 +12,13 @@ from rclpy.parameter import Parameter
 
 
 def run_graph(domain, task, episodes, learner=None, controller=None, simulator=None,
-              timeout=60.0):
+              timeout=60.0, controller_class=None):
     """Run the lock-step graph in-process; return (probe, simulator)."""
     overrides = {'simulator': dict(simulator or {}, episodes=episodes,
                                    wait_for_nodes=['controller', 'learner', 'probe']),
                  'learner': dict(learner or {}), 'controller': dict(controller or {})}
     with GraphContext(domain, CONFIG / f'{task}.yaml') as context:
-        nodes = graph_nodes(context, overrides)
+        nodes = graph_nodes(context, overrides, controller=controller_class)
         probe, sim = nodes[0], nodes[-1]
         spinner = Spinner(context, nodes)
         try:

@@ -133,6 +133,9 @@ PARAMETERS = {
                                3600.0),
     'step_timeout': Parameter(10.0, 'lock-step: seconds to wait for a command or for the '
                               'applied gains after an episode', 0.1, 3600.0),
+    'state_repeat': Parameter(1.0, 'simulator, lock-step: seconds after which a state whose '
+                              'command has not come is published again (a sample lost on a '
+                              'flooded, busy machine); 0 = never', 0.0, 3600.0),
     'checkpoint_file': Parameter('', 'learner: checkpoint written atomically after every '
                                  'episode and resumed from at startup; empty: none'),
     'state_timeout': Parameter(1.0, 'controller: seconds without a valid state before it '

@@ -10,12 +10,13 @@ reader the graph knows of is matched, the readers of the waited-for nodes have m
 writer of those topics and of /pnac/command (pnac_ros.nodes.matches: a recorder misses none
 of their first messages), the controller's command publisher is matched and the controller
 has applied the learner's initial gains (``episode=0``); every wait is bounded
-(start_timeout, step_timeout). When no answer to an episode comes within step_timeout (the
-learner is down) the next episode starts with the gains the controller applies (a warning);
-gains of a restarted learner (tag ``resumed=1``) end the wait at once. While bringup holds
-the run (``/pnac/hold``, std_msgs/Bool, true while a respawned recorder joins) no new
-episode starts. Real time (``real_time: true``): a wall-clock timer at 1 / dt steps with the
-latest command held.
+(start_timeout, step_timeout); a state whose command is state_repeat seconds late is
+published again (a lost sample; the controller answers it with the same command). When no
+answer to an episode comes within step_timeout (the learner is down) the next episode
+starts with the gains the controller applies (a warning); gains of a restarted learner
+(tag ``resumed=1``) end the wait at once. While bringup holds the run (``/pnac/hold``,
+std_msgs/Bool, true while a respawned recorder joins) no new episode starts. Real time
+(``real_time: true``): a wall-clock timer at 1 / dt steps with the latest command held.
 """
 
 import sys
@@ -66,6 +67,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         self.applied_episode, self.stray, self.learner_timeouts = -1, 0, 0
         self.command_writers = self.step_readers = self.repeated = 0
         self.repeat_for = None      # the state published again, until its command comes
+        self.sent_at = None         # when the state whose command is due went out (lock-step)
         self.ep_return, self.returns, self.falls = 0.0, [], 0
         self.hold = np.zeros(self.spec.n_actions)
         self.need_reset, self.message = False, 'waiting for the other nodes'
@@ -118,6 +120,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
             self._maybe_continue()
         elif self.phase == 'running' and not self.p['real_time']:
             self._repeat_for_a_new_controller()
+            self._repeat_unanswered()
             if time.monotonic() > self.deadline:
                 self._fail(f'timed out after {self.p["step_timeout"]:g} s: {self.message}')
 
@@ -164,7 +167,8 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         if self.rewards is None and self.joint_pub.get_subscription_count():
             self._publish_joints(obs)                   # nobody listening: skip the work
         self.message = f'no /pnac/command for episode {self.episode} step {self.t}'
-        self.deadline = time.monotonic() + self.p['step_timeout']
+        self.sent_at = time.monotonic()
+        self.deadline = self.sent_at + self.p['step_timeout']
 
     def _publish_joints(self, obs, first=False):
         """Publish /joint_states; with a reward topic, return its index for the reward."""
@@ -204,7 +208,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
             self._advance(self.hold)
 
     def _advance(self, a):
-        self.repeat_for = None
+        self.repeat_for = self.sent_at = None
         obs, r, terminated, truncated, info = self.env.step(a)
         self.t += 1
         self.sim_steps += 1

@@ -56,6 +56,26 @@ class SimulatorStatus:
             self.deadline = time.monotonic() + self.p['step_timeout']
         self.command_writers, self.step_readers = writers, readers
 
+    def _repeat_unanswered(self):
+        """
+        Publish the current state again when its command is ``state_repeat`` seconds late.
+
+        A sample can be lost on its way (on a busy machine under a flood of other messages,
+        a reader's transport queue overflows) and is then only repaired by the writer's
+        next heartbeat, if at all before step_timeout. The controller answers a repeated
+        state with the command it drew for it; readers that have the state skip it. The
+        step_timeout still counts from the first time the state went out.
+        """
+        period = self.p['state_repeat']
+        if self.sent_at is None or period <= 0 or time.monotonic() - self.sent_at < period:
+            return
+        self.sent_at = time.monotonic()
+        self.repeat_for = (self.episode, self.t)
+        self.repeated += 1
+        self.log_throttled('warning', f'no /pnac/command for episode {self.episode} step '
+                           f'{self.t} after {period:g} s: the state published again', 5.0)
+        self.step_pub.publish(self.steps.msg)
+
     def wall_seconds(self):
         """Return the wall-clock seconds since the first state (until the end, if done)."""
         if self._wall0 is None:
