@@ -50,7 +50,7 @@ def test_a_node_logs_a_flood_once_per_period_and_then_says_how_many_it_held(ros_
         flood(50, 3)
         node.log_throttled('error', 'at another line', 1.0)
         assert logged.lines[2:] == [
-            ('error', 'bad message 50 (49 more like it in the last 1 s not logged)'),
+            ('error', 'bad message 50 (49 more like it not logged since the last)'),
             ('error', 'at another line')]
     finally:
         node.destroy_node()

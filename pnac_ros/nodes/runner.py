@@ -124,7 +124,7 @@ class GraphNode(Node):
         if not self.log_limits.allow(key, period):
             return
         held = self.log_limits.held(key)
-        note = f' ({held} more like it in the last {period:g} s not logged)' if held else ''
+        note = f' ({held} more like it not logged since the last)' if held else ''
         getattr(self.get_logger(), level)(message + note)
 
     def on_callback_error(self, message):
