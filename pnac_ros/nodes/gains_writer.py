@@ -7,7 +7,9 @@ yet (a recorder still matching a respawned learner, a busy one: a recorder takin
 foreign gains on a loaded machine fell tens of seconds behind) would lose them to the next:
 before publishing, it waits for that, reporting through ``on_problem`` after every
 ``report_every`` seconds of waiting, up to ``ack_timeout`` in all (a reader that never
-answers); only then do the next gains replace them. While bringup holds the run
+answers) or until ``stopping()`` is true (the node's process got SIGINT or SIGTERM:
+the wait must not keep it from stopping); only then do the next gains replace them. While
+bringup holds the run
 (``hold(True)``: a respawned recorder is joining) gains wait and the latest goes out on
 release.
 """
@@ -23,10 +25,12 @@ __all__ = ['GainsWriter']
 class GainsWriter:
     """Publish gains on /pnac/gains, signed and numbered; hold them while told to."""
 
-    def __init__(self, node, key, on_problem, ack_timeout=120.0, report_every=2.0):
+    def __init__(self, node, key, on_problem, ack_timeout=120.0, report_every=2.0,
+                 stopping=lambda: False, poll=0.25):
         self.pub = node.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
         self.key, self.on_problem = key, on_problem
         self.ack_timeout, self.report_every = float(ack_timeout), float(report_every)
+        self.stopping, self.poll = stopping, float(poll)
         self.seq = self.published = self.unacknowledged = 0
         self.held, self.pending = False, None
         self.last = None                # the gains of the latest message
@@ -55,18 +59,19 @@ class GainsWriter:
 
     def _wait_for_acknowledgements(self):
         """Wait until every reader has the previous gains, reporting, up to ack_timeout."""
-        waited, late = 0.0, False
-        while waited < self.ack_timeout:
-            step = min(self.report_every, self.ack_timeout - waited)
+        waited, reported = 0.0, 0.0
+        while waited < self.ack_timeout and not self.stopping():
+            step = min(self.poll, self.ack_timeout - waited)
             if self.pub.wait_for_all_acked(Duration(seconds=step)):
                 return
             waited += step
-            if not late:
-                self.unacknowledged += 1
-                late = True
-            self.on_problem(f'the previous gains are not acknowledged by every reader of '
-                            f'/pnac/gains after {waited:g} s (waiting up to '
-                            f'{self.ack_timeout:g} s before the next gains replace them)')
+            if waited - reported >= self.report_every - 1e-9 or waited >= self.ack_timeout:
+                if not reported:
+                    self.unacknowledged += 1
+                reported = waited
+                self.on_problem(f'the previous gains are not acknowledged by every reader of '
+                                f'/pnac/gains after {waited:g} s (waiting up to '
+                                f'{self.ack_timeout:g} s before the next gains replace them)')
 
     def flush(self, seconds=1.0):
         """Wait (bounded) until every reader has the last gains."""

@@ -26,7 +26,7 @@ from pnac_ros.nodes.gains_writer import GainsWriter
 from pnac_ros.nodes.gate import node_key
 from pnac_ros.nodes.operator_commands import Operator
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
-from pnac_ros.nodes.runner import GraphNode, run_node
+from pnac_ros.nodes.runner import GraphNode, run_node, STOP_REQUESTED
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.serialized import SerializedStepDecoder
 from pnac_ros.wire.transitions import publishable, TransitionLearner
@@ -63,7 +63,8 @@ class LearnerNode(GraphNode):
         self.key = node_key(self, 'the gains go out without a code')
         self.aborted, self.last_problem = 0, ''
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
-        self.writer = GainsWriter(self, self.key, self._problem)
+        self.writer = GainsWriter(self, self.key, self._problem,
+                                  stopping=STOP_REQUESTED.is_set)
         self.gains_pub = self.writer.pub
         self.operator = Operator(self)
         self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)

@@ -12,6 +12,7 @@ import gc
 import os
 import signal
 import sys
+import threading
 import traceback
 
 from pnac_ros.config.params import PARAMETERS
@@ -25,12 +26,16 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-__all__ = ['GraphNode', 'drain', 'make_executor', 'run_node', 'shutdown', 'spin_nodes']
+__all__ = ['GraphNode', 'drain', 'make_executor', 'run_node', 'shutdown', 'spin_nodes',
+           'STOP_REQUESTED']
 
 EXIT_CONFIG = 2         # a bad parameter or configuration file
 PARENT_ENV = 'PNAC_PARENT_PID'     # set by bringup: the node ends when that process does
 _PR_SET_PDEATHSIG = 1
 STACKS_SIGNAL = signal.SIGUSR1     # a node prints its Python stacks to stderr (faulthandler)
+# Set by SIGINT / SIGTERM in a node's process (run_node): a callback that waits (bounded)
+# checks it and gives up, so that the node stops between callbacks soon after the signal.
+STOP_REQUESTED = threading.Event()
 
 
 def watch_parent():
@@ -212,8 +217,12 @@ def run_node(node_class, args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     faulthandler.register(STACKS_SIGNAL, all_threads=True)  # works while stuck in C code
     stop = []
+
+    def on_signal(received, frame):
+        stop.append(received)
+        STOP_REQUESTED.set()
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda received, frame: stop.append(received))
+        signal.signal(signum, on_signal)
     orphaned = watch_parent()
     node = executor = None
     try:
