@@ -82,3 +82,25 @@ def test_a_flood_of_foreign_or_too_fast_gains_costs_the_controller_one_log_line(
                 assert reason in logged.lines[0][1]
             finally:
                 node.destroy_node()
+
+
+def test_a_lasting_fallback_is_logged_once_not_every_control_period():
+    from graph_helpers import CONFIG, GraphContext
+    from pnac_ros.nodes.controller import ControllerNode
+    import os
+    import time
+    with GraphContext(int(os.environ['ROS_DOMAIN_ID']), CONFIG / 'arm.yaml') as context:
+        node = ControllerNode(context=context)
+        try:
+            logged = Logged()
+            node.get_logger = lambda: logged
+            node.armed, node.last_state = True, time.monotonic() - 5.0     # states stopped
+            for _ in range(20):
+                node._watch_state()                   # one control period each
+            assert node.safe_commands == 20
+            assert [m.split(' for ')[0] for _, m in logged.lines] == ['no valid state']
+            assert node.fallback.startswith('no valid state for 5.')  # the latest, reported
+            node._fall_back('non-finite state at episode 0 step 3', 'command')  # a new kind
+            assert len(logged.lines) == 2 and 'non-finite' in logged.lines[1][1]
+        finally:
+            node.destroy_node()

@@ -63,6 +63,7 @@ class ControllerNode(GraphNode):
             self, 'any publisher on /pnac/gains can set the gains'),
                               p['max_gains_rate'])
         self.safe_commands, self.fallback, self.foreign = 0, '', 0
+        self.fallback_kind = ''
         self.last_state = self.learner_seen = time.monotonic()
         self.armed = False          # by a non-final state; a final one disarms the watch
         self.received = self.rejected = self.recent_rejections = self.draws = 0
@@ -193,12 +194,20 @@ class ControllerNode(GraphNode):
             time.sleep(0.005)
         self.readers_matched = True
 
-    def _fall_back(self, why, label):
-        """Publish the safe command (tagged `label`) and report `why` at ERROR."""
+    def _fall_back(self, why, label, kind=None):
+        """
+        Publish the safe command (tagged `label`) and report `why` at ERROR.
+
+        Logged and reported when the fallback starts or its `kind` (default: `why`)
+        changes, not every control period while it lasts (a log call costs ~0.3 ms:
+        nodes.throttle); the periodic diagnostics show the latest `why`.
+        """
         self._send(messages.array_message(self.safe, label))
         self.safe_commands += 1
-        if self.fallback != why:
-            self.fallback = why
+        kind = why if kind is None else kind
+        started = not self.fallback or self.fallback_kind != kind
+        self.fallback, self.fallback_kind = why, kind
+        if started:
             self.get_logger().error(f'{why}: safe command {self.safe.tolist()}')
             self.reporter.report()
 
@@ -208,7 +217,8 @@ class ControllerNode(GraphNode):
             self.learner_seen = now
         if self.armed and now - self.last_state > self.p['state_timeout']:
             self._fall_back(f'no valid state for {now - self.last_state:.2f} s (state_timeout '
-                            f'{self.p["state_timeout"]:g} s)', messages.tag('command', safe=1))
+                            f'{self.p["state_timeout"]:g} s)', messages.tag('command', safe=1),
+                            kind='no valid state')
 
     def _values(self):
         margins = self.region.margins(self.theta)
