@@ -49,3 +49,12 @@ def test_a_stop_ends_the_wait_within_one_poll():
     writer.publish(np.ones(2), 'gains episode=1')
     assert node.pub.waits == [0.25, 0.25, 0.25]         # not the 120 s of ack_timeout
     assert len(node.pub.sent) == 2
+
+
+def test_flush_says_whether_every_reader_has_the_last_gains():
+    node = FakeNode()
+    writer = GainsWriter(node, None, lambda message: None)
+    writer.publish(np.zeros(2), 'gains episode=0')
+    assert writer.flush(8.0) is False and node.pub.waits == [8.0]
+    node.pub.wait_for_all_acked = lambda timeout: True
+    assert writer.flush(8.0) is True

@@ -74,5 +74,5 @@ class GainsWriter:
                                 f'{self.ack_timeout:g} s before the next gains replace them)')
 
     def flush(self, seconds=1.0):
-        """Wait (bounded) until every reader has the last gains."""
-        self.pub.wait_for_all_acked(Duration(seconds=seconds))
+        """Wait (bounded) until every reader has the last gains; return whether they have."""
+        return bool(self.pub.wait_for_all_acked(Duration(seconds=seconds)))

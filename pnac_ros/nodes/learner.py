@@ -281,10 +281,16 @@ class LearnerNode(GraphNode):
             return 'WARN', 'gains outside the safe region (nac)', values
         return 'OK', self.message, values
 
+    # Within bringup's 10 s between SIGINT and SIGTERM: a recorder taking a flood of foreign
+    # gains on a loaded machine was seconds behind and lost the last gains after 1 s.
+    FLUSH_SECONDS = 8.0
+
     def destroy_node(self):
         """Let every reader have the last gains (bounded), then destroy the node."""
         try:
-            self.writer.flush(1.0)
+            if not self.writer.flush(self.FLUSH_SECONDS):
+                self.get_logger().error('the last gains were not acknowledged by every '
+                                        f'reader of /pnac/gains within {self.FLUSH_SECONDS:g} s')
         except Exception:               # noqa: B902 - the context may be gone already
             pass
         super().destroy_node()
