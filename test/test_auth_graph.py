@@ -9,7 +9,7 @@ import json
 import os
 
 from bag_helpers import copy_bag
-from graph_helpers import Spinner
+from graph_helpers import CONFIG, Spinner
 from pnac_ros.bags.reader import read_bag
 from pnac_ros.config.regions import load_safe_region
 from pnac_ros.wire import messages, qos
@@ -85,8 +85,14 @@ def attacked(tmp_path_factory):
         run = None
         try:
             spinner.wait_for(lambda: attacker.sent > 100, 30, 'the flood to start')
-            run = Bringup(['--task', 'arm', '--episodes', str(EPISODES), '--out',
-                           str(tmp / 'run')], env)
+            # The flood and a loaded machine: every process here stalled for up to 9 s at
+            # a time in stress runs (no message recorded by anyone), longer than the
+            # simulator's 10 s step_timeout allows; this test is about who sets the gains.
+            params = tmp / 'arm.yaml'
+            params.write_text((CONFIG / 'arm.yaml').read_text()
+                              + 'simulator:\n  ros__parameters:\n    step_timeout: 60.0\n')
+            run = Bringup(['--task', 'arm', '--episodes', str(EPISODES), '--params',
+                           str(params), '--out', str(tmp / 'run')], env)
             code = run.wait(200)
             sent = attacker.sent
         finally:
