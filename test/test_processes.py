@@ -82,3 +82,31 @@ def test_a_node_freezes_its_startup_objects_so_collections_skip_them():
     finally:
         gc.unfreeze()
     assert gc.get_freeze_count() == 0
+
+
+def test_bringup_takes_every_last_message_though_uncounted_callbacks_come_between():
+    from pnac_ros.graph.launch import _take_the_rest
+
+    class Clock:
+        now = 0.0
+
+        def __call__(self):
+            return self.now
+
+    class Queue:
+        """spin_once: the next queued callback at once, else its whole timeout."""
+
+        def __init__(self, clock, events):
+            self.clock, self.events, self.handled = clock, list(events), 0
+
+        def spin_once(self, timeout_sec):
+            if not self.events:
+                self.clock.now += timeout_sec
+                return
+            self.clock.now += 0.001
+            self.handled += self.events.pop(0)      # 0: a callback the monitor ignores
+
+    clock = Clock()
+    queue = Queue(clock, [0, 0, 1, 0, 1])   # /pnac/matched reports between the answers
+    _take_the_rest(queue, queue, clock=clock)
+    assert queue.handled == 2 and not queue.events

@@ -126,18 +126,21 @@ def _multi(ctx, executor, monitor, s, printer, signals):
     return status, codes
 
 
-def _take_the_rest(executor, monitor, seconds=2.0):
+def _take_the_rest(executor, monitor, seconds=5.0, quiet=0.1, clock=time.monotonic):
     """
     Handle what the stopped nodes sent last (the gains and answers of their shutdown).
 
     Every writer is gone, so whatever reaches the monitor is queued already: handle
-    callbacks until none is left (bounded), so that summary.json lists every message.
+    callbacks until none is left (bounded), so that summary.json lists every message. The
+    queue is empty when a spin_once waits its whole `quiet` timeout without a callback; a
+    callback the monitor does not count (a matched event of a reader going away) is not
+    the end (it was: a CI run's summary lacked the controller's last answer).
     """
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        before = monitor.handled
-        executor.spin_once(timeout_sec=0.1)
-        if monitor.handled == before:
+    end = clock() + seconds
+    while clock() < end:
+        before, start = monitor.handled, clock()
+        executor.spin_once(timeout_sec=quiet)
+        if monitor.handled == before and clock() - start >= quiet:
             return
 
 
