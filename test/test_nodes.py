@@ -12,8 +12,8 @@ from rclpy.parameter import Parameter
 
 
 def run_graph(domain, task, episodes, learner=None, controller=None, simulator=None,
-              timeout=60.0, controller_class=None):
-    """Run the lock-step graph in-process; return (probe, simulator)."""
+              timeout=60.0, controller_class=None, until=None):
+    """Run the lock-step graph in-process; return (probe, simulator); `until(probe)` too."""
     overrides = {'simulator': dict(simulator or {}, episodes=episodes,
                                    wait_for_nodes=['controller', 'learner', 'probe']),
                  'learner': dict(learner or {}), 'controller': dict(controller or {})}
@@ -25,6 +25,8 @@ def run_graph(domain, task, episodes, learner=None, controller=None, simulator=N
             spinner.wait_for(lambda: sim.exit_code is not None, timeout, 'the simulator')
             spinner.wait_for(lambda: len(probe.by_episode(probe.applied)) > episodes, 5.0,
                              'the last applied gains')
+            if until is not None:
+                spinner.wait_for(lambda: until(probe), 10.0, 'the condition of the test')
         finally:
             spinner.close()
     return probe, sim
@@ -57,12 +59,17 @@ def test_ubot_lockstep_equals_run_trial(ros_domain):
 @pytest.mark.parametrize('algorithm', ['nac', 'pnac-e'])
 def test_other_algorithms_equal_run_trial(ros_domain, algorithm):
     gate = algorithm != 'nac'               # nac needs the gate off to match in-process
+
+    def controller_reports(probe):
+        return [d for d in probe.diagnostics if d[0] == 'pnac_ros/controller']
+    # The controller reports periodically: a two-episode run on a loaded machine can end
+    # before its first report reached the probe, so the run waits for one (bounded).
     probe, sim = run_graph(ros_domain, 'ubot', 2, learner={'algorithm': algorithm},
-                           controller={'gate': gate})
+                           controller={'gate': gate}, until=controller_reports)
     _, expected = reference('ubot', 2, algorithm=algorithm)
     assert probe.by_episode(probe.gains) == expected
     assert probe.by_episode(probe.applied) == expected
-    controller = [d for d in probe.diagnostics if d[0] == 'pnac_ros/controller']
+    controller = controller_reports(probe)
     assert controller and all(d[3]['gate'] == ('on' if gate else 'off') for d in controller)
     if not gate:
         assert all(d[1] == 'WARN' for d in controller)          # a run without gate says so
@@ -81,9 +88,11 @@ def test_arm_lockstep_equals_run_trial_with_updates_every_five_reaches(ros_domai
 @pytest.mark.timeout(120)
 def test_every_node_reports_diagnostics(ros_domain):
     fast = {'diagnostics_period': 0.1}    # several reports even from a sub-second run
-    probe, _ = run_graph(ros_domain, 'ubot', 2, learner=fast, controller=fast, simulator=fast)
+    nodes = {'pnac_ros/controller', 'pnac_ros/learner', 'pnac_ros/simulator'}
+    probe, _ = run_graph(ros_domain, 'ubot', 2, learner=fast, controller=fast, simulator=fast,
+                         until=lambda probe: nodes <= {d[0] for d in probe.diagnostics})
     names = {d[0] for d in probe.diagnostics}
-    assert {'pnac_ros/controller', 'pnac_ros/learner', 'pnac_ros/simulator'} <= names
+    assert nodes <= names
     levels = {d[1] for d in probe.diagnostics}
     assert levels <= {'OK', 'WARN', 'ERROR', 'STALE'}
     last = {d[0]: d for d in probe.diagnostics}
