@@ -47,6 +47,7 @@ class ControllerNode(GraphNode):
     """Apply the PD policy with exploration; gate the learner's gains by the safe region."""
 
     ROLE = 'controller'
+    FINAL_ACK_SECONDS = 5.0     # the final safe command's delivery at the stop (bounded)
 
     def __init__(self, **kwargs):
         super().__init__('controller', **kwargs)
@@ -259,9 +260,12 @@ class ControllerNode(GraphNode):
             self._send(messages.array_message(self.safe, messages.tag('command', safe=1,
                                                                       final=1)))
             self.get_logger().info(f'stopping: safe command {self.safe.tolist()} sent')
-            pubs = (self.command_pub, self.applied_pub, self.plant_pub)
-            for pub in [pub for pub in pubs if pub is not None]:   # delivered, bounded
-                pub.wait_for_all_acked(Duration(seconds=1.0))
+            # Delivered, bounded: 5 s in all, the command first (a loaded machine stalled
+            # for seconds, and a stress run's probe never got it within the former 1 s).
+            end = time.monotonic() + self.FINAL_ACK_SECONDS
+            pubs = (self.command_pub, self.plant_pub, self.applied_pub)
+            for pub in [pub for pub in pubs if pub is not None]:
+                pub.wait_for_all_acked(Duration(seconds=max(end - time.monotonic(), 0.0)))
         except Exception:               # noqa: B902 - the context may be gone already
             pass
         super().destroy_node()
