@@ -216,13 +216,9 @@ def run_node(node_class, args=None):
     # rclpy's handler shutting the context down under a callback that is publishing.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     faulthandler.register(STACKS_SIGNAL, all_threads=True)  # works while stuck in C code
-    stop = []
-
-    def on_signal(received, frame):
-        stop.append(received)
-        STOP_REQUESTED.set()
+    STOP_REQUESTED.clear()
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, on_signal)
+        signal.signal(signum, lambda received, frame: STOP_REQUESTED.set())
     orphaned = watch_parent()
     node = executor = None
     try:
@@ -230,8 +226,9 @@ def run_node(node_class, args=None):
         executor = make_executor()
         executor.add_node(node)
         freeze_startup_objects()
-        spin_nodes(executor, [node], until=lambda: bool(stop) or orphaned(), period=0.2)
-        if orphaned() and not stop:
+        spin_nodes(executor, [node], until=lambda: STOP_REQUESTED.is_set() or orphaned(),
+                   period=0.2)
+        if orphaned() and not STOP_REQUESTED.is_set():
             node.get_logger().error('bringup (the parent process) is gone: stopping')
         drain(executor, node.DRAIN_SECONDS)
         return node.exit_code or 0
