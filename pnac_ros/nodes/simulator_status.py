@@ -48,11 +48,8 @@ class SimulatorStatus:
         readers = self.step_pub.get_subscription_count()
         if writers > self.command_writers or (self.repeat_for is not None
                                               and readers > self.step_readers):
-            self.repeat_for = (self.episode, self.t)
-            self.repeated += 1
-            self.get_logger().warning(f'a new /pnac/command publisher: episode '
-                                      f'{self.episode} step {self.t} published again')
-            self.step_pub.publish(self.steps.msg)
+            self._publish_again(lambda message: self.get_logger().warning(
+                f'a new /pnac/command publisher: {message}'))
             self.deadline = time.monotonic() + self.p['step_timeout']
         self.command_writers, self.step_readers = writers, readers
 
@@ -70,10 +67,14 @@ class SimulatorStatus:
         if self.sent_at is None or period <= 0 or time.monotonic() - self.sent_at < period:
             return
         self.sent_at = time.monotonic()
+        self._publish_again(lambda message: self.log_throttled(
+            'warning', f'no /pnac/command after {period:g} s: {message}', 5.0))
+
+    def _publish_again(self, log):
+        """Publish the current state again (counted); `log` gets what was published."""
         self.repeat_for = (self.episode, self.t)
         self.repeated += 1
-        self.log_throttled('warning', f'no /pnac/command for episode {self.episode} step '
-                           f'{self.t} after {period:g} s: the state published again', 5.0)
+        log(f'episode {self.episode} step {self.t} published again')
         self.step_pub.publish(self.steps.msg)
 
     def wall_seconds(self):
