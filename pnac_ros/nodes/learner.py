@@ -61,7 +61,7 @@ class LearnerNode(GraphNode):
         self.steps = self.refused = self.dropped = self.rejected = 0
         self.reported_rejections, self.numerics_level = 0, 'OK'
         self.key = node_key(self, 'the gains go out without a code')
-        self.aborted, self.last_problem = 0, ''
+        self.aborted, self.last_problem, self.resumed = 0, '', False   # resumed: _on_sigma
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.writer = GainsWriter(self, self.key, self._problem,
                                   stopping=STOP_REQUESTED.is_set)
