@@ -306,14 +306,18 @@ def strict_copy(tmp_path, extra):
     return path
 
 
+BROKEN = {      # what is appended to the index page: the warning each must give
+    '[a page](no-such-page.md)': "contains a link 'no-such-page.md'",
+    '[an anchor](safety.md#no-such-anchor)': "does not contain an anchor '#no-such-anchor'",
+    '[a reference][pnac_ros.core.no_such_name]':
+        "Could not find cross-reference target 'pnac_ros.core.no_such_name'",
+}
+
+
 @pytest.mark.timeout(2 * BUILD_SECONDS + 60)
-@pytest.mark.parametrize('extra, warning', [
-    ('[a page](no-such-page.md)', "contains a link 'no-such-page.md'"),
-    ('[an anchor](safety.md#no-such-anchor)', "does not contain an anchor '#no-such-anchor'"),
-    ('[a reference][pnac_ros.core.no_such_name]',
-     "Could not find cross-reference target 'pnac_ros.core.no_such_name'"),
-])
-def test_strict_build_fails_on_a_broken_link_or_reference(tmp_path, extra, warning):
-    done = mkdocs_build(strict_copy(tmp_path, extra), tmp_path / 'site')
+def test_strict_build_fails_on_a_broken_link_anchor_and_reference(tmp_path):
+    # One build holds all three: the strict build reports every warning before it stops.
+    done = mkdocs_build(strict_copy(tmp_path, '\n\n'.join(BROKEN)), tmp_path / 'site')
     assert done.returncode != 0
-    assert warning in done.stdout + done.stderr
+    for extra, warning in BROKEN.items():
+        assert warning in done.stdout + done.stderr, extra
