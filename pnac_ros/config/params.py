@@ -129,6 +129,12 @@ PARAMETERS = {
     'clock_period': Parameter(-1.0, 'simulator: sim seconds between /clock messages; 0 = '
                               'every control step; -1 = every control step in real time, '
                               'every 0.1 s of sim time in lock-step', -1.0, 3600.0),
+    'thread_priority': Parameter(0, 'simulator, controller: SCHED_FIFO priority of the '
+                                 'process (1-99; as ros2_control); 0 = the normal scheduler; '
+                                 'refused (no permission) = a warning and the normal one',
+                                 0, 99),
+    'lock_memory': Parameter(False, 'simulator, controller: lock the process in RAM (mlockall, '
+                             'no page faults in the loop); refused = a warning'),
     'start_timeout': Parameter(30.0, 'seconds to wait for the other nodes at startup', 0.1,
                                3600.0),
     'step_timeout': Parameter(10.0, 'lock-step: seconds to wait for a command or for the '

@@ -52,6 +52,7 @@ class ControllerNode(GraphNode):
     def __init__(self, **kwargs):
         super().__init__('controller', **kwargs)
         self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
+        self.apply_scheduling(p)
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta = load_region(p)
         self.draw = self.draw_for = None    # policy.sampler of self.theta (see _on_step)

@@ -63,6 +63,9 @@ class Reporter:
                 level = 'ERROR'
                 message = f'exception in a callback: {self.node.last_callback_error}'
             self._errors = errors
+            scheduling = getattr(self.node, 'scheduling', None)
+            if scheduling is not None:
+                values = dict(values, scheduling=scheduling.describe())
         msg = DiagnosticArray()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.status = [DiagnosticStatus(

@@ -32,9 +32,11 @@ _LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha
              'bound_multiple', 'state_bound', 'numerics_error_after')
 NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',
-                            'start_timeout', 'step_timeout', 'state_repeat'),
+                            'start_timeout', 'step_timeout', 'state_repeat',
+                            'thread_priority', 'lock_memory'),
     'controller': _COMMON + ('sigma', 'gate', 'state_timeout', 'safe_command',
-                             'learner_timeout', 'max_gains_rate', 'gains_key_file'),
+                             'learner_timeout', 'max_gains_rate', 'gains_key_file',
+                             'thread_priority', 'lock_memory'),
     'learner': _COMMON + _LEARNING + ('controller_node', 'gains_readers', 'start_timeout',
                                       'checkpoint_file', 'gains_key_file'),
     'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file'),

@@ -18,6 +18,7 @@ import traceback
 from pnac_ros.config.params import PARAMETERS
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.nodes.matches import MatchAnnouncer, MATCHED_TOPIC
+from pnac_ros.nodes.realtime import apply_scheduling
 from pnac_ros.nodes.throttle import Throttle
 from pnac_ros.wire.rclpy_tools import drain, make_executor, shutdown
 import rclpy
@@ -131,6 +132,18 @@ class GraphNode(Node):
         held = self.log_limits.held(key)
         note = f' ({held} more like it not logged since the last)' if held else ''
         getattr(self.get_logger(), level)(message + note)
+
+    def apply_scheduling(self, p):
+        """
+        Apply the parameters thread_priority and lock_memory to this process (realtime).
+
+        Sets ``scheduling`` (on /diagnostics from then on); a refusal is a warning.
+        """
+        self.scheduling = apply_scheduling(p['thread_priority'], p['lock_memory'])
+        if p['thread_priority'] or p['lock_memory']:
+            log = self.get_logger()
+            (log.warning if self.scheduling.refused else log.info)(
+                f'scheduling: {self.scheduling.describe()}')
 
     def on_callback_error(self, message):
         """Report a callback exception (default: ERROR on /diagnostics, if a reporter)."""

@@ -53,6 +53,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
     def __init__(self, **kwargs):
         super().__init__('simulator', **kwargs)
         self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
+        self.apply_scheduling(p)
         self.clock_ns = self._clock_ns(p)     # checked before the simulator starts
         self.spec = task_spec(p)
         self.env = make_env(self.spec)
