@@ -16,10 +16,19 @@ receive time (time.monotonic_ns) of each; latency = receive time of the answer -
 time of its state (the probe's own delivery delay is in both terms, the difference is the
 answer's path). Reported: p50, p99 and max latency in ms, and the missed control periods:
 states whose answer arrived after the next state did (in real time the simulator then
-holds the previous command for one more period). The learner never delays a command: the
+holds the previous command for one more period); of those, the ones after a late state
+(the next state followed within half a period: the publisher's timer was late and caught
+up, the answer itself was not slow); and the answers slower than one period, whatever the
+states did. The learner never delays a command: the
 controller answers states on its own; the learner's updates run in another process.
-Usage: python bench/bench_latency.py [--rates 100,500] [--steps 10000] [--json]
-(about 3 minutes on 2 cores with the defaults).
+--thread-priority N (default 50; 0 = the normal scheduler) is what a robot's setup gives
+the loop (parameters thread_priority / lock_memory, pnac_ros.nodes.realtime): SCHED_FIFO N
+and locked memory for the graph's simulator and controller, and the same for the ticker,
+the echo and the probe, so the ceiling is measured under the same scheduling; the learner
+and bringup stay on the normal scheduler. Where the process may not (no CAP_SYS_NICE),
+every side runs normally and the table says so.
+Usage: python bench/bench_latency.py [--rates 100,500] [--steps 10000]
+[--thread-priority N] [--json] (about 3 minutes on 2 cores with the defaults).
 """
 
 import argparse
@@ -41,9 +50,10 @@ sys.path.insert(0, str(ROOT))
 N_OBS = 7           # two-joint task: q (2), qdot (2), r (2), t / T
 
 
-def _role(role, rate, steps, seconds):
+def _role(role, rate, steps, seconds, priority):
     """Run the ticker (`steps` states, once echo and probe read it) or the echo process."""
     import rclpy
+    from pnac_ros.nodes.realtime import apply_scheduling
     from pnac_ros.wire import qos
     from pnac_ros.wire.rclpy_tools import make_executor
     from rclpy.clock import Clock, ClockType
@@ -51,6 +61,7 @@ def _role(role, rate, steps, seconds):
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
     rclpy.init()
     node = rclpy.create_node(f'bench_{role}')
+    apply_scheduling(priority, priority > 0)
     done = []
     if role == 'ticker':
         pub = node.create_publisher(JointState, 'bench/state', qos.STEP)
@@ -91,8 +102,9 @@ def _role(role, rate, steps, seconds):
 class Probe:
     """Receive states and answers on a background executor; keep their receive times."""
 
-    def __init__(self, state_topic, answer_topic, key_of_state):
+    def __init__(self, state_topic, answer_topic, key_of_state, priority):
         import rclpy
+        from pnac_ros.nodes.realtime import apply_scheduling
         from pnac_ros.wire import messages, qos
         from pnac_ros.wire.rclpy_tools import make_executor
         from rclpy.context import Context
@@ -119,6 +131,10 @@ class Probe:
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+        # Every thread of the probe, not the main one: it starts bringup (SCHED_FIFO is
+        # inherited by a child process) and only waits.
+        self.scheduling = apply_scheduling(priority, False,
+                                           skip=(threading.main_thread().native_id,))
 
     def _spin(self):
         while not self.stop.is_set():
@@ -141,21 +157,28 @@ def summarise(states, answers, rate):
     lat = np.array([(answers[k] - states[k]) * 1e-6 for k in keys])
     order = sorted(states)
     nxt = {a: states[b] for a, b in zip(order, order[1:]) if a[0] == b[0]}
-    missed = sum(1 for k in keys if k in nxt and answers[k] > nxt[k])
+    missed = [k for k in keys if k in nxt and answers[k] > nxt[k]]
     unanswered = sum(1 for k in nxt if k not in answers)
+    period_ns = 1e9 / rate
     return {'rate_hz': rate, 'states': len(states), 'answered': len(keys),
-            'unanswered': unanswered, 'missed_periods': missed,
+            'unanswered': unanswered, 'missed_periods': len(missed),
+            # of those, the ones whose state came late: the next state followed it within
+            # half a period (the publisher's timer caught up), not a slow answer
+            'missed_after_a_late_state': sum(1 for k in missed
+                                             if nxt[k] - states[k] < 0.5 * period_ns),
+            'answers_slower_than_a_period': int((lat > 1e3 / rate).sum()),
             'p50_ms': float(np.percentile(lat, 50)) if len(lat) else math.nan,
             'p99_ms': float(np.percentile(lat, 99)) if len(lat) else math.nan,
             'max_ms': float(lat.max()) if len(lat) else math.nan}
 
 
-def measure_echo(rate, steps, env):
+def measure_echo(rate, steps, env, priority):
     """Run the ticker and echo processes for `steps` states; return the probe's statistics."""
     seconds = 2 * steps / rate + 60.0
-    probe = Probe('bench/state', 'bench/answer', lambda m: (0, int(m.position[1])))
+    probe = Probe('bench/state', 'bench/answer', lambda m: (0, int(m.position[1])), priority)
     procs = [subprocess.Popen([sys.executable, __file__, '--role', role, '--rate', str(rate),
-                               '--steps', str(steps), '--seconds', str(seconds)], env=env)
+                               '--steps', str(steps), '--seconds', str(seconds),
+                               '--thread-priority', str(priority)], env=env)
              for role in ('echo', 'ticker')]
     try:
         for p in procs:
@@ -164,11 +187,12 @@ def measure_echo(rate, steps, env):
         for p in procs:
             if p.poll() is None:
                 p.kill()
+    scheduling = probe.scheduling.describe()
     states, answers = probe.close()
-    return summarise(states, answers, rate)
+    return dict(summarise(states, answers, rate), scheduling=scheduling)
 
 
-def measure_graph(rate, steps, env, work):
+def measure_graph(rate, steps, env, work, priority):
     """Run the bringup graph in real time at `rate`; return the probe's statistics."""
     task = yaml.safe_load((ROOT / 'config' / 'two_joint_task.yaml').read_text())
     task['task']['control_period'] = 1.0 / rate
@@ -176,16 +200,23 @@ def measure_graph(rate, steps, env, work):
     episodes = math.ceil(steps / per_episode)
     path = work / f'two_joint_{rate}.yaml'
     path.write_text(yaml.safe_dump(task))
+    params = yaml.safe_load((ROOT / 'config' / 'joint.yaml').read_text())
+    for node in ('simulator', 'controller'):
+        params.setdefault(node, {}).setdefault('ros__parameters', {}).update(
+            thread_priority=priority, lock_memory=priority > 0)
+    params_path = work / f'params_{rate}.yaml'
+    params_path.write_text(yaml.safe_dump(params))
     from pnac_ros.wire.messages import StepDecoder
     decoder = StepDecoder()
 
     def key(msg):
         rec = decoder.decode(msg)
         return (rec.episode, rec.step)
-    probe = Probe('pnac/step', 'pnac/command', key)
+    probe = Probe('pnac/step', 'pnac/command', key, priority)
+    scheduling = probe.scheduling.describe()
     cmd = [sys.executable, '-m', 'pnac_ros.cli', 'bringup', '--task-file', str(path),
-           '--real-time', '--episodes', str(episodes), '--no-record', '--out',
-           str(work / f'run_{rate}')]
+           '--params', str(params_path), '--real-time', '--episodes', str(episodes),
+           '--no-record', '--out', str(work / f'run_{rate}')]
     try:
         done = subprocess.run(cmd, env=env, capture_output=True, text=True,
                               timeout=steps / rate * 3 + 120)
@@ -193,7 +224,9 @@ def measure_graph(rate, steps, env, work):
         states, answers = probe.close()
     if done.returncode != 0:
         raise RuntimeError(f'bringup failed ({done.returncode}):\n{done.stdout[-3000:]}')
-    return summarise(states, answers, rate)
+    refused = [line for line in done.stdout.splitlines() if 'refused' in line]
+    return dict(summarise(states, answers, rate), scheduling=scheduling,
+                refused=refused[:2])
 
 
 def main(argv=None):
@@ -201,13 +234,15 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--rates', default='100,500')
     parser.add_argument('--steps', type=int, default=10000)
+    parser.add_argument('--thread-priority', type=int, default=50, metavar='N',
+                        help='SCHED_FIFO priority of the loop on both sides (0: normal)')
     parser.add_argument('--json', action='store_true')
     parser.add_argument('--role', choices=('ticker', 'echo'), help=argparse.SUPPRESS)
     parser.add_argument('--rate', type=float, help=argparse.SUPPRESS)
     parser.add_argument('--seconds', type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.role:
-        _role(args.role, args.rate, args.steps, args.seconds)
+        _role(args.role, args.rate, args.steps, args.seconds, args.thread_priority)
         return 0
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
     env.setdefault('ROS_DOMAIN_ID', '142')
@@ -216,22 +251,25 @@ def main(argv=None):
     results = []
     with tempfile.TemporaryDirectory(prefix='pnac-latency-') as work:
         for rate in (float(r) for r in args.rates.split(',')):
-            echo = measure_echo(rate, args.steps, env)
-            graph = measure_graph(rate, args.steps, env, Path(work))
+            echo = measure_echo(rate, args.steps, env, args.thread_priority)
+            graph = measure_graph(rate, args.steps, env, Path(work), args.thread_priority)
             results.append({'rate_hz': rate, 'graph': graph, 'echo': echo,
                             'p99_ratio': graph['p99_ms'] / echo['p99_ms']})
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
     print(f'{"rate":>6} {"what":<6}{"states":>8}{"p50 ms":>9}{"p99 ms":>9}{"max ms":>9}'
-          f'{"missed":>8}{"unanswered":>11}')
+          f'{"missed":>8}{"late st":>8}{"slow":>6}{"unanswered":>11}')
     for r in results:
         for what in ('graph', 'echo'):
             s = r[what]
             print(f'{r["rate_hz"]:>6.0f} {what:<6}{s["states"]:>8}{s["p50_ms"]:>9.3f}'
                   f'{s["p99_ms"]:>9.3f}{s["max_ms"]:>9.3f}{s["missed_periods"]:>8}'
-                  f'{s["unanswered"]:>11}')
-        print(f'{"":>6} p99 graph / echo = {r["p99_ratio"]:.2f}')
+                  f'{s["missed_after_a_late_state"]:>8}'
+                  f'{s["answers_slower_than_a_period"]:>6}{s["unanswered"]:>11}')
+        print(f'{"":>6} p99 graph / echo = {r["p99_ratio"]:.2f}; scheduling: '
+              f'{r["graph"]["scheduling"]}' + ''.join(
+                  f'\n{"":>6} {line.strip()}' for line in r['graph']['refused']))
     return 0
 
 

@@ -151,7 +151,10 @@ def rows_of(name, data):
                             e['p99_ms'], e['p99_ms'] / g['p99_ms'], 'ms / ms',
                             0.5 if rate >= 500 else None))
             out.append(_row('latency', f'{rate:g} Hz: 1 / (1 + missed periods), '
-                            f'{g["missed_periods"]} of {g["answered"]}', g['missed_periods'],
+                            f'{g["missed_periods"]} of {g["answered"]} ('
+                            f'{g.get("missed_after_a_late_state", "?")} after a late state, '
+                            f'{g.get("answers_slower_than_a_period", "?")} answers slower '
+                            f'than a period; {g.get("scheduling", "?")})', g['missed_periods'],
                             None, 1.0 / (1 + g['missed_periods']), '1 = none missed',
                             1.0 if rate <= 100 else None))
         return out
