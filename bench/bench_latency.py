@@ -126,6 +126,15 @@ class Probe:
                                         time.monotonic_ns())
         self.node.create_subscription(JointState, state_topic, on_state, qos.STEP)
         self.node.create_subscription(Float64MultiArray, answer_topic, on_answer, qos.COMMAND)
+        from diagnostic_msgs.msg import DiagnosticArray
+        from pnac_ros.wire.diagnostics import status_values
+        self.reports = {}       # status name -> its latest values (the graph's nodes)
+
+        def on_report(msg):
+            for status in msg.status:
+                self.reports[status.name] = status_values(status)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', on_report,
+                                      qos.DIAGNOSTICS)
         self.executor = make_executor(self.context)
         self.executor.add_node(self.node)
         self.stop = threading.Event()
@@ -225,8 +234,11 @@ def measure_graph(rate, steps, env, work, priority):
     if done.returncode != 0:
         raise RuntimeError(f'bringup failed ({done.returncode}):\n{done.stdout[-3000:]}')
     refused = [line for line in done.stdout.splitlines() if 'refused' in line]
+    sim = probe.reports.get('pnac_ros/simulator', {})     # its last report (tick_schedule)
     return dict(summarise(states, answers, rate), scheduling=scheduling,
-                refused=refused[:2])
+                refused=refused[:2],
+                simulator_late_ticks=sim.get('late ticks (> half a period)'),
+                simulator_latest_tick_ms=sim.get('latest tick (ms)'))
 
 
 def main(argv=None):
@@ -268,7 +280,8 @@ def main(argv=None):
                   f'{s["missed_after_a_late_state"]:>8}'
                   f'{s["answers_slower_than_a_period"]:>6}{s["unanswered"]:>11}')
         print(f'{"":>6} p99 graph / echo = {r["p99_ratio"]:.2f}; scheduling: '
-              f'{r["graph"]["scheduling"]}' + ''.join(
+              f'{r["graph"]["scheduling"]}; simulator: {r["graph"]["simulator_late_ticks"]} '
+              f'late ticks, the latest {r["graph"]["simulator_latest_tick_ms"]} ms' + ''.join(
                   f'\n{"":>6} {line.strip()}' for line in r['graph']['refused']))
     return 0
 

@@ -105,7 +105,11 @@ def test_every_node_reports_diagnostics(ros_domain):
 
 @pytest.mark.timeout(60)
 def test_real_time_mode_runs_at_the_wall_clock_rate(ros_domain):
-    probe, sim = run_graph(ros_domain, 'arm', 2, timeout=35.0, simulator={'real_time': True})
+    def reports_after_the_run(probe):
+        return [v for n, _, m, v in probe.diagnostics
+                if n == 'pnac_ros/simulator' and m == 'done']
+    probe, sim = run_graph(ros_domain, 'arm', 2, timeout=35.0, simulator={'real_time': True},
+                           until=reports_after_the_run)
     assert sim.exit_code == 0 and sim.sim_steps == 400
     # 400 steps of 10 ms: a steady-clock timer of period dt never fires twice within one
     # period (a late tick is not made up for), so the run cannot be faster than real time
@@ -113,6 +117,11 @@ def test_real_time_mode_runs_at_the_wall_clock_rate(ros_domain):
     # the wait above bounds that.
     wall = sim.wall_seconds()
     assert wall >= 0.95 * 4.0, wall
+    # Its own schedule saw every running tick: the 400 steps and the second episode's reset.
+    assert sim.schedule.ticks >= 401 and sim.schedule.worst >= 0.0
+    values = reports_after_the_run(probe)[-1]
+    assert int(values['late ticks (> half a period)']) == sim.schedule.late
+    assert float(values['latest tick (ms)']) == pytest.approx(sim.schedule.worst * 1e3, 1e-5)
     region, _ = load_safe_region('arm_safe_region.yaml')
     assert len(probe.by_episode(probe.gains)) == 3
     assert all(region.contains(np.array(g)) for _, g in probe.applied)

@@ -31,6 +31,7 @@ from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.reward_input import RewardInput
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.nodes.simulator_status import SimulatorStatus
+from pnac_ros.nodes.tick_schedule import TickSchedule
 from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.serialized import array_from_bytes
@@ -91,6 +92,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
                         else None)      # a joint task's rewards from the user's node
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
+        self.schedule = TickSchedule(self.env.params.dt)     # real time: its late ticks
         if p['real_time']:
             self.create_timer(self.env.params.dt, self._tick, clock=steady)
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
@@ -201,6 +203,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
             self._advance(a)
 
     def _tick(self):
+        self.schedule.tick(count=self.phase == 'running')
         if self.phase != 'running':
             return
         if self.need_reset:

@@ -98,6 +98,10 @@ class SimulatorStatus:
             'mode': 'real time' if self.p['real_time'] else 'lock-step',
             'ignored commands': self.stray, 'states published again': self.repeated,
             'episodes started without new gains': self.learner_timeouts}
+        if self.p['real_time']:
+            values.update({'late ticks (> half a period)': self.schedule.late,
+                           'skipped periods': self.schedule.skipped,
+                           'latest tick (ms)': self.schedule.worst * 1e3})
         if self.rewards is not None:
             values['rewards received'] = self.rewards.received
         return level, message, values
