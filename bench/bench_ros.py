@@ -105,7 +105,15 @@ def _env():
     return env
 
 
-def ping_pong(n, processes):
+def _fifo(priority):
+    """Put every thread of this process on SCHED_FIFO `priority` (0: the normal one)."""
+    if priority or os.sched_getscheduler(0) != os.SCHED_OTHER:
+        policy = os.SCHED_FIFO if priority else os.SCHED_OTHER
+        for tid in os.listdir('/proc/self/task'):
+            os.sched_setscheduler(int(tid), policy, os.sched_param(priority))
+
+
+def ping_pong(n, processes, priority=0):
     """Return round trips per second of the bare ping-pong."""
     ctx = Context()
     rclpy.init(context=ctx)
@@ -117,8 +125,10 @@ def ping_pong(n, processes):
         pong = Pong(context=ctx)
         executor.add_node(pong)
     else:
-        child = subprocess.Popen([sys.executable, __file__, '--pong'], env=_env())
+        child = subprocess.Popen([sys.executable, __file__, '--pong', '--thread-priority',
+                                  str(priority)], env=_env())
     try:
+        _fifo(priority)
         _wait(executor, lambda: ping.pub.get_subscription_count() > 0
               and ping.sub.get_publisher_count() > 0)
         time.sleep(0.5)
@@ -128,6 +138,7 @@ def ping_pong(n, processes):
             executor.spin_until_future_complete(ping.done, timeout_sec=1.0)
         return ping.count / (time.perf_counter() - start)
     finally:
+        _fifo(0)
         if child is not None:
             child.send_signal(signal.SIGINT)
             child.wait(10)
@@ -138,11 +149,12 @@ def ping_pong(n, processes):
         rclpy.try_shutdown(context=ctx)
 
 
-def graph(task, episodes, processes, clock_period=None):
+def graph(task, episodes, processes, clock_period=None, priority=0):
     """
     Return (steps/s, sim seconds / wall seconds) of the lock-step graph.
 
-    `clock_period` None leaves the simulator's parameter at its default.
+    `clock_period` None leaves the simulator's parameter at its default. `priority` > 0:
+    the simulator (this process) and the controller on SCHED_FIFO, the learner not.
     """
     from pnac_ros.graph.processes import ros_arguments
     from pnac_ros.nodes.simulator import SimulatorNode
@@ -157,8 +169,9 @@ def graph(task, episodes, processes, clock_period=None):
         nodes = [ControllerNode(context=ctx), LearnerNode(context=ctx)]
     else:
         for role in ('controller', 'learner'):
-            cmd = [sys.executable, '-m', f'pnac_ros.nodes.{role}'] + ros_arguments(params,
-                                                                                   common)
+            extra = {'thread_priority': priority} if role == 'controller' else {}
+            cmd = [sys.executable, '-m', f'pnac_ros.nodes.{role}'] + ros_arguments(
+                params, dict(common, **extra))
             children.append(subprocess.Popen(cmd, env=_env(),
                                              stdout=subprocess.DEVNULL))
     overrides = [Parameter('episodes', value=episodes), Parameter('task', value=task)]
@@ -169,6 +182,7 @@ def graph(task, episodes, processes, clock_period=None):
     for node in nodes:
         executor.add_node(node)
     try:
+        _fifo(priority)             # after the children started: the learner stays normal
         while sim.phase == 'starting':
             executor.spin_once(timeout_sec=0.05)
         start = time.perf_counter()
@@ -178,6 +192,7 @@ def graph(task, episodes, processes, clock_period=None):
             raise RuntimeError(f'simulator failed: {sim.message}')
         return sim.sim_steps / wall, sim.sim_steps * sim.dt_ns * 1e-9 / wall
     finally:
+        _fifo(0)
         for child in children:
             child.send_signal(signal.SIGINT)
         for child in children:
@@ -188,9 +203,10 @@ def graph(task, episodes, processes, clock_period=None):
         rclpy.try_shutdown(context=ctx)
 
 
-def _pong_main():
+def _pong_main(priority):
     rclpy.init()
     node = Pong()
+    _fifo(priority)
     executor = make_executor()
     executor.add_node(node)
     try:
@@ -210,18 +226,24 @@ def main():
     parser.add_argument('--repeat', type=int, default=3, help='runs per figure (median)')
     parser.add_argument('--clock-period', type=float, default=None, metavar='SEC',
                         help="the simulator's clock_period (default: the parameter's)")
+    parser.add_argument('--thread-priority', type=int, default=0, metavar='N',
+                        help='SCHED_FIFO N for both ends of the ping-pong and for the '
+                        "graph's simulator and controller (the learner stays normal; in one "
+                        'process everything); 0 = the normal scheduler (default)')
     parser.add_argument('--json', action='store_true')
     parser.add_argument('--pong', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.pong:
-        return _pong_main()
+        return _pong_main(args.thread_priority)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     out = {}
     for processes, label in ((1, 'one process'), (3, 'multi-process')):
         ceilings, graphs, rtfs = [], [], []
         for _ in range(args.repeat):        # interleaved, so that both see the same load
-            ceilings.append(ping_pong(args.round_trips, 1 if processes == 1 else 2))
-            steps, rtf = graph('ubot', args.episodes, processes, args.clock_period)
+            ceilings.append(ping_pong(args.round_trips, 1 if processes == 1 else 2,
+                                      args.thread_priority))
+            steps, rtf = graph('ubot', args.episodes, processes, args.clock_period,
+                               args.thread_priority)
             graphs.append(steps)
             rtfs.append(rtf)
         ceiling, steps = statistics.median(ceilings), statistics.median(graphs)
