@@ -20,11 +20,11 @@ class Bringup:
     alone could leave them behind, loading the machine and the test's domain.
     """
 
-    def __init__(self, args, env, module='pnac_ros.graph.bringup'):
-        cmd = [sys.executable, '-m', module] + args
+    def __init__(self, args, env, module='pnac_ros.graph.bringup', command=None, cwd=None):
+        cmd = command or [sys.executable, '-m', module] + args   # command: run that instead
         self.env = env
         self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        text=True, env=env)
+                                        text=True, env=env, cwd=cwd)
         self.lines = []
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()

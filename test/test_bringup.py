@@ -33,10 +33,15 @@ def recorded_counts(path):
         return {}
 
 
-@pytest.mark.timeout(200)
-def test_multi_process_bringup_equals_run_trial_and_writes_summary(ros_env, tmp_path):
-    budget = Deadline(160)
-    with Bringup(['--episodes', '3', '--out', str(tmp_path / 'run')], ros_env) as run:
+@pytest.mark.timeout(240)
+def test_make_demo_is_a_multi_process_bringup_equal_to_run_trial_and_its_bag_audits_safe(
+        ros_env, tmp_path):
+    # The README's `make demo` recipe itself (in CI: on a fresh clone, after `make test`'s
+    # setup), three episodes instead of forty: `pnac bringup --task ubot --algorithm pnac`.
+    budget = Deadline(200)
+    with Bringup([], ros_env, cwd=ROOT, command=[
+            'make', '--no-print-directory', 'demo', 'EPISODES=3',
+            f'OUT={tmp_path / "run"}']) as run:
         assert run.wait(budget.left()) == 0, '\n'.join(run.lines)
         nodes = run.started()
         assert {r for r, _ in nodes} == ROLES and len(nodes) == 4
@@ -56,6 +61,10 @@ def test_multi_process_bringup_equals_run_trial_and_writes_summary(ros_env, tmp_
     prefixes = {line.split('|')[0].strip() for line in run.lines if '|' in line}
     assert {'bringup', 'simulator', 'controller', 'learner'} <= prefixes
     assert any(re.match(r'bringup +\| episode 3/3: return', x) for x in run.lines)
+    audit = subprocess.run([str(ROOT / '.venv' / 'bin' / 'pnac'), 'audit',
+                            str(tmp_path / 'run' / 'run.mcap')], env=ros_env,
+                           capture_output=True, text=True, timeout=60)
+    assert audit.returncode == 0 and 'SAFE' in audit.stdout, audit.stdout + audit.stderr
     with Bringup(['--single-process', '--task', 'arm', '--episodes', '1', '--out',
                   str(tmp_path / 'run')], ros_env) as again:
         assert again.wait(budget.left()) == 0                       # never overwrites
@@ -114,21 +123,3 @@ def test_single_process_nac_run_says_the_gate_is_off(ros_env, tmp_path):
     run.wait_for(r'WARNING: safety gate OFF', 1)
     run.wait_for(r'controller \| \[WARN\].*safety gate OFF', 1)
     run.wait_for(r'completed: 2 episodes.*gate OFF', 1)
-
-
-@pytest.mark.timeout(200)
-def test_make_demo_the_front_pages_command_runs_and_its_bag_audits_safe(ros_env, tmp_path):
-    # The README's `make demo` recipe itself (in CI: on a fresh clone, after `make test`'s
-    # setup), three episodes instead of forty.
-    out = tmp_path / 'demo'
-    done = subprocess.run(['make', '--no-print-directory', 'demo', 'EPISODES=3',
-                           f'OUT={out}'], cwd=ROOT, env=ros_env, capture_output=True,
-                          text=True, timeout=180)
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    summary = json.loads((out / 'summary.json').read_text())
-    assert summary['status'] == 'completed' and summary['episodes'] == 3
-    assert summary['all_published_inside_region'] and summary['all_applied_inside_region']
-    audit = subprocess.run([str(ROOT / '.venv' / 'bin' / 'pnac'), 'audit',
-                            str(out / 'run.mcap')], env=ros_env, capture_output=True,
-                           text=True, timeout=60)
-    assert audit.returncode == 0 and 'SAFE' in audit.stdout, audit.stdout + audit.stderr
