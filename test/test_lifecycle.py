@@ -36,7 +36,8 @@ def test_a_sigkilled_bringup_takes_its_nodes_with_it(ros_env, ros_domain, tmp_pa
             run.wait(10)
             end = time.monotonic() + 20
             while not all(gone(p) for p in pids.values()):
-                assert time.monotonic() < end, f'nodes still running: {pids}'
+                assert time.monotonic() < end, f'nodes still running: {pids}:\n' + '\n'.join(
+                    run.lines)                  # their output: how far each got in its stop
                 time.sleep(0.05)
             # The controller held the plant with its safe command as it stopped.
             spinner.wait_for(lambda: any(f.get('safe') == 1 and f.get('final') == 1
