@@ -1,5 +1,6 @@
 """Child processes of the graph tests: bringup (and other commands) with their output."""
 
+import glob
 import os
 import re
 import signal
@@ -120,6 +121,26 @@ def gone(pid):
     except ProcessLookupError:
         return True
     return False
+
+
+def ended(pid):
+    """Return True if process `pid` has exited: gone, or a zombie not reaped yet."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rpartition(')')[2].split()[0] == 'Z'
+    except OSError:
+        return gone(pid)
+
+
+def ros_logs(env, pids):
+    """Return the ROS log files (ROS_LOG_DIR of `env`) of the processes `pids`, as text."""
+    folder = env.get('ROS_LOG_DIR')
+    parts = []
+    for pid in pids:
+        for path in sorted(glob.glob(os.path.join(folder or '', f'*_{pid}_*.log'))):
+            with open(path, errors='replace') as f:
+                parts.append(f'{path}:\n{f.read()}')
+    return '\n'.join(parts)
 
 
 def wait_gone(pids, timeout):

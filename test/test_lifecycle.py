@@ -13,7 +13,7 @@ from graph_helpers import CONFIG, GraphContext, Probe, Spinner
 from pnac_ros.bags.reader import decode, read_bag
 from pnac_ros.sims import make_env
 from pnac_ros.wire.gains_auth import unsigned
-from processes import Bringup, gone
+from processes import Bringup, ended, gone, ros_logs
 import pytest
 from rclpy.parameter import Parameter
 
@@ -34,10 +34,13 @@ def test_a_sigkilled_bringup_takes_its_nodes_with_it(ros_env, ros_domain, tmp_pa
             assert all(not gone(p) for p in pids.values())
             os.kill(run.process.pid, signal.SIGKILL)
             run.wait(10)
+            # Each stops within its bounded waits (controller 5 s, learner 8 s); a zombie has
+            # ended (reaping it is for whatever process adopted it). After bringup's death
+            # their output went nowhere: their ROS log files tell how far each got.
             end = time.monotonic() + 20
-            while not all(gone(p) for p in pids.values()):
-                assert time.monotonic() < end, f'nodes still running: {pids}:\n' + '\n'.join(
-                    run.lines)                  # their output: how far each got in its stop
+            while not all(ended(p) for p in pids.values()):
+                assert time.monotonic() < end, f'nodes still running: {pids}:\n' + ros_logs(
+                    ros_env, [p for p in pids.values() if not ended(p)])
                 time.sleep(0.05)
             # The controller held the plant with its safe command as it stopped.
             spinner.wait_for(lambda: any(f.get('safe') == 1 and f.get('final') == 1

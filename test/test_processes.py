@@ -1,14 +1,17 @@
-"""Node processes: stacks of a node that will not stop, and the startup objects frozen."""
+"""Node processes: stacks of a node that will not stop, startup objects frozen, stop signals."""
 
 import gc
 import io
 import re
+import signal
 import sys
+import threading
 import time
 
 from graph_helpers import CONFIG
 from pnac_ros.graph.processes import NodeProcess, Printer
-from pnac_ros.nodes.runner import freeze_startup_objects, STACKS_SIGNAL
+from pnac_ros.nodes import runner
+from pnac_ros.nodes.runner import freeze_startup_objects, STACKS_SIGNAL, STOP_REQUESTED
 import pytest
 
 STUBBORN = """
@@ -110,3 +113,44 @@ def test_bringup_takes_every_last_message_though_uncounted_callbacks_come_betwee
     queue = Queue(clock, [0, 0, 1, 0, 1])   # /pnac/matched reports between the answers
     _take_the_rest(queue, queue, clock=clock)
     assert queue.handled == 2 and not queue.events
+
+
+def completes_when_reentered(handler, seconds=5.0):
+    """
+    Run a signal handler with a second run of it landing at every line of the first.
+
+    As a Python handler runs between two bytecodes of the main thread, a second signal
+    (bringup's death sends one SIGTERM per thread of it) runs the handler again inside
+    the first, wherever that is. Returns False if that blocked for `seconds`.
+    """
+    state = {'inside': False}
+
+    def tracer(frame, event, arg):
+        if event == 'line' and not state['inside']:
+            state['inside'] = True
+            handler(signal.SIGTERM, None)
+            state['inside'] = False
+        return tracer
+
+    def run():
+        sys.settrace(tracer)
+        try:
+            handler(signal.SIGTERM, None)
+        finally:
+            sys.settrace(None)
+    worker = threading.Thread(target=run, daemon=True)     # left blocked if it deadlocks
+    worker.start()
+    worker.join(seconds)
+    return not worker.is_alive()
+
+
+def test_the_stop_signal_handler_survives_a_signal_inside_itself():
+    STOP_REQUESTED.clear()
+    try:
+        assert completes_when_reentered(runner._on_stop_signal)
+        assert STOP_REQUESTED.is_set()
+    finally:
+        STOP_REQUESTED.clear()
+    # The harness catches the deadlock the node had: a handler calling threading.Event.set
+    event = threading.Event()
+    assert not completes_when_reentered(lambda signum, frame: event.set(), seconds=1.0)

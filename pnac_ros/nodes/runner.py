@@ -12,7 +12,6 @@ import gc
 import os
 import signal
 import sys
-import threading
 import traceback
 
 from pnac_ros.config.params import PARAMETERS
@@ -34,9 +33,42 @@ EXIT_CONFIG = 2         # a bad parameter or configuration file
 PARENT_ENV = 'PNAC_PARENT_PID'     # set by bringup: the node ends when that process does
 _PR_SET_PDEATHSIG = 1
 STACKS_SIGNAL = signal.SIGUSR1     # a node prints its Python stacks to stderr (faulthandler)
-# Set by SIGINT / SIGTERM in a node's process (run_node): a callback that waits (bounded)
-# checks it and gives up, so that the node stops between callbacks soon after the signal.
-STOP_REQUESTED = threading.Event()
+
+
+class StopFlag:
+    """
+    Set by SIGINT / SIGTERM in a node's process (run_node): a plain attribute, no lock.
+
+    A Python signal handler runs in the main thread between two bytecodes: inside whatever
+    that thread is doing, an earlier run of the same handler included. The kernel sends the
+    parent-death SIGTERM once for every thread of a dying bringup (2-6 in a row, measured),
+    and a ``threading.Event.set()`` here deadlocked a node at the second signal (on the
+    Event's lock, held by the first, in the same thread). Setting an attribute cannot block.
+    """
+
+    def __init__(self):
+        self._set = False
+
+    def set(self):  # noqa: A003 - the name of threading.Event.set, which this replaces
+        """Request the stop (safe in a signal handler, also re-entered)."""
+        self._set = True
+
+    def clear(self):
+        """Forget a request (a new run in the same process)."""
+        self._set = False
+
+    def is_set(self):
+        """Return True once a stop was requested."""
+        return self._set
+
+
+# A callback that waits (bounded) checks it and gives up, so that the node stops between
+# callbacks soon after the signal.
+STOP_REQUESTED = StopFlag()
+
+
+def _on_stop_signal(signum, frame):
+    STOP_REQUESTED.set()
 
 
 def watch_parent():
@@ -231,7 +263,7 @@ def run_node(node_class, args=None):
     faulthandler.register(STACKS_SIGNAL, all_threads=True)  # works while stuck in C code
     STOP_REQUESTED.clear()
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda received, frame: STOP_REQUESTED.set())
+        signal.signal(signum, _on_stop_signal)
     orphaned = watch_parent()
     node = executor = None
     try:
