@@ -34,6 +34,7 @@ try:
 except ImportError:                 # a source checkout that is not installed
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     import pnac_ros
+from pnac_ros.nodes.realtime import apply_scheduling, reset_scheduling
 from pnac_ros.nodes.runner import make_executor, spin_nodes
 from pnac_ros.wire import messages, qos
 import rclpy
@@ -107,10 +108,9 @@ def _env():
 
 def _fifo(priority):
     """Put every thread of this process on SCHED_FIFO `priority` (0: the normal one)."""
-    if priority or os.sched_getscheduler(0) != os.SCHED_OTHER:
-        policy = os.SCHED_FIFO if priority else os.SCHED_OTHER
-        for tid in os.listdir('/proc/self/task'):
-            os.sched_setscheduler(int(tid), policy, os.sched_param(priority))
+    error = (apply_scheduling(priority, False).refused if priority else reset_scheduling())
+    if error:
+        raise RuntimeError(f'--thread-priority {priority}: {error}')
 
 
 def ping_pong(n, processes, priority=0):

@@ -80,8 +80,9 @@ def test_every_thread_gets_the_priority_and_threads_started_later_inherit_it():
     assert text == 'SCHED_FIFO 9, memory locked' and refused == []
 
 
-def test_a_refused_priority_is_reported_and_undone_on_every_thread(monkeypatch):
+def test_a_refused_priority_is_reported_and_each_thread_put_back_as_it_was(monkeypatch):
     calls = []
+    was = {101: (os.SCHED_RR, 5), 102: (os.SCHED_OTHER, 0), 103: (os.SCHED_OTHER, 0)}
 
     def setscheduler(tid, policy, param):
         calls.append((tid, policy, param.sched_priority))
@@ -89,14 +90,30 @@ def test_a_refused_priority_is_reported_and_undone_on_every_thread(monkeypatch):
             raise PermissionError(1, 'Operation not permitted')
     monkeypatch.setattr(realtime, '_threads', lambda: [101, 102, 103])
     monkeypatch.setattr(realtime.os, 'sched_setscheduler', setscheduler)
-    monkeypatch.setattr(realtime.os, 'sched_getscheduler', lambda tid: os.SCHED_OTHER)
+    monkeypatch.setattr(realtime.os, 'sched_getscheduler', lambda tid: was[tid][0])
+    monkeypatch.setattr(realtime.os, 'sched_getparam',
+                        lambda tid: os.sched_param(was[tid][1]))
     got = realtime.apply_scheduling(30, False)
     assert got.refused == ('thread_priority 30 refused: Operation not permitted',)
-    assert (got.policy, got.priority, got.memory_locked) == ('other', 0, False)
+    assert (got.policy, got.priority, got.memory_locked) == ('rr', 5, False)
     assert calls[:2] == [(101, os.SCHED_FIFO, 30), (102, os.SCHED_FIFO, 30)]
-    assert calls[2:] == [(t, os.SCHED_OTHER, 0) for t in (101, 102, 103)]   # all or none
-    assert got.describe() == ('normal scheduler; thread_priority 30 refused: Operation not '
-                              'permitted')
+    # all or none: the one changed (and the one refused) back on its own policy; 103 untouched
+    assert calls[2:] == [(101, os.SCHED_RR, 5), (102, os.SCHED_OTHER, 0)]
+    assert got.describe() == 'SCHED_RR 5; thread_priority 30 refused: Operation not permitted'
+
+
+@needs_fifo
+def test_reset_puts_every_thread_back_on_the_normal_scheduler():
+    got = in_child(
+        'import json, os, threading\n'
+        'from pnac_ros.nodes.realtime import apply_scheduling, reset_scheduling\n'
+        + POLICIES +
+        'stop = threading.Event()\n'
+        'other = threading.Thread(target=stop.wait); other.start()\n'
+        'apply_scheduling(9, False); raised = policies()\n'
+        'error = reset_scheduling(); seen = policies(); stop.set()\n'
+        'print(json.dumps([raised, error, seen]))')
+    assert got == [[[os.SCHED_FIFO, 9]], '', [[os.SCHED_OTHER, 0]]]
 
 
 def test_a_refused_memory_lock_is_reported(monkeypatch):

@@ -15,7 +15,7 @@ import os
 import sys
 from typing import NamedTuple
 
-__all__ = ['Scheduling', 'apply_scheduling']
+__all__ = ['Scheduling', 'apply_scheduling', 'reset_scheduling']
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 
@@ -43,25 +43,48 @@ def _threads():
         return [0]
 
 
+def _set_policy(policy, priority, threads):
+    """
+    Put the threads on `policy` at `priority`, all or none; return the error or ''.
+
+    A refusal part-way puts the threads already changed back on the policy each had.
+    """
+    before = {}
+    try:
+        for tid in threads:
+            try:
+                before[tid] = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+                os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            except ProcessLookupError:      # a thread that ended meanwhile
+                before.pop(tid, None)
+    except OSError as exc:
+        for tid, (was, param) in before.items():    # all or none: undo what was done
+            try:
+                os.sched_setscheduler(tid, was, param)
+            except OSError:
+                pass
+        return exc.strerror or str(exc)
+    return ''
+
+
 def _fifo(priority, threads):
     """Give the threads SCHED_FIFO `priority` (all or none); return the error or ''."""
     if not hasattr(os, 'sched_setscheduler'):
         return f'thread_priority {priority} refused: no SCHED_FIFO on {sys.platform}'
-    param = os.sched_param(priority)
-    try:
-        for tid in threads:
-            try:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, param)
-            except ProcessLookupError:      # a thread that ended meanwhile
-                pass
-    except OSError as exc:
-        for tid in threads:                 # all or none: undo what was done
-            try:
-                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-            except OSError:
-                pass
-        return f'thread_priority {priority} refused: {exc.strerror or exc}'
-    return ''
+    error = _set_policy(os.SCHED_FIFO, priority, threads)
+    return f'thread_priority {priority} refused: {error}' if error else ''
+
+
+def reset_scheduling():
+    """
+    Put every thread of this process on the normal scheduler; return the error or ''.
+
+    For a process that measures with and without SCHED_FIFO in turn (the benchmarks); a
+    node never goes back.
+    """
+    if not hasattr(os, 'sched_setscheduler'):
+        return ''
+    return _set_policy(os.SCHED_OTHER, 0, _threads())
 
 
 def _lock():
