@@ -41,8 +41,11 @@ peer-env: $(PEER_STAMP)
 
 # pytest exits 5 when it collects no test: that is reported and treated as a failure.
 # The peer environment is needed by test/test_bench.py (the SafeOpt worker).
+# PYTEST_WORKERS pytest processes (pytest-xdist), one test file at a time each (its
+# module fixtures once); 0 runs the suite in this one process.
+PYTEST_WORKERS ?= 2
 test: setup peer-env
-	@$(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
+	@$(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
 	exit $$rc
 

@@ -17,6 +17,20 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('ROS_LOG_DIR', os.path.join(tempfile.gettempdir(), 'pnac_ros_test_logs'))
 
 
+@pytest.fixture(scope='session', autouse=True)
+def session_domain():
+    """
+    Reserve this pytest process's default ROS domain for the whole session.
+
+    Tests without a domain of their own (ros_domain) use it; reserved, it is never one that
+    a parallel worker (make test runs two) has reserved for a test of its own.
+    """
+    from domain_coordinator import domain_id
+    with domain_id(_DomainSelector()) as domain:
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        yield domain
+
+
 @pytest.fixture
 def ros_domain():
     """Reserve a ROS domain id for one test (domain_coordinator) and set ROS_DOMAIN_ID."""
