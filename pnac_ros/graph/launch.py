@@ -237,7 +237,7 @@ def _single(ctx, executor, monitor, s, printer, signals):
             elif sim.exit_code == 0:
                 _finish(executor, monitor, s['episodes_requested'])
                 if 'recorder' in nodes:
-                    drain(executor, RecorderNode.DRAIN_SECONDS)
+                    drain(executor, RecorderNode.DRAIN_SECONDS, nodes['recorder'].drained)
                 status = 'completed'
     finally:
         codes = {r: n.exit_code for r, n in nodes.items()}

@@ -29,6 +29,7 @@ import numpy as np
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
 from pnac_ros.config.seeding import action_rng
+from pnac_ros.nodes.delivery import wait_delivered
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gate import GainsGate, node_key
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
@@ -36,7 +37,6 @@ from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.serialized import SerializedStepDecoder
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -263,10 +263,8 @@ class ControllerNode(GraphNode):
             self.get_logger().info(f'stopping: safe command {self.safe.tolist()} sent')
             # Delivered, bounded: 5 s in all, the command first (a loaded machine stalled
             # for seconds, and a stress run's probe never got it within the former 1 s).
-            end = time.monotonic() + self.FINAL_ACK_SECONDS
-            pubs = (self.command_pub, self.plant_pub, self.applied_pub)
-            for pub in [pub for pub in pubs if pub is not None]:
-                pub.wait_for_all_acked(Duration(seconds=max(end - time.monotonic(), 0.0)))
+            wait_delivered((self.command_pub, self.plant_pub, self.applied_pub),
+                           self.FINAL_ACK_SECONDS)
         except Exception:               # noqa: B902 - the context may be gone already
             pass
         super().destroy_node()

@@ -48,7 +48,10 @@ class RecorderNode(GraphNode):
     """Record the run's topics into an MCAP bag with its safe region and settings."""
 
     ROLE = 'recorder'
-    DRAIN_SECONDS = 0.5
+    # Stopped after the other nodes: it takes what is still queued until no message has come
+    # for QUIET_SECONDS, at most DRAIN_SECONDS (under load it lagged hundreds of /joint_states
+    # behind, and a fixed 0.5 s lost them).
+    DRAIN_SECONDS, QUIET_SECONDS = 5.0, 0.25
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
@@ -134,6 +137,14 @@ class RecorderNode(GraphNode):
         values = {'bag': str(self.bag.path), 'messages': self.messages,
                   'topics recorded': ' '.join(sorted(self.bag.channels))}
         return 'OK', 'recording', values
+
+    def drained(self, clock=time.monotonic):
+        """Return True once no message has come for QUIET_SECONDS of the drain (runner)."""
+        now, mark = clock(), getattr(self, '_drain_mark', None)
+        if mark is None or mark[1] != self.messages:
+            self._drain_mark = (now, self.messages)
+            return False
+        return now - mark[0] >= self.QUIET_SECONDS
 
     def destroy_node(self):
         """Close the bag (summary, statistics), then destroy the node."""

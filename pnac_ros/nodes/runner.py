@@ -95,8 +95,9 @@ class GraphNode(Node):
     """
     A node that can finish: ``exit_code`` (None while running) and the ``done`` future.
 
-    ``DRAIN_SECONDS``: how long run_node keeps handling callbacks after the loop ends (a
-    recorder takes the messages still on their way before it closes its file).
+    ``DRAIN_SECONDS``: how long run_node keeps handling callbacks after the loop ends, at
+    most (until ``drained()``: a recorder takes the messages still on their way before it
+    closes its file).
 
     Every subscription and timer callback runs guarded: an exception is logged with its
     traceback and the callback's topic, counted (``callback_errors``) and passed to
@@ -197,6 +198,10 @@ class GraphNode(Node):
             missing.append(f'{len(names)} matched subscriptions on {topic}')
         return missing
 
+    def drained(self):
+        """Return True when the drain after the loop may end early (default: never)."""
+        return False
+
     def finish(self, code):
         """Record the exit code (the first one counts) and complete ``done``."""
         if self.exit_code is None:
@@ -275,7 +280,7 @@ def run_node(node_class, args=None):
                    period=0.2)
         if orphaned() and not STOP_REQUESTED.is_set():
             node.get_logger().error('bringup (the parent process) is gone: stopping')
-        drain(executor, node.DRAIN_SECONDS)
+        drain(executor, node.DRAIN_SECONDS, until=node.drained)
         return node.exit_code or 0
     except ConfigError as exc:
         print(f'[{node_class.ROLE}] error: {exc}', file=sys.stderr, flush=True)

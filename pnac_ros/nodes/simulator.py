@@ -26,6 +26,7 @@ import numpy as np
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import task_spec
+from pnac_ros.nodes.delivery import wait_delivered
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.reward_input import RewardInput
@@ -284,8 +285,15 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         else:
             self._begin()
 
+    FINAL_ACK_SECONDS = 5.0     # the last states' delivery at the stop (bounded)
+
     def destroy_node(self):
-        """Close the simulator, then destroy the node."""
+        """Let every reader have the last states (bounded), close the simulator, destroy."""
+        try:            # a recorder that lags behind then takes them from its queue
+            wait_delivered([self.step_pub, self.joint_pub, self.clock_pub],
+                           self.FINAL_ACK_SECONDS, self.get_logger())
+        except Exception:               # noqa: B902 - the context may be gone already
+            pass
         if getattr(self, 'env', None) is not None:
             self.env.close()
         return super().destroy_node()
