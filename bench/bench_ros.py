@@ -108,7 +108,8 @@ def _env():
 
 def _fifo(priority):
     """Put every thread of this process on SCHED_FIFO `priority` (0: the normal one)."""
-    error = (apply_scheduling(priority, False).refused if priority else reset_scheduling())
+    error = ('; '.join(apply_scheduling(priority, False).refused) if priority else
+             reset_scheduling())
     if error:
         raise RuntimeError(f'--thread-priority {priority}: {error}')
 

@@ -52,7 +52,7 @@ def test_the_waits_share_one_bound_and_name_what_was_not_acknowledged():
 
 def test_the_drain_ends_after_a_quiet_spell_not_before():
     clock = FakeClock()
-    node = type('Recorder', (), {'messages': 0, 'QUIET_SECONDS': 0.25})()
+    node = type('Recorder', (), {'messages': 0, 'QUIET_SECONDS': 0.25, '_drain_mark': None})()
     drained = [RecorderNode.drained(node, clock)]           # the drain's start
     for dt, new in ((0.2, 0), (0.1, 3), (0.2, 0), (0.1, 0), (0.1, 0)):
         clock.now += dt

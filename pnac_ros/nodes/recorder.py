@@ -52,6 +52,7 @@ class RecorderNode(GraphNode):
     # for QUIET_SECONDS, at most DRAIN_SECONDS (under load it lagged hundreds of /joint_states
     # behind, and a fixed 0.5 s lost them).
     DRAIN_SECONDS, QUIET_SECONDS = 5.0, 0.25
+    _drain_mark = None      # (time, messages) when the current quiet spell began
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
@@ -140,7 +141,7 @@ class RecorderNode(GraphNode):
 
     def drained(self, clock=time.monotonic):
         """Return True once no message has come for QUIET_SECONDS of the drain (runner)."""
-        now, mark = clock(), getattr(self, '_drain_mark', None)
+        now, mark = clock(), self._drain_mark
         if mark is None or mark[1] != self.messages:
             self._drain_mark = (now, self.messages)
             return False
