@@ -23,13 +23,20 @@ _E = np.array([[-1.0, 0, 0, 0, 1, 0], [0, -1, 0, 0, 0, 1], [0, 0, -1, 0, 0, 0],
 _V = 5.0     # rad/s: the speed scale of the arm's baseline features
 
 
+def _floats(obs: FloatArray) -> list[float]:
+    """Return obs as Python floats: the same double arithmetic as numpy scalars, cheaper."""
+    floats: list[float] = np.asarray(obs, dtype=float).tolist()
+    return floats
+
+
 def _ubot_features(obs: FloatArray) -> FloatArray:
-    return np.array((obs[0], obs[1]))
+    return np.array(obs[:2], dtype=float)
 
 
 def _ubot_baseline(obs: FloatArray) -> FloatArray:
-    a, b = obs[0] / 0.1, obs[1]
-    return np.array((1.0, a * a, b * b, a * b, 1.0 - obs[5]))
+    o = _floats(obs)
+    a, b = o[0] / 0.1, o[1]
+    return np.array((1.0, a * a, b * b, a * b, 1.0 - o[5]))
 
 
 def _arm_features(obs: FloatArray) -> FloatArray:
@@ -38,7 +45,8 @@ def _arm_features(obs: FloatArray) -> FloatArray:
 
 
 def _arm_baseline(obs: FloatArray) -> FloatArray:
-    e1, e2, w1, w2 = obs[4] - obs[0], obs[5] - obs[1], obs[2] / _V, obs[3] / _V
+    o = _floats(obs)
+    e1, e2, w1, w2 = o[4] - o[0], o[5] - o[1], o[2] / _V, o[3] / _V
     return np.array((1.0, e1 * e1, e2 * e2, e1 * w1, e2 * w2, w1 * w1 + w2 * w2))
 
 

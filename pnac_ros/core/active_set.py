@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 from pnac_ros.core.array_types import FloatArray
+from pnac_ros.core.checks import largest, smallest
 
 __all__ = ['equality_projection', 'kkt_holds', 'refine']
 
@@ -97,8 +98,8 @@ def kkt_holds(A: FloatArray, b: FloatArray, y: FloatArray, G: FloatArray, x: Flo
     r = grad + lam @ A
     tol = 1e-8 * (2.0 + math.sqrt(float(grad @ grad)) + math.sqrt(ll))
     # Written so that a NaN anywhere (an overflow) fails the check.
-    if not (math.isfinite(tol) and float(r @ r) <= tol * tol and float(lam.min()) >= -tol
+    if not (math.isfinite(tol) and float(r @ r) <= tol * tol and smallest(lam) >= -tol
             and smin >= -1e-9 * bscale):
         return False
     return bool(float(np.abs(lam) @ np.abs(slack))
-                <= tol * (1.0 + max(float(slack.max()), -smin)))
+                <= tol * (1.0 + max(largest(slack), -smin)))

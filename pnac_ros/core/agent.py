@@ -86,8 +86,8 @@ class NACAgent:
         self.actor = Actor(n, config.variant, config.actor_alpha, A, b, config.normalise,
                            config.trust_region, config.solver)
         self.buffer = EpisodeBuffer(n_phi, policy.n_features, policy.n_actions)
-        self._shapes = {'phi': (n_phi,), 'e': (policy.n_features,),
-                        'a': (policy.n_actions,)}
+        shapes = {'phi': (n_phi,), 'e': (policy.n_features,), 'a': (policy.n_actions,)}
+        self._shapes = {**shapes, **{k + '_next': v for k, v in shapes.items()}}
         self.numerics = Numerics(config.numerics_error_after)
         self.door = Door(config.reward_bound, config.feature_bound, config.bound_multiple)
         theta0 = np.array(theta0, dtype=float)
@@ -172,16 +172,18 @@ class NACAgent:
         if not self.in_episode or self.done:
             raise RuntimeError('observe() outside an episode: call begin_episode() first')
         r = float(r)
-        named: list[tuple[str, ArrayLike | None]] = [('phi', phi), ('e', e), ('a', a)]
-        if self.critic.incremental and not done:
-            named.append(('phi_next', phi_next))
+        arr = self._array
+        named = [('phi', arr('phi', phi)), ('e', arr('e', e)), ('a', arr('a', a))]
+        incremental = self.critic.incremental
+        if incremental and not done:
+            named.append(('phi_next', arr('phi_next', phi_next)))
             if a_next is not None:
-                named += [('e_next', e_next), ('a_next', a_next)]
-        reason, m = self.door.check(r, [(k, self._array(k, x)) for k, x in named])
+                named += [('e_next', arr('e_next', e_next)), ('a_next', arr('a_next', a_next))]
+        reason, m = self.door.check(r, named)
         if reason is not None:
             return self._skip('transition', reason, done)
         self.numerics.accept('transition')
-        if self.critic.incremental:
+        if incremental:
             try:
                 with np.errstate(over='ignore', invalid='ignore'):
                     self._step_incremental(phi, e, a, r, phi_next, e_next, a_next, done)
@@ -189,7 +191,7 @@ class NACAgent:
                 return self._skip('update', str(exc), done)
             self.numerics.accept('update')
         else:
-            self.buffer.append(phi, e, a, r)
+            self.buffer.append(named[0][1], named[1][1], named[2][1], r)
         self.door.admit(r, m)
         self.ep_return += r
         self.ep_disc_return += self.rho * r
@@ -206,7 +208,7 @@ class NACAgent:
     def _array(self, name: str, x: ArrayLike | None) -> FloatArray:
         """Return x as a float array of the shape of ``name`` (phi, e, a; or their _next)."""
         x = np.asarray(x, dtype=float)
-        shape = self._shapes[name.split('_')[0]]
+        shape = self._shapes[name]
         if x.shape != shape:
             raise ValueError(f'{name} must have shape {shape}, got {x.shape}')
         return x

@@ -1,21 +1,31 @@
-"""Input checks shared by the core: finite arrays of the right shape, cheaply."""
+"""Input checks shared by the core (finite arrays of a shape) and small reductions, cheaply."""
 
 import math
 
 import numpy as np
 from pnac_ros.core.array_types import ArrayLike, FloatArray
 
-__all__ = ['all_finite', 'finite_array']
+__all__ = ['all_finite', 'finite_array', 'largest', 'smallest', 'SMALL']
+
+# Up to this many entries a reduction of the entries as Python floats (x.tolist()) costs
+# less than one numpy reduction (0.3-1 us against ~2 us per call on the 2-core machines).
+SMALL = 64
 
 
 def all_finite(x: FloatArray) -> bool:
     """
     Return True iff every entry of the float array x (any shape) is finite.
 
-    The sum of finite numbers is finite unless it overflows, so one reduction settles the
-    common case; only a non-finite sum needs the entry-by-entry check.
+    The sum of finite numbers is finite unless it overflows, so one sum settles the common
+    case (in Python for a small vector, else one numpy reduction); only a non-finite sum
+    needs the entry-by-entry check.
     """
-    return math.isfinite(x.sum()) or bool(np.isfinite(x).all())
+    if x.ndim == 1 and x.size <= SMALL:
+        if math.isfinite(sum(x.tolist())):
+            return True
+    elif math.isfinite(x.sum()):
+        return True
+    return bool(np.isfinite(x).all())
 
 
 def finite_array(name: str, x: ArrayLike, shape: tuple[int, ...],
@@ -27,3 +37,26 @@ def finite_array(name: str, x: ArrayLike, shape: tuple[int, ...],
     if not all_finite(x):
         raise error(f'{name} must be finite')
     return x
+
+
+def smallest(x: FloatArray) -> float:
+    """
+    Return min(x) of a non-empty 1-d float array as a float, NaN if any entry is NaN.
+
+    As float(x.min()), cheaper for a small x: a finite sum of the entries means none is
+    NaN (nor infinite), and then Python's min is exact; otherwise numpy decides.
+    """
+    if x.size <= SMALL and x.ndim == 1:
+        v: list[float] = x.tolist()
+        if v and math.isfinite(sum(v)):
+            return min(v)
+    return float(x.min())
+
+
+def largest(x: FloatArray) -> float:
+    """Return max(x) of a non-empty 1-d float array as a float (as smallest, for the max)."""
+    if x.size <= SMALL and x.ndim == 1:
+        v: list[float] = x.tolist()
+        if v and math.isfinite(sum(v)):
+            return max(v)
+    return float(x.max())

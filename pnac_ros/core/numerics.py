@@ -48,6 +48,25 @@ def magnitude(x: FloatArray | float) -> float:
     return abs(float(x))
 
 
+def _largest(arrays: Sequence[FloatArray]) -> float:
+    """
+    Return magnitude() of the 1-d arrays laid end to end, as one numpy pass would.
+
+    A transition's few dozen entries cost less as Python floats than as numpy reductions
+    (a numpy reduction costs ~2 us whatever the size here); their sum is finite only if
+    every entry is (or it overflows), and then max(max, -min) is max |x_i| exactly.
+    Otherwise numpy decides (NaN propagates there).
+    """
+    vals: list[float] = []
+    for x in arrays:
+        vals += x.tolist()
+    if not vals:
+        return 0.0
+    if math.isfinite(sum(vals)):
+        return abs(max(max(vals), -min(vals)))       # abs: -0.0 as numpy's 0.0
+    return magnitude(np.concatenate(arrays))
+
+
 def exceeds(name: str, x: FloatArray | float, limit: float) -> str | None:
     """Return why array ``x`` is non-finite or above ``limit`` in magnitude, else None."""
     return _why(name, magnitude(x), limit)
@@ -130,20 +149,25 @@ class Door:
         self.reward_bound, self.feature_bound = float(reward_bound), float(feature_bound)
         self.multiple = float(multiple)
         self.reward_scale = self.feature_scale = 0.0
+        self._refresh()
+
+    def _refresh(self) -> None:
+        """Recompute the bounds in force (after a scale changed): check() reads them."""
+        rb, fb = self.reward_bound, self.feature_bound
+        self._limits = (rb if rb > 0.0 else self.multiple * max(1.0, self.reward_scale),
+                        fb if fb > 0.0 else self.multiple * max(1.0, self.feature_scale))
 
     def limits(self) -> tuple[float, float]:
         """Return the (reward, feature) bounds in force now."""
-        rb, fb = self.reward_bound, self.feature_bound
-        return (rb if rb > 0.0 else self.multiple * max(1.0, self.reward_scale),
-                fb if fb > 0.0 else self.multiple * max(1.0, self.feature_scale))
+        return self._limits
 
     def check(self, r: float,
               arrays: Sequence[tuple[str, FloatArray]]) -> tuple[str | None, float]:
         """Return (reason or None, largest |entry|) for reward r and (name, 1-d array)s."""
-        rb, fb = self.limits()
+        rb, fb = self._limits
         if not abs(r) <= rb:
             return _why('reward', abs(r), rb), 0.0
-        m = magnitude(np.concatenate([x for _, x in arrays]))     # 1-d arrays
+        m = _largest([x for _, x in arrays])
         if not m <= fb:                     # which one (rare: only for a rejection)
             return next(_why(k, magnitude(x), fb) for k, x in arrays
                         if not magnitude(x) <= fb), 0.0
@@ -151,8 +175,11 @@ class Door:
 
     def admit(self, r: float, m: float) -> None:
         """Record an admitted transition's magnitudes (they scale the auto bounds)."""
-        self.reward_scale = max(self.reward_scale, abs(r))
-        self.feature_scale = max(self.feature_scale, m)
+        r = abs(r)
+        if r > self.reward_scale or m > self.feature_scale:
+            self.reward_scale = max(self.reward_scale, r)
+            self.feature_scale = max(self.feature_scale, m)
+            self._refresh()
 
     def state_dict(self) -> dict[str, float]:
         """Return the data scales of the auto bounds."""
@@ -162,3 +189,4 @@ class Door:
         """Restore the data scales (absent keys, from older checkpoints: zero)."""
         self.reward_scale = float(state.get('reward_scale', 0.0))
         self.feature_scale = float(state.get('feature_scale', 0.0))
+        self._refresh()

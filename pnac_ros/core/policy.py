@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 from pnac_ros.core.array_types import ArrayLike, FloatArray, IntArray, State, StateIn
-from pnac_ros.core.checks import finite_array
+from pnac_ros.core.checks import all_finite, finite_array
 
 __all__ = ['GaussianLinearPolicy']
 
@@ -121,11 +121,15 @@ class GaussianLinearPolicy:
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f'rng must be a numpy.random.Generator, got {type(rng)!r}')
         K = self._K(_finite_vector('theta', theta, self.n_params)).copy()
-        sigma, n, n_features, normal = self.sigma, self.n_actions, self.n_features, \
+        sigma, n, shape, normal = self.sigma, self.n_actions, (self.n_features,), \
             rng.standard_normal
 
         def draw(e: ArrayLike) -> FloatArray:
-            return K @ _finite_vector('e', e, n_features) + sigma * normal(n)
+            x = np.asarray(e, dtype=float)
+            if x.shape != shape or not all_finite(x):
+                x = finite_array('e', e, shape)         # raises, naming what is wrong
+            a: FloatArray = K @ x + sigma * normal(n)
+            return a
         return draw
 
     def log_prob(self, theta: ArrayLike, e: ArrayLike, a: ArrayLike) -> float:

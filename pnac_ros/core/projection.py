@@ -17,6 +17,7 @@ from typing import Literal, overload
 import numpy as np
 from pnac_ros.core.active_set import kkt_holds, refine
 from pnac_ros.core.array_types import ArrayLike, FloatArray
+from pnac_ros.core.checks import smallest
 from pnac_ros.core.interior import chebyshev_centre, InfeasibleRegionError
 from pnac_ros.core.qp_solvers import (choose, DAQPSolver, OSQPSolver, SolverAnswer,
                                       SolverFailure)
@@ -159,7 +160,7 @@ class Projector:
                 if ans.x.shape != (self.n,):
                     raise SolverFailure(f'{solver} answered a point of shape {ans.x.shape}')
                 slack = self.b - self.A @ ans.x
-                smin = float(slack.min())
+                smin = smallest(slack)
                 if not math.isfinite(smin):
                     raise SolverFailure(f'{solver} answered a non-finite point')
                 return ans, solver, slack, smin
@@ -183,7 +184,7 @@ class Projector:
         t = min(1.0, float((room / (room - np.minimum(slack, 0.0))).min()))
         for i in range(40):
             cand = c + t * d
-            smin = float((self.b - self.A @ cand).min())
+            smin = smallest(self.b - self.A @ cand)
             if smin >= 0.0:
                 return cand, t, smin
             t *= max(0.0, 1.0 - 1e-15 * 4.0 ** i)
@@ -227,7 +228,7 @@ class Projector:
             y = _finite('y', y)
         G = check_metric(G, self.n)
         slack = self.b - self.A @ y
-        smin = float(slack.min())
+        smin = smallest(slack)
         if smin >= 0.0:
             x = y.copy()
             if not certificate:
@@ -252,7 +253,7 @@ class Projector:
             status, iterations = ans.status, iterations + ans.iterations
         if lam is None:         # not the solver's point as it was checked: its own slack
             slack = self.b - self.A @ x
-            smin = float(slack.min())
+            smin = smallest(slack)
         violation, t, moved = max(-smin, 0.0), 1.0, 0.0
         if violation > 0.0:
             x0 = x
