@@ -10,7 +10,8 @@ Two measurements side by side in one run, at each control rate (--rates, default
   echo    the ceiling: a ticker process publishing a JointState of the same size on a
           steady timer at the same rate and an echo process answering each with a
           Float64MultiArray of the same size, same QoS as /pnac/step and /pnac/command,
-          through the same executor (pnac_ros.wire.rclpy_tools.make_executor).
+          through the same executor (pnac_ros.wire.rclpy_tools.make_executor), after
+          half a second of warm-up states that are not counted (WARM_UP_SECONDS).
 A probe node in this process receives both the states and the answers and takes its
 receive time (time.monotonic_ns) of each; latency = receive time of the answer - receive
 time of its state (the probe's own delivery delay is in both terms, the difference is the
@@ -48,6 +49,10 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 N_OBS = 7           # two-joint task: q (2), qdot (2), r (2), t / T
+# The ticker's states of its first half second are a warm-up (index -1, not counted): the
+# echo's first answers are slow while its process warms up (a first run had its first 13
+# answers 19-138 ms late), which is the echo's startup, not its steady answer time.
+WARM_UP_SECONDS = 0.5
 
 
 def _role(role, rate, steps, seconds, priority):
@@ -67,11 +72,16 @@ def _role(role, rate, steps, seconds, priority):
         pub = node.create_publisher(JointState, 'bench/state', qos.STEP)
         msg = JointState(name=[f'v{i}' for i in range(7 + 2 + N_OBS)],
                          position=[0.0] * (7 + 2 + N_OBS))
-        count = [0]
+        count, warm = [0], [int(round(WARM_UP_SECONDS * rate))]
 
         def tick():
             if count[0] == 0 and pub.get_subscription_count() < 2:
                 return                                  # the echo and the probe first
+            if warm[0] > 0:                             # warm-up states: index -1
+                warm[0] -= 1
+                msg.position[1] = -1.0
+                pub.publish(msg)
+                return
             count[0] += 1
             msg.position[1] = float(count[0])           # the state's index
             pub.publish(msg)
@@ -162,6 +172,7 @@ class Probe:
 
 def summarise(states, answers, rate):
     """Return the latency statistics (ms) and the missed periods of one measurement."""
+    states = {k: t for k, t in states.items() if k[1] >= 0}     # not the echo's warm-up
     keys = sorted(k for k in states if k in answers)
     lat = np.array([(answers[k] - states[k]) * 1e-6 for k in keys])
     order = sorted(states)

@@ -95,3 +95,20 @@ def test_the_reference_search_finds_the_best_grid_point_inside_the_region(tmp_pa
         assert region.contains(best['best'])
         assert all(best['best_return'] >= value for _, value in best['runners_up'])
     assert 'reference:\n  gains: {kp: ' in done.stdout
+
+
+def test_the_latency_summary_counts_missed_periods_and_leaves_the_warm_up_out():
+    import bench_latency
+    ms = 1_000_000                                      # ns
+    states = {(0, -1): 0, (0, 1): 10 * ms, (0, 2): 20 * ms, (0, 3): 30 * ms,
+              (0, 4): 34 * ms, (0, 5): 44 * ms, (0, 6): 54 * ms, (1, 0): 60 * ms}
+    answers = {(0, -1): 500 * ms,                       # the warm-up's slow answer
+               (0, 1): 11 * ms, (0, 2): 21 * ms,
+               (0, 3): 35 * ms,                         # after state 4, which came late
+               (0, 5): 56 * ms,                         # after state 6: a slow answer
+               (0, 6): 55 * ms, (1, 0): 61 * ms}        # (0, 4) is never answered
+    s = bench_latency.summarise(states, answers, rate=100.0)
+    assert s['states'] == 7 and s['answered'] == 6 and s['unanswered'] == 1
+    assert s['missed_periods'] == 2 and s['missed_after_a_late_state'] == 1
+    assert s['answers_slower_than_a_period'] == 1       # 12 ms against a 10 ms period
+    assert s['max_ms'] == pytest.approx(12.0)
