@@ -259,6 +259,12 @@ def test_project_reuses_a_regions_projector_until_its_arrays_change():
     assert np.all(A @ project(y, G, A, b) <= b)
     # lists are not kept (no identity to find them by), and give the same answer
     assert np.array_equal(project(y, G, A.tolist(), b.tolist()), project(y, G, A, b))
+    # unchanged means the same bytes: a zero turned -0.0 (== 0.0) makes a new one, same answer
+    A3, b3 = np.vstack([A, np.zeros(A.shape[1])]), np.append(b, 1.0)
+    third = projector_for(A3, b3)
+    A3[-1] = -0.0
+    assert projector_for(A3, b3) is not third
+    assert np.array_equal(project(y, G, A3, b3), third(y, G))
 
 
 def test_each_thread_keeps_its_own_projectors_and_only_the_recent_ones():

@@ -9,7 +9,7 @@ projectors (an OSQP workspace is not shared between threads), the 16 used most r
 """
 
 import threading
-from typing import Literal, overload
+from typing import Any, Literal, NamedTuple, overload
 
 import numpy as np
 from pnac_ros.core.array_types import ArrayLike, FloatArray
@@ -21,24 +21,36 @@ _KEEP = 16
 _LOCAL = threading.local()
 
 
+class _Known(NamedTuple):
+    """A region's Projector and the arrays' bytes and dtype it was made from."""
+
+    projector: Projector
+    A: bytes
+    b: bytes
+    dtypes: tuple[np.dtype[Any], np.dtype[Any]]
+
+
 def projector_for(A: ArrayLike, b: ArrayLike, solver: str = 'auto') -> Projector:
     """Return a Projector for A x <= b: a recent one if A and b are unchanged, else new."""
     if type(A) is not np.ndarray or type(b) is not np.ndarray:
         return Projector(A, b, solver=solver)
-    cache: dict[tuple[int, int, str], Projector] | None = getattr(_LOCAL, 'projectors', None)
+    cache: dict[tuple[int, int, str], _Known] | None = getattr(_LOCAL, 'projectors', None)
     if cache is None:
         cache = _LOCAL.projectors = {}
     key = (id(A), id(b), solver)
     known = cache.get(key)
-    if (known is not None and known.A.shape == A.shape and known.b.shape == b.shape
-            and (known.A == A).all() and (known.b == b).all()):
+    # Unchanged: the same dtype, shape and bytes as when the Projector was made (bytes are
+    # stricter than ==, e.g. -0.0 against 0.0: such a region is only made anew).
+    if (known is not None and (A.dtype, b.dtype) == known.dtypes
+            and A.shape == known.projector.A.shape and b.shape == known.projector.b.shape
+            and A.tobytes() == known.A and b.tobytes() == known.b):
         cache[key] = cache.pop(key)         # the most recently used comes last
-        return known
+        return known.projector
     projector = Projector(A.copy(), b.copy(), solver=solver)   # copies: see the docstring
     cache.pop(key, None)
     if len(cache) >= _KEEP:
         cache.pop(next(iter(cache)))
-    cache[key] = projector
+    cache[key] = _Known(projector, A.tobytes(), b.tobytes(), (A.dtype, b.dtype))
     return projector
 
 
