@@ -279,3 +279,33 @@ def test_each_thread_keeps_its_own_projectors_and_only_the_recent_ones():
         projector_for(A2, b2)
     assert projector_for(A, b) is not mine                    # the oldest was dropped
     assert projector_for(*others[-1]) is projector_for(*others[-1])
+
+
+def test_daqp_solves_against_a_backed_off_b_and_its_answers_need_no_repair(monkeypatch):
+    from pnac_ros.core import qp_solvers
+    A, b = np.vstack([np.eye(2), -np.eye(2)]), np.array([1.0, 1.0, 0.5, 0.5])
+    # S = 1 + max |b_i| / |a_i| = 2; delta_i = BACK_OFF (|b_i| + |a_i|_1 S)
+    assert np.allclose(qp_solvers.back_off(A, b),
+                       qp_solvers.BACK_OFF * np.array([3.0, 3.0, 2.5, 2.5]), rtol=0, atol=1e-28)
+    problems = [random_problem(700 + seed, 2 + seed % 4) for seed in range(80)]
+
+    def answers():
+        return [Projector(A, b, solver='daqp')(y, G, certificate=True)
+                for A, b, G, y, _ in problems]
+    backed_off = answers()
+    monkeypatch.setattr(qp_solvers, 'BACK_OFF', 0.0)        # as it was: no back-off
+    before = answers()
+    outside = [k for k, (_, cert) in enumerate(backed_off) if cert.status != 'inside']
+    assert len(outside) >= 70
+    worst = [0.0, 0.0]
+    for k in outside:
+        A, b, G, y, _ = problems[k]
+        exact, scale = enumerate_projection(y, G, A, b), 1.0 + np.max(np.abs(b))
+        x, cert = backed_off[k]
+        assert cert.solver == 'daqp' and np.all(A @ x <= b)
+        for j, answer in enumerate((backed_off, before)):
+            worst[j] = max(worst[j], np.linalg.norm(answer[k][0] - exact) / scale)
+    # measured here: 3.3e-12 with the back-off, 1.2e-10 without (where a repair moved one)
+    assert worst[0] <= 1e-11, worst
+    repaired = [sum(answer[k][1].repaired for k in outside) for answer in (backed_off, before)]
+    assert repaired[0] <= len(outside) // 10 < repaired[1], repaired

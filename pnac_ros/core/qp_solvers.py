@@ -8,9 +8,11 @@ it is: the Projector checks it (KKT conditions to round-off, else active-set ref
 then exact feasibility row by row, then the repair toward an interior point).
 
 ``solver``: ``daqp`` for small dense problems (no setup, an active-set answer exact to
-round-off), ``osqp`` (the workspace set up once per region and warm-started; sparse and
-large problems), ``auto`` = DAQP up to AUTO_DAQP_MAX_N gains and AUTO_DAQP_MAX_ROWS rows,
-else OSQP; when DAQP fails on a problem, the Projector asks OSQP (the fallback).
+round-off; solved against b backed off by ~1e-13 relative, ``back_off``, so that its
+round-off lands inside the region instead of just above a row), ``osqp`` (the workspace
+set up once per region and warm-started; sparse and large problems), ``auto`` = DAQP up
+to AUTO_DAQP_MAX_N gains and AUTO_DAQP_MAX_ROWS rows, else OSQP; when DAQP fails on a
+problem, the Projector asks OSQP (the fallback).
 """
 
 from typing import Any, NamedTuple
@@ -19,8 +21,8 @@ import numpy as np
 from pnac_ros.core.array_types import ArrayLike, FloatArray
 from pnac_ros.core.interior import InfeasibleRegionError
 
-__all__ = ['AUTO_DAQP_MAX_N', 'AUTO_DAQP_MAX_ROWS', 'DAQPSolver', 'OSQPSolver', 'SOLVERS',
-           'SolverAnswer', 'SolverFailure', 'choose']
+__all__ = ['AUTO_DAQP_MAX_N', 'AUTO_DAQP_MAX_ROWS', 'back_off', 'BACK_OFF', 'DAQPSolver',
+           'OSQPSolver', 'SOLVERS', 'SolverAnswer', 'SolverFailure', 'choose']
 
 SOLVERS = ('auto', 'daqp', 'osqp')
 AUTO_DAQP_MAX_N = 64
@@ -54,8 +56,36 @@ def choose(solver: str, n: int, m: int) -> str:
     return solver
 
 
+# DAQP's back-off, relative. Its answers hold their rows to round-off, up to 3e-13 of
+# |A_i| |x| + |b_i| on the benchmark's problems (bench/bench_projection.py, both families,
+# n = 2, 12, 24), and without a back-off 30 % to 98 % of them had a row above b by that
+# much (each then needed the repair). Needing a repair, of 1,800 such answers: 374 with
+# 1e-16, 53 with 1e-15, 10 with 3e-14, none with 1e-13. The answer moves inward by about
+# BACK_OFF S; 1e-12 moved the paper's toy fixed points by 3e-12 to 6e-12 (their tests
+# hold them to 1e-12), so 1e-13: the few answers it leaves above b are repaired.
+BACK_OFF = 1e-13
+
+
+def back_off(A: FloatArray, b: FloatArray) -> FloatArray:
+    """
+    Return delta (m,) > 0: DAQP solves against b - delta so its round-off stays inside b.
+
+    delta_i = BACK_OFF (|b_i| + |a_i|_1 S) with S = 1 + max_i |b_i| / |a_i|_2, the scale of
+    the points of a region around the origin. The Projector still checks the answer's KKT
+    conditions and every row against b itself, and repairs what the back-off did not
+    absorb. Measured against exactly enumerated projections (test_projection, n = 2-5):
+    within 3.3e-12 of them relative to 1 + max |b|, where the answers without back-off
+    were within 1.2e-10 (a repair toward the interior point moves a point further).
+    """
+    norms = np.sqrt(np.einsum('ij,ij->i', A, A))
+    rows = norms > 0.0
+    scale = 1.0 + (float((np.abs(b[rows]) / norms[rows]).max()) if rows.any() else 0.0)
+    delta: FloatArray = BACK_OFF * (np.abs(b) + np.abs(A).sum(axis=1) * scale)
+    return delta
+
+
 class DAQPSolver:
-    """DAQP on the dense problem: nothing to set up, one call per projection."""
+    """DAQP on the dense problem: nothing to set up, one call per projection (b backed off)."""
 
     name = 'daqp'
 
@@ -64,6 +94,7 @@ class DAQPSolver:
         self._solve = daqp.solve
         self.A = np.ascontiguousarray(A, dtype=float)
         self.b = np.ascontiguousarray(b, dtype=float)
+        self.b_solve = self.b - back_off(self.A, self.b)
         self.lower = np.full(len(self.b), -np.inf)
 
     def solve(self, y: FloatArray, G: FloatArray, tight: bool = False) -> SolverAnswer:
@@ -72,7 +103,7 @@ class DAQPSolver:
 
         Shapes: y (n,), G (n, n); A (m, n) and b (m,) as given to the constructor.
         """
-        x, _, flag, info = self._solve(G, -(G @ y), self.A, self.b, self.lower)
+        x, _, flag, info = self._solve(G, -(G @ y), self.A, self.b_solve, self.lower)
         # Not even DAQP's "infeasible" (-1) is taken as proof: at a badly conditioned G it
         # can say so of a region that is not empty; OSQP then answers (or proves it). The
         # point's shape and finiteness are checked by the Projector, for every solver.
