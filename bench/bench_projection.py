@@ -40,7 +40,8 @@ its timed answers: how many have any row with A x > b in floating point (no tole
 the largest A x - b.  "max |dx|" is the largest 2-norm distance between the cvxpy answer and
 ours (that row's method) to one QP in one pass; "obj +" is the largest relative excess of cvxpy's
 objective (y-x)^T G (y-x) over ours (negative: cvxpy's answer was closer to y, which only an
-infeasible or a better point can be).
+infeasible or a better point can be; DAQP's answers here lie ~1e-13 inside the region, its
+back-off, pnac_ros.core.qp_solvers.back_off, so down to about -1e-12 is that).
 Usage: python bench/bench_projection.py [--repeats R] [--qps K] [--json] [--out FILE]
 (about 25 s on 2 cores with the defaults).
 With --json the results are printed as JSON (no table), and also written to --out FILE if
