@@ -187,6 +187,9 @@ def summarise(states, answers, rate):
             'missed_after_a_late_state': sum(1 for k in missed
                                              if nxt[k] - states[k] < 0.5 * period_ns),
             'answers_slower_than_a_period': int((lat > 1e3 / rate).sum()),
+            # where: (episode, step, the answer's latency ms, the next state's gap ms)
+            'missed_at': [(k[0], k[1], round((answers[k] - states[k]) * 1e-6, 3),
+                           round((nxt[k] - states[k]) * 1e-6, 3)) for k in missed[:20]],
             'p50_ms': float(np.percentile(lat, 50)) if len(lat) else math.nan,
             'p99_ms': float(np.percentile(lat, 99)) if len(lat) else math.nan,
             'max_ms': float(lat.max()) if len(lat) else math.nan}
@@ -294,6 +297,9 @@ def main(argv=None):
               f'{r["graph"]["scheduling"]}; simulator: {r["graph"]["simulator_late_ticks"]} '
               f'late ticks, the latest {r["graph"]["simulator_latest_tick_ms"]} ms' + ''.join(
                   f'\n{"":>6} {line.strip()}' for line in r['graph']['refused']))
+        if r['graph']['missed_at']:
+            print(f'{"":>6} graph missed at (episode, step, answer ms, next state ms): '
+                  + ', '.join(str(m) for m in r['graph']['missed_at']))
     return 0
 
 

@@ -112,3 +112,4 @@ def test_the_latency_summary_counts_missed_periods_and_leaves_the_warm_up_out():
     assert s['missed_periods'] == 2 and s['missed_after_a_late_state'] == 1
     assert s['answers_slower_than_a_period'] == 1       # 12 ms against a 10 ms period
     assert s['max_ms'] == pytest.approx(12.0)
+    assert s['missed_at'] == [(0, 3, 5.0, 4.0), (0, 5, 12.0, 10.0)]
