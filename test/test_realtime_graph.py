@@ -16,12 +16,31 @@ from test_claims_graph import StepLog
 
 # -- real time: zero-order hold; clock_period ----------------------------------------------
 
+class TickedSimulator(SimulatorNode):
+    """The simulator node, noting for each state it publishes whether a tick published it."""
+
+    def __init__(self, **kwargs):
+        self.in_tick, self.from_tick = False, []
+        super().__init__(**kwargs)
+
+    def _tick(self):
+        self.in_tick = True
+        try:
+            super()._tick()
+        finally:
+            self.in_tick = False
+
+    def _publish(self, obs, reward, flags, action):
+        self.from_tick.append(self.in_tick)
+        super()._publish(obs, reward, flags, action)
+
+
 @pytest.mark.timeout(60)
 def test_real_time_holds_the_latest_command_over_the_ticks(ros_domain):
     spec = get_task('arm')
     c1, c2 = np.linspace(0.1, 0.6, 6), np.linspace(0.9, 0.4, 6)
     with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
-        sim = SimulatorNode(context=context, parameter_overrides=[
+        sim = TickedSimulator(context=context, parameter_overrides=[
             Parameter('real_time', value=True), Parameter('episodes', value=1),
             Parameter('step_timeout', value=1.0),   # no applied gains come after the end
             Parameter('wait_for_nodes', value=['ctl'])])
@@ -52,6 +71,9 @@ def test_real_time_holds_the_latest_command_over_the_ticks(ros_domain):
             spinner.close()
     records = ctl.records
     assert sim.exit_code == 0 and [r.step for r in records] == list(range(201))
+    # every state, the first included, went out on a tick: state 0 a period before state 1
+    # (from the startup check instead, the next tick could follow it at once)
+    assert sim.from_tick == [True] * 201
     # clock_period's default (-1) in real time: a /clock for every tick's state.
     assert ctl.clocks == [r.step * 10_000_000 for r in records]
     held = [r.action.tolist() for r in records[1:]]          # the action of each tick

@@ -110,7 +110,10 @@ class SimulatorNode(SimulatorStatus, GraphNode):
             missing = self._missing()
             if not missing:
                 self._wall0 = time.monotonic()
-                self._begin()
+                if self.p['real_time']:         # the first state on a tick, like the rest:
+                    self.phase, self.need_reset = 'running', True   # one period before 1
+                else:
+                    self._begin()
             elif time.monotonic() > self.deadline:
                 self._fail(f'timed out after {self.p["start_timeout"]:g} s waiting for: '
                            + '; '.join(missing))
