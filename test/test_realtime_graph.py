@@ -1,5 +1,7 @@
 """README claims of the real-time mode through ROS nodes: zero-order hold, clock_period."""
 
+import time
+
 from graph_helpers import CONFIG, graph_nodes, GraphContext, Spinner
 import numpy as np
 from pnac_ros.config.regions import ConfigError, load_safe_region
@@ -20,7 +22,7 @@ class TickedSimulator(SimulatorNode):
     """The simulator node, noting for each state it publishes whether a tick published it."""
 
     def __init__(self, **kwargs):
-        self.in_tick, self.from_tick = False, []
+        self.in_tick, self.from_tick, self.published_at = False, [], []
         super().__init__(**kwargs)
 
     def _tick(self):
@@ -32,6 +34,7 @@ class TickedSimulator(SimulatorNode):
 
     def _publish(self, obs, reward, flags, action):
         self.from_tick.append(self.in_tick)
+        self.published_at.append(time.monotonic())
         super()._publish(obs, reward, flags, action)
 
 
@@ -74,6 +77,8 @@ def test_real_time_holds_the_latest_command_over_the_ticks(ros_domain):
     # every state, the first included, went out on a tick: state 0 a period before state 1
     # (from the startup check instead, the next tick could follow it at once)
     assert sim.from_tick == [True] * 201
+    # and the timer restarts there (a tick is never early, so this holds under any load)
+    assert sim.published_at[1] - sim.published_at[0] >= 0.9 * spec.dt
     # clock_period's default (-1) in real time: a /clock for every tick's state.
     assert ctl.clocks == [r.step * 10_000_000 for r in records]
     held = [r.action.tolist() for r in records[1:]]          # the action of each tick

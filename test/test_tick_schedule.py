@@ -56,3 +56,18 @@ def test_uncounted_ticks_keep_the_schedule_but_not_the_figures():
     schedule, _ = ticks_at([0.0, 0.018, 0.02, 0.036], counted=[False, False, True, True])
     assert (schedule.ticks, schedule.late) == (2, 1)       # only the last was counted late
     assert schedule.worst == pytest.approx(0.006)
+
+
+def test_a_restart_follows_a_reset_timer():
+    clock = Clock()
+    schedule = TickSchedule(0.01, clock)
+    for t in (0.0, 0.0185):             # the second tick 8.5 ms late: then the timer reset
+        clock.now = t
+        schedule.tick()
+    schedule.restart()
+    lateness = []
+    for t in (0.0285, 0.0385, 0.0496):  # due 10 ms after the reset, then every 10 ms
+        clock.now = t
+        lateness.append(schedule.tick())
+    assert lateness == pytest.approx([0.0, 0.0, 0.0011])
+    assert (schedule.ticks, schedule.late) == (5, 1)

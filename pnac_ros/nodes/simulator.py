@@ -94,8 +94,8 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=steady)
         self.schedule = TickSchedule(self.env.params.dt)     # real time: its late ticks
-        if p['real_time']:
-            self.create_timer(self.env.params.dt, self._tick, clock=steady)
+        self.tick_timer = (self.create_timer(self.env.params.dt, self._tick, clock=steady)
+                           if p['real_time'] else None)
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
         self._wall0 = self._wall1 = None
         mode = 'real time' if p['real_time'] else 'lock-step'
@@ -210,8 +210,10 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         self.schedule.tick(count=self.phase == 'running')
         if self.phase != 'running':
             return
-        if self.need_reset:
+        if self.need_reset:         # an episode's first state: its next one a period later
             self._begin()
+            self.tick_timer.reset()
+            self.schedule.restart()
         else:
             self._advance(self.hold)
 

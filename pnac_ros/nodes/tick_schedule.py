@@ -8,7 +8,8 @@ that schedule: it is anchored at the earliest tick seen (a tick that comes befor
 due moves the schedule there, so a late first tick does not hide later ones); each tick's
 lateness is the time since it was due; a tick more than half a period late counts as late
 (the command for the state it publishes then has less than half a period to arrive before
-the next tick holds the old one).
+the next tick holds the old one). ``restart()`` follows a reset of the timer (its next
+tick then is due one period after the reset).
 """
 
 import math
@@ -40,3 +41,7 @@ class TickSchedule:
             self.worst = max(self.worst, lateness)
         self.due += self.period * (missed + 1)
         return lateness
+
+    def restart(self):
+        """Follow a timer reset now: its next tick is due one period from now."""
+        self.due = self.clock() + self.period
