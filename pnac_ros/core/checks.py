@@ -39,24 +39,27 @@ def finite_array(name: str, x: ArrayLike, shape: tuple[int, ...],
     return x
 
 
+def _finite_floats(x: FloatArray) -> list[float] | None:
+    """Return the entries of a small non-empty 1-d x as floats if all are finite, else None."""
+    if x.ndim == 1 and 0 < x.size <= SMALL:
+        v: list[float] = x.tolist()
+        if math.isfinite(sum(v)):   # a finite sum: no NaN, no Inf (an overflow: numpy's)
+            return v
+    return None
+
+
 def smallest(x: FloatArray) -> float:
     """
     Return min(x) of a non-empty 1-d float array as a float, NaN if any entry is NaN.
 
-    As float(x.min()), cheaper for a small x: a finite sum of the entries means none is
-    NaN (nor infinite), and then Python's min is exact; otherwise numpy decides.
+    As float(x.min()), cheaper for a small x of finite entries (Python's min is exact
+    there); otherwise numpy decides.
     """
-    if x.size <= SMALL and x.ndim == 1:
-        v: list[float] = x.tolist()
-        if v and math.isfinite(sum(v)):
-            return min(v)
-    return float(x.min())
+    v = _finite_floats(x)
+    return min(v) if v is not None else float(x.min())
 
 
 def largest(x: FloatArray) -> float:
     """Return max(x) of a non-empty 1-d float array as a float (as smallest, for the max)."""
-    if x.size <= SMALL and x.ndim == 1:
-        v: list[float] = x.tolist()
-        if v and math.isfinite(sum(v)):
-            return max(v)
-    return float(x.max())
+    v = _finite_floats(x)
+    return max(v) if v is not None else float(x.max())
