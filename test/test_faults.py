@@ -88,6 +88,7 @@ def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_
     assert learned == next_episode >= 6          # the checkpoint holds the first update
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['status'] == 'completed' and summary['episodes'] == 30
+    assert len(summary['learner_deaths']) == 1      # when bringup saw the kill (wall ns)
     with np.load(out / 'learner_checkpoint.npz') as final:
         lost = 30 - int(final['episode'])
     assert lost <= 1                            # one kill: at most the episode in progress

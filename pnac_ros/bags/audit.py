@@ -201,7 +201,9 @@ def _record_lines(r):
                          "matches none of the learner's gains")
     if c is not None:
         lines.append(f'record: {c["held"]} of the {c["expected"]} gains messages of the '
-                     f'summary in the bag, {len(c["extra"])} extra')
+                     f'summary in the bag, {len(c["extra"])} extra'
+                     + (f', {len(c["last_words"])} sent by a learner as it was killed (not '
+                        'counted)' if c.get('last_words') else ''))
         if not c['complete']:
             rows = [f'missing {x["topic"]} {x["tag"]!r} {x["gains"]}' for x in c['missing']]
             rows += [f'extra {x["topic"]} {x["tag"]!r} {x["gains"]}' for x in c['extra']]

@@ -11,6 +11,11 @@ summary.json's lists (``published_gains_tags`` / ``applied_gains_tags`` with the
 message by message; a message the summary lists and the bag lacks is missing (the record
 is incomplete), one the bag holds and the summary lacks is extra. Gains are compared by
 their tag without the code (it holds the episode and the sequence number) and values.
+One kind of extra is expected and not counted against the record: a learner's last gains
+message before it was killed (``last_words``; summary.json's ``learner_deaths``, the wall
+time bringup saw each death). A reliable writer killed mid-delivery can reach one reader
+(the recorder) and not another (bringup's monitor); such a message is older than the
+death and newer than every gains message the monitor heard before it.
 """
 
 from collections import Counter
@@ -104,10 +109,27 @@ def completeness(gains, summary, key=None):
     # A latched message heard again by a respawned recorder (a new segment) is one message.
     held = Counter({k: min(n, expected[k]) if expected[k] else n for k, n in held.items()})
     missing, extra = expected - held, held - expected
+    last_words = _last_words(extra, summary)
+    extra -= last_words
     return {'expected': sum(expected.values()), 'held': sum(held.values()),
             'missing': [_row(k, n) for k, n in missing.items()],
             'extra': [_row(k, n) for k, n in extra.items()],
+            'last_words': [_row(k, n) for k, n in last_words.items()],
             'complete': not missing and not extra}
+
+
+def _last_words(extra, summary):
+    """Return the extra learner gains that a killed learner sent last (module docstring)."""
+    heard = sorted(_seq(label) for label in summary['published_gains_tags'])
+    out = Counter()
+    for death in summary.get('learner_deaths', []):
+        before = [s for s in heard if s < death]
+        floor = before[-1] if before else 0
+        newest = [k for k in extra if k[0] == GAINS and floor < _seq(k[1]) < death]
+        if newest:          # the newest one only: the learner was killed after sending it
+            k = max(newest, key=lambda k: _seq(k[1]))
+            out[k] = 1
+    return out
 
 
 def _row(k, n):

@@ -118,6 +118,9 @@ def _check_record(s, summary, printer):
     for row in (rec['missing'] + rec['extra'])[:5]:
         printer.line('bringup', f'  {"missing" if row in rec["missing"] else "extra"} '
                      f'{row["topic"]} {row["tag"]!r} {row["gains"]}')
+    for row in rec['last_words']:
+        printer.line('bringup', f'  in the bag only, sent by the learner as it was killed: '
+                     f'{row["tag"]!r} (not counted against the record)')
     return {k: r[k] for k in ('passed', 'safe', 'record', 'authentication', 'problem')}
 
 
