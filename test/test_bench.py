@@ -5,6 +5,7 @@ from pathlib import Path
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,3 +114,18 @@ def test_the_latency_summary_counts_missed_periods_and_leaves_the_warm_up_out():
     assert s['answers_slower_than_a_period'] == 1       # 12 ms against a 10 ms period
     assert s['max_ms'] == pytest.approx(12.0)
     assert s['missed_at'] == [(0, 3, 5.0, 4.0), (0, 5, 12.0, 10.0)]
+
+
+def test_the_projection_profile_times_its_pieces_and_puts_the_projector_back():
+    import profile_projection
+    from pnac_ros.core import active_set, projection
+    row = profile_projection.profile(2, repeats=1, k=3, seed=0)
+    assert set(row['pieces_us']) == {'KKT check', 'metric check', 'DAQP (G y, solve, answer)',
+                                     'the rest (Python, slacks)'}
+    assert row['whole_us'] > 0 and row['references_us']['cvxpy CLARABEL'] > 0
+    assert row['budget_us'] == min(row['references_us']['cvxpy default'],
+                                   row['references_us']['cvxpy CLARABEL']) / 50.0
+    # the pieces it took out are the product's own again: a projection still checks G
+    assert projection.kkt_holds is active_set.kkt_holds
+    with pytest.raises(projection.ProjectionError, match='not symmetric'):
+        projection.Projector(np.eye(2), np.ones(2))(np.full(2, 2.0), [[1.0, 0.5], [0.0, 1.0]])
