@@ -12,7 +12,8 @@ Families (n = 2, 12, 24 gains by default):
           random g, and s 1.5-4 times the step that reaches the boundary.
   dense   random dense polytopes: m = 3 n rows, b = A c + U(0.5, 1.5) around an interior
           point c; G = Q diag(exp U(log 1e-2, log 1e2)) Q^T; y = c plus 2-5 times the step
-          along a random direction that reaches the boundary.
+          along a random direction that reaches the boundary (a direction along which the
+          region is unbounded is drawn again).
 Every family and size has one region and K different (G, y) pairs.
 
 What is compared
@@ -111,6 +112,8 @@ def dense_family(n, k, rng):
         Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
         G = (Q * np.exp(rng.uniform(np.log(1e-2), np.log(1e2), size=n))) @ Q.T
         d = rng.normal(size=n)
+        while not np.any(A @ d > 0):    # the region is unbounded along d: no exit, redraw
+            d = rng.normal(size=n)
         qps.append((0.5 * (G + G.T), c + rng.uniform(2.0, 5.0) * _exit_step(A, b, c, d) * d))
     return A, b, qps
 

@@ -129,3 +129,13 @@ def test_the_projection_profile_times_its_pieces_and_puts_the_projector_back():
     assert projection.kkt_holds is active_set.kkt_holds
     with pytest.raises(projection.ProjectionError, match='not symmetric'):
         projection.Projector(np.eye(2), np.ones(2))(np.full(2, 2.0), [[1.0, 0.5], [0.0, 1.0]])
+
+
+@pytest.mark.parametrize('seed', [5, 6, 7])
+def test_the_dense_projection_family_draws_again_along_an_unbounded_direction(seed):
+    import bench_projection
+    # With these seeds the 6-row region at n = 2 is unbounded along a drawn direction, which
+    # has no exit step (the family used to fail there with an empty minimum).
+    A, b, qps = bench_projection.dense_family(2, 25, np.random.default_rng([seed, 2, 5]))
+    assert len(qps) == 25
+    assert all(not np.all(A @ y <= b) and np.isfinite(y).all() for _, y in qps)
