@@ -58,7 +58,6 @@ import platform
 import sys
 import time
 
-import cvxpy as cp
 import numpy as np
 import osqp
 
@@ -124,6 +123,7 @@ def _distance(x, y, G):
 
 def cvxpy_method(A, b, solver):
     """One compiled Parameter problem for the region; returns call(y, G) -> x."""
+    import cvxpy as cp      # here: the problem families need only numpy (bench's tests)
     n = A.shape[1]
     x, L, q = cp.Variable(n), cp.Parameter((n, n)), cp.Parameter(n)
     problem = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(L.T @ x) - q @ x), [A @ x <= b])
@@ -139,6 +139,11 @@ def cvxpy_method(A, b, solver):
         call.solver_name = problem.solver_stats.solver_name
         return np.array(x.value)
     return call
+
+
+def _cvxpy_version():
+    import cvxpy
+    return cvxpy.__version__
 
 
 def _new_region(A, b):
@@ -252,7 +257,7 @@ def main(argv=None):
     start = time.perf_counter()
     rows = run(args.repeats, args.qps, args.seed)
     env = {'python': platform.python_version(), 'numpy': np.__version__,
-           'osqp': osqp.__version__, 'cvxpy': cp.__version__, 'cpus': os.cpu_count(),
+           'osqp': osqp.__version__, 'cvxpy': _cvxpy_version(), 'cpus': os.cpu_count(),
            'machine': platform.machine(), 'seconds': time.perf_counter() - start,
            'repeats': args.repeats, 'qps': args.qps, 'seed': args.seed, 'warmup': WARMUP}
     if args.json:

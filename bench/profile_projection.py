@@ -36,8 +36,8 @@ def _us(call, A, b, qps, repeats):
     return bp.measure(call, A, b, qps, repeats)[0]['us_per_call']
 
 
-def profile(n, repeats, k, seed):
-    """Return the profile of one size: the whole call, its pieces, the references (us)."""
+def pieces(n, repeats, k, seed):
+    """Return the whole call's time and its pieces' (us) at size n, and the problem."""
     A, b, qps = bp.fisher_family(n, k, np.random.default_rng([seed, n, len('fisher')]))
     P = Projector(A, b)
     solver = P._backend(P.solver)
@@ -53,10 +53,16 @@ def profile(n, repeats, k, seed):
         out['without DAQP'] = _us(P, A, b, qps, repeats)
     finally:
         projection.kkt_holds, projection.check_metric, solver.solve = kkt, metric, solve
-    pieces = {'KKT check': out['whole'] - out['without KKT check'],
-              'metric check': out['without KKT check'] - out['without metric check'],
-              'DAQP (G y, solve, answer)': out['without metric check'] - out['without DAQP'],
-              'the rest (Python, slacks)': out['without DAQP']}
+    parts = {'KKT check': out['whole'] - out['without KKT check'],
+             'metric check': out['without KKT check'] - out['without metric check'],
+             'DAQP (G y, solve, answer)': out['without metric check'] - out['without DAQP'],
+             'the rest (Python, slacks)': out['without DAQP']}
+    return out['whole'], parts, (A, b, qps, solver)
+
+
+def profile(n, repeats, k, seed):
+    """Return the profile of one size: the whole call, its pieces, the references (us)."""
+    whole, parts, (A, b, qps, solver) = pieces(n, repeats, k, seed)
     lower = np.full(len(b), -np.inf)
 
     def alone(y, G):
@@ -66,7 +72,7 @@ def profile(n, repeats, k, seed):
     for name in ('default', 'CLARABEL'):
         refs[f'cvxpy {name}'] = _us(bp.cvxpy_method(A, b, name), A, b, qps, repeats // 4 + 1)
     cvxpy = min(v for key, v in refs.items() if key.startswith('cvxpy'))
-    return {'n': n, 'rows': len(b), 'whole_us': out['whole'], 'pieces_us': pieces,
+    return {'n': n, 'rows': len(b), 'whole_us': whole, 'pieces_us': parts,
             'references_us': refs, 'target': TARGETS.get(n),
             'budget_us': cvxpy / TARGETS[n] if n in TARGETS else None}
 

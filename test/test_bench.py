@@ -117,14 +117,12 @@ def test_the_latency_summary_counts_missed_periods_and_leaves_the_warm_up_out():
 
 
 def test_the_projection_profile_times_its_pieces_and_puts_the_projector_back():
-    import profile_projection
+    import profile_projection           # its cvxpy references need the bench requirements
     from pnac_ros.core import active_set, projection
-    row = profile_projection.profile(2, repeats=1, k=3, seed=0)
-    assert set(row['pieces_us']) == {'KKT check', 'metric check', 'DAQP (G y, solve, answer)',
-                                     'the rest (Python, slacks)'}
-    assert row['whole_us'] > 0 and row['references_us']['cvxpy CLARABEL'] > 0
-    assert row['budget_us'] == min(row['references_us']['cvxpy default'],
-                                   row['references_us']['cvxpy CLARABEL']) / 50.0
+    whole, parts, _ = profile_projection.pieces(2, repeats=1, k=3, seed=0)
+    assert set(parts) == {'KKT check', 'metric check', 'DAQP (G y, solve, answer)',
+                          'the rest (Python, slacks)'}
+    assert whole > 0 and parts['the rest (Python, slacks)'] > 0
     # the pieces it took out are the product's own again: a projection still checks G
     assert projection.kkt_holds is active_set.kkt_holds
     with pytest.raises(projection.ProjectionError, match='not symmetric'):
