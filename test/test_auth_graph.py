@@ -27,6 +27,9 @@ pytestmark = pytest.mark.timeout(240)
 EPISODES = 12       # arm reaches: two policy updates (update_episodes 5)
 
 
+FORGED = 'gains episode=1 seq=99999999999999999999 mac=' + 'ab' * 32
+
+
 class Attacker(Node):
     """Publish foreign gains on /pnac/gains: no code, a forged code, the learner's replayed."""
 
@@ -44,9 +47,12 @@ class Attacker(Node):
         self.create_timer(0.002, self._attack)
 
     def _capture(self, data):
-        if len(self.captured) < 1 and b' mac=' in data and b'episode=0 ' in data:
+        # The first of the learner's messages this reader gets, whichever episode: on a
+        # loaded machine it may match the learner's latched writer only after the first
+        # gains were replaced by later ones (a CI run missed episode 0 that way).
+        if not self.captured and b' mac=' in data and b'seq=9999999999' not in data:
             label, values = array_from_bytes(data)
-            if ' mac=' in label and 'episode=0' in label:
+            if ' mac=' in label and label != FORGED:
                 self.captured.append((label, values.tolist()))
 
     def _attack(self):
@@ -54,8 +60,7 @@ class Attacker(Node):
         if self.kind == 0:
             msg = messages.array_message(self.inside, 'gains episode=1 seq=99999999999999999999')
         elif self.kind == 1:
-            msg = messages.array_message(self.inside, 'gains episode=1 seq=99999999999999999999 '
-                                                      'mac=' + 'ab' * 32)
+            msg = messages.array_message(self.inside, FORGED)
         elif self.captured:                 # a valid code, replayed from the learner
             label, values = self.captured[0]
             msg = messages.array_message(values, label)
@@ -178,12 +183,15 @@ def _copy_without(src, dst, drop):
 def test_audit_fails_a_bag_with_one_gains_message_removed(attacked, capsys, tmp_path):
     out = attacked['out']
     key, seen = GainsKey.from_file(out / 'gains.key'), []
+    # the learner's gains after 3 episodes, or 4 if the attacker replayed those
+    cut = 'gains episode=4 ' if attacked['captured'][0][0].startswith(
+        'gains episode=3 ') else 'gains episode=3 '
 
-    def third_gains(topic, data):       # the learner's gains after 3 episodes (never replayed)
+    def third_gains(topic, data):       # one learner message, never replayed
         if topic == '/pnac/gains':
             msg = deserialize_message(data, Float64MultiArray)
             label = msg.layout.dim[0].label
-            if label.startswith('gains episode=3 ') and key.verify(label, list(msg.data)):
+            if label.startswith(cut) and key.verify(label, list(msg.data)):
                 seen.append(label)
                 return True
         return False
