@@ -141,11 +141,6 @@ def cvxpy_method(A, b, solver):
     return call
 
 
-def _cvxpy_version():
-    import cvxpy
-    return cvxpy.__version__
-
-
 def _new_region(A, b):
     """Return call(y, G) -> project() onto copies of A and b made before the timed call."""
     copies = []
@@ -256,8 +251,9 @@ def main(argv=None):
         parser.error(f'need --repeats >= 1 and --qps >= {WARMUP}')
     start = time.perf_counter()
     rows = run(args.repeats, args.qps, args.seed)
+    import cvxpy
     env = {'python': platform.python_version(), 'numpy': np.__version__,
-           'osqp': osqp.__version__, 'cvxpy': _cvxpy_version(), 'cpus': os.cpu_count(),
+           'osqp': osqp.__version__, 'cvxpy': cvxpy.__version__, 'cpus': os.cpu_count(),
            'machine': platform.machine(), 'seconds': time.perf_counter() - start,
            'repeats': args.repeats, 'qps': args.qps, 'seed': args.seed, 'warmup': WARMUP}
     if args.json:

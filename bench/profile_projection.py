@@ -74,15 +74,17 @@ def profile(n, repeats, k, seed):
     cvxpy = min(v for key, v in refs.items() if key.startswith('cvxpy'))
     return {'n': n, 'rows': len(b), 'whole_us': whole, 'pieces_us': parts,
             'references_us': refs, 'target': TARGETS.get(n),
-            'budget_us': cvxpy / TARGETS[n] if n in TARGETS else None}
+            'budget_us': None if n not in TARGETS else cvxpy / TARGETS[n]}
 
 
 def table(rows):
     """Format the profiles as text."""
     lines = []
     for r in rows:
+        budget = ('no target at this size' if r['target'] is None else
+                  f'budget {r["budget_us"]:.1f} us (faster cvxpy / {r["target"]:.0f})')
         lines.append(f'n = {r["n"]} ({r["rows"]} rows): whole call {r["whole_us"]:.1f} us; '
-                     f'budget {r["budget_us"]:.1f} us (faster cvxpy / {r["target"]:.0f})')
+                     + budget)
         for key, v in list(r['pieces_us'].items()) + list(r['references_us'].items()):
             lines.append(f'  {key:<28}{v:>8.1f} us')
     return '\n'.join(lines)
