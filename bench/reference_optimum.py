@@ -9,10 +9,15 @@ reports on (--seed, default 1000; the experiment evaluates with the parameter fi
    inside the region, --episodes episodes each;
 2. a fine grid of --fine x --fine points around the coarse best (one coarse cell each
    side, clipped to the region), --fine-episodes episodes each.
+--noise-free judges every point without exploration noise (the mean action K e, as the
+deployed controller runs and as the experiment's 'noise_free' figures are measured): the
+optimum of the noise-free return, the safe-region YAML's ``reference_noise_free``.
 Prints the best point of each stage with its mean return and the five runners-up, and
-the `reference:` entry for the safe-region YAML; --out FILE writes everything as JSON.
+the `reference:` (or `reference_noise_free:`) entry for the safe-region YAML; --out FILE
+writes everything as JSON.
 Usage: python bench/reference_optimum.py [--task ubot] [--params FILE] [--workers 2]
        [--coarse 29] [--episodes 20] [--fine 9] [--fine-episodes 100] [--seed 1000]
+       [--noise-free]
 """
 
 import argparse
@@ -39,16 +44,16 @@ from pnac_ros.experiment.evaluate import evaluate_gains  # noqa: E402
 
 
 def _chunk(args):
-    params, gains, episodes = args
-    return [r['mean'] for r in evaluate_gains(params, gains, episodes, noise=True)]
+    params, gains, episodes, noise = args
+    return [r['mean'] for r in evaluate_gains(params, gains, episodes, noise=noise)]
 
 
-def evaluate_grid(params, points, episodes, workers):
+def evaluate_grid(params, points, episodes, workers, noise=True):
     """Return the mean evaluation return of every point (in order), over `workers`."""
     chunks = [points[i::workers * 4] for i in range(workers * 4)]
     ctx = multiprocessing.get_context('spawn')
     with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-        results = list(pool.map(_chunk, [(params, c, episodes) for c in chunks]))
+        results = list(pool.map(_chunk, [(params, c, episodes, noise) for c in chunks]))
     means = np.empty(len(points))
     for i, res in enumerate(results):
         means[i::workers * 4] = res
@@ -62,8 +67,8 @@ def grid(region, lo, hi, count):
     return [p for p in pts if region.contains(p)], (hi - lo) / (count - 1)
 
 
-def _stage(params, points, episodes, workers):
-    means = evaluate_grid(params, points, episodes, workers)
+def _stage(params, points, episodes, workers, noise):
+    means = evaluate_grid(params, points, episodes, workers, noise)
     order = np.argsort(-means)
     return {'points': len(points), 'episodes': episodes,
             'best': points[order[0]].tolist(), 'best_return': float(means[order[0]]),
@@ -82,6 +87,8 @@ def main(argv=None):
     ap.add_argument('--fine-episodes', type=int, default=100)
     ap.add_argument('--seed', type=int, default=1000, help='search seed (not the eval seed)')
     ap.add_argument('--out', default=None)
+    ap.add_argument('--noise-free', action='store_true',
+                    help='judge the points without exploration noise (mean action)')
     args = ap.parse_args(argv)
     params = load_parameters(args.params or f'{args.task}.yaml',
                              overrides={'seed': args.seed, 'task': args.task})
@@ -95,17 +102,20 @@ def main(argv=None):
     lo, hi = corners.min(axis=0), corners.max(axis=0)
     start = time.perf_counter()
     points, cell = grid(region, lo, hi, args.coarse)
-    coarse = _stage(params, points, args.episodes, args.workers)
+    noise = not args.noise_free
+    coarse = _stage(params, points, args.episodes, args.workers, noise)
     centre = np.array(coarse['best'])
     fine_points, _ = grid(region, np.maximum(lo, centre - cell), np.minimum(hi, centre + cell),
                           args.fine)
-    fine = _stage(params, fine_points, args.fine_episodes, args.workers)
-    result = {'task': args.task, 'sigma': params['sigma'], 'search_seed': args.seed,
+    fine = _stage(params, fine_points, args.fine_episodes, args.workers, noise)
+    result = {'task': args.task, 'sigma': params['sigma'], 'noise': noise,
+              'search_seed': args.seed,
               'coarse': coarse, 'fine': fine, 'seconds': time.perf_counter() - start}
     print(json.dumps(result, indent=1))
     names = region.gain_names
     gains = ', '.join(f'{n}: {v:.4g}' for n, v in zip(names, fine['best']))
-    print(f'\nreference:\n  gains: {{{gains}}}')
+    key = 'reference' if noise else 'reference_noise_free'
+    print(f'\n{key}:\n  gains: {{{gains}}}')
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=1))
     return 0

@@ -32,3 +32,13 @@ safe_region:
       over the box, 20 evaluation episodes each: best kp 100, kd 4.16, -1.0938; then a 9
       x 9 grid over one coarse cell around it, 100 episodes each: kp 98.75, kd 3.983,
       -1.0981, its five runners-up within 0.0002). The return surface is flat near it.
+  reference_noise_free:
+    gains: {kp: 160, kd: 7.084}
+    note: >-
+      The best gains inside the region without exploration noise (the mean action, as the
+      'noise_free' evaluation runs them): python bench/reference_optimum.py --noise-free
+      --workers 2 --coarse 17 --episodes 5 --fine 9 --fine-episodes 20 (search seed 1000;
+      214 points of a 17 x 17 grid over the box, 5 episodes each: best kp 160, kd 6.928,
+      -0.3463; then a 9 x 9 grid over one coarse cell around it, 20 episodes each: kp 160,
+      kd 7.084, -0.3578, its five runners-up within 0.0002; 818 s). The optimum lies on the
+      row 'kp <= 160 (actuator)', flat in kd there.

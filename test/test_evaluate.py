@@ -40,3 +40,39 @@ def test_paired_differences_of_final_returns_with_a_t_interval():
     assert got['first_better'] == 3
     assert paired_differences(evaluation, 'pnac', 'nac') is None
     assert paired_differences({'a': ev([1.0]), 'b': ev([0.0])}, 'a', 'b') is None
+
+
+def test_each_mode_has_its_own_reference_and_none_without_one(tmp_path):
+    import numpy as np
+    from pnac_ros.config.regions import config_path, ConfigError, load_reference
+    from pnac_ros.config.regions import load_safe_region
+    from pnac_ros.experiment.assessment import baseline, summarise_evaluation
+    import yaml
+    params = load_parameters('ubot.yaml', overrides={'seed': 3})
+    region, theta0 = load_safe_region('ubot_safe_region.yaml')
+    ref, _ = load_reference('ubot_safe_region.yaml')
+    quiet, note = load_reference('ubot_safe_region.yaml', noise_free=True)
+    assert region.contains(quiet) and not np.array_equal(quiet, ref)
+    assert '--noise-free' in note
+    base = baseline(params, theta0, ref, 2, reference_noise_free=quiet)
+    assert base['noise']['reference'] == evaluate_gains(params, [ref], 2)[0]['mean']
+    assert base['noise_free']['reference'] == evaluate_gains(params, [quiet], 2,
+                                                             noise=False)[0]['mean']
+    assert base['reference_noise_free_gains'] == quiet.tolist()
+    without = baseline(params, theta0, ref, 2)
+    assert without['noise_free']['reference'] is None
+    record = {'algorithm': 'pnac', 'evaluation': {
+        mode: {'final': base[mode]['initial'] + 0.1} for mode in ('noise', 'noise_free')}}
+    record['evaluation'].update({f'{m}_falls': {'final': 0} for m in ('noise', 'noise_free')})
+    J0, Jref = base['noise_free']['initial'], base['noise_free']['reference']
+    got = summarise_evaluation([record], base)['pnac']['noise_free']['final']['fraction']
+    assert got == [pytest.approx(0.1 / (Jref - J0))]
+    got = summarise_evaluation([record], without)['pnac']['noise_free']['final']['fraction']
+    assert got == [None]
+    # The file's reference_noise_free is validated like its reference: inside the region.
+    data = yaml.safe_load(config_path('ubot_safe_region.yaml').read_text())
+    data['safe_region']['reference_noise_free']['gains'] = {'kp': 500.0, 'kd': 7.0}
+    bad = tmp_path / 'bad_region.yaml'
+    bad.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match='safe_region.reference_noise_free.gains'):
+        load_reference(bad, noise_free=True)

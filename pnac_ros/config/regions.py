@@ -13,9 +13,13 @@ The file format (every key is checked; errors name the file and the key)::
       reference:                                         # optional: the best known gains
         gains: {kp: 50.0, kd: 4.0}                       # inside the region
         note: how they were found                        # for the reader
+      reference_noise_free:                              # optional: the same, judged
+        gains: {kp: 60.0, kd: 3.5}                       # without exploration noise
+        note: how they were found
 
-The reference optimum is only read by the experiment's evaluation (``load_reference``):
-the fraction of the available improvement that the tuned gains reach.
+The reference optima are only read by the experiment's evaluation (``load_reference``):
+the fraction of the available improvement that the tuned gains reach, with the training
+noise against ``reference`` and noise-free against ``reference_noise_free``.
 """
 
 import math
@@ -30,6 +34,9 @@ import yaml
 
 __all__ = ['config_path', 'load_reference', 'load_safe_region', 'load_yaml', 'parse_safe_region',
            'ConfigError']
+
+# the optional reference optima: with the training noise, and without it (module doc)
+REFERENCES = ('reference', 'reference_noise_free')
 
 
 class ConfigError(ValueError):
@@ -120,7 +127,7 @@ def parse_safe_region(data: object,
     if not isinstance(spec, dict):
         raise ConfigError(f'{source}: safe_region: expected a mapping')
     unknown = sorted(set(spec) - {'gains', 'constraints', 'initial_gains', 'description',
-                                  'reference'})
+                                  'reference', 'reference_noise_free'})
     if unknown:
         raise ConfigError(f'{source}: safe_region.{unknown[0]}: unknown key')
     names = spec.get('gains')
@@ -138,12 +145,13 @@ def parse_safe_region(data: object,
         region = builder.build(source=str(source))
     except SafeRegionError as exc:
         raise ConfigError(str(exc) if str(source) in str(exc) else f'{source}: {exc}') from None
-    reference = spec.get('reference')
-    if reference is not None:
-        where = f'{source}: safe_region.reference'
-        if not isinstance(reference, dict) or sorted(set(reference) - {'note'}) != ['gains']:
-            raise ConfigError(f'{where}: expected a mapping with gains (and a note)')
-        _named_gains(reference['gains'], names, region, f'{where}.gains')
+    for key in REFERENCES:
+        reference = spec.get(key)
+        if reference is not None:
+            where = f'{source}: safe_region.{key}'
+            if not isinstance(reference, dict) or sorted(set(reference) - {'note'}) != ['gains']:
+                raise ConfigError(f'{where}: expected a mapping with gains (and a note)')
+            _named_gains(reference['gains'], names, region, f'{where}.gains')
     initial = spec.get('initial_gains')
     if initial is None:
         return region, None
@@ -179,13 +187,20 @@ def load_safe_region(name: str | os.PathLike[str]) -> tuple[SafeRegion, FloatArr
     return parse_safe_region(data, path)
 
 
-def load_reference(name: str | os.PathLike[str]) -> tuple[FloatArray | None, str]:
-    """Return (reference gains (n,) or None, its note) of a safe-region YAML file, validated."""
+def load_reference(name: str | os.PathLike[str],
+                   noise_free: bool = False) -> tuple[FloatArray | None, str]:
+    """
+    Return (reference gains (n,) or None, its note) of a safe-region YAML file, validated.
+
+    ``noise_free``: the optimum judged without exploration noise (``reference_noise_free``)
+    instead of with the training noise (``reference``); None when the file has none.
+    """
     path, data = load_yaml(name)
     region, _ = parse_safe_region(data, path)
-    reference = data['safe_region'].get('reference')
+    key = REFERENCES[1] if noise_free else REFERENCES[0]
+    reference = data['safe_region'].get(key)
     if reference is None:
         return None, ''
     gains = _named_gains(reference['gains'], region.gain_names, region,
-                         f'{path}: safe_region.reference.gains')
+                         f'{path}: safe_region.{key}.gains')
     return gains, str(reference.get('note', ''))

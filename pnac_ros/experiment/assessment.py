@@ -3,11 +3,15 @@ The learning result of an experiment: tuned gains against the initial and refere
 
 Every figure is a mean evaluation return (pnac_ros.experiment.evaluate: held-out seeds,
 common random numbers), with the training noise ('noise') and without ('noise_free').
-The initial gains and the reference optimum (the region file's ``reference``, where one is
-known) are the same for every trial, so they are evaluated once. Per algorithm and for the
-gains after each evaluated episode count ('30', ..., 'final'): the per-trial returns, their
-median, the relative improvement over the initial gains, and the fraction of the improvement
-available up to the reference, (J - J_initial) / (J_reference - J_initial), with its median.
+The initial gains and the reference optima are the same for every trial, so they are
+evaluated once. Each mode has its own optimum: 'noise' the region file's ``reference`` (the
+best gains with the training noise), 'noise_free' its ``reference_noise_free`` (the best
+gains without it, pnac_ros.config.regions.load_reference(..., noise_free=True)); a mode
+whose file has none reports no fraction (None), never one against the other mode's optimum.
+Per algorithm and for the gains after each evaluated episode count ('30', ..., 'final'): the
+per-trial returns, their median, the relative improvement over the initial gains, and the
+fraction of the improvement available up to the mode's reference, (J - J_initial) /
+(J_reference - J_initial), with its median.
 Between two algorithms, trial i of each sees the same seeds, so their final returns pair up:
 ``paired`` gives the mean difference over trials with its 95 % confidence interval
 (Student's t on the paired differences).
@@ -21,16 +25,23 @@ __all__ = ['baseline', 'paired_differences', 'summarise_evaluation']
 MODES = ('noise', 'noise_free')
 
 
-def baseline(params, initial, reference, episodes):
-    """Evaluate the initial and (if given) reference gains in both modes."""
-    gains = [initial] + ([reference] if reference is not None else [])
-    out = {'episodes': episodes, 'initial_gains': np.asarray(initial, float).tolist(),
-           'reference_gains': None if reference is None else
-           np.asarray(reference, float).tolist()}
+def baseline(params, initial, reference, episodes, reference_noise_free=None):
+    """
+    Evaluate the initial gains and each mode's reference (if given) in both modes.
+
+    ``reference`` is the optimum with the training noise ('noise'), ``reference_noise_free``
+    the one without it ('noise_free'); a mode without its own reference gets None.
+    """
+    refs = {'noise': reference, 'noise_free': reference_noise_free}
+    out = {'episodes': episodes, 'initial_gains': np.asarray(initial, float).tolist()}
     for mode in MODES:
+        key = 'reference_gains' if mode == 'noise' else 'reference_noise_free_gains'
+        ref = refs[mode]
+        out[key] = None if ref is None else np.asarray(ref, float).tolist()
+        gains = [initial] + ([ref] if ref is not None else [])
         res = evaluate_gains(params, gains, episodes, noise=mode == 'noise')
         out[mode] = {'initial': res[0]['mean'],
-                     'reference': res[1]['mean'] if reference is not None else None}
+                     'reference': res[1]['mean'] if ref is not None else None}
     return out
 
 

@@ -2,34 +2,26 @@
 Gains judged at fixed values on held-out seeds: the figure a tuner is judged by.
 
 Evaluation episode j resets the simulator with ``evaluation_seed(seed, j)`` and draws its
-exploration noise from ``evaluation_rng(seed, j)``: seeds no training episode uses (training
-draws from pnac_ros.config.seeding's streams 0 and 1, evaluation from 2 and 3), and the same for
-every trial and every set of gains compared (common random numbers: two gains differ only
-in the gains, as long as their episodes last equally long). ``noise=False`` applies the
-mean action K e (the deployed controller); ``noise=True`` samples a ~ N(K e, sigma^2) as in
-training.
+exploration noise from ``evaluation_rng(seed, j)`` (pnac_ros.config.seeding, re-exported
+here): streams that no training or certification episode can share, by construction (the
+purpose word of their spawn key; seeding's docstring gives numpy's padding rule and why),
+and the same for every trial and every set of gains compared (common random numbers: two
+gains differ only in the gains, as long as their episodes last equally long).
+``noise=False`` applies the mean action K e (the deployed controller); ``noise=True``
+samples a ~ N(K e, sigma^2) as in training.
 """
 
 import numpy as np
+from pnac_ros.config.seeding import evaluation_rng, evaluation_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.sims import make_env
 
 __all__ = ['check_in_process', 'evaluate_gains', 'evaluation_rng', 'evaluation_seed',
-           'improvement', 'in_process_env']
+           'improvement', 'in_process_env', 'run_episode']
 
 
-def evaluation_seed(seed, episode):
-    """Return the simulator seed of evaluation episode `episode` (an int < 2**31)."""
-    ss = np.random.SeedSequence([int(seed), 2, int(episode)])
-    return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
-
-
-def evaluation_rng(seed, episode):
-    """Return the exploration-noise generator of evaluation episode `episode`."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), 3, int(episode)]))
-
-
-def _episode(env, spec, policy, theta, reset_seed, rng):
+def run_episode(env, spec, policy, theta, reset_seed, rng):
+    """Run one episode of fixed gains theta (mean action when rng is None); (return, fell)."""
     obs, _ = env.reset(seed=reset_seed)
     total = 0.0
     while True:
@@ -72,7 +64,7 @@ def evaluate_gains(params, gains, episodes, noise=True):
             seed = evaluation_seed(params['seed'], j)
             for theta, res in zip(thetas, out):
                 rng = evaluation_rng(params['seed'], j) if noise else None
-                ret, fell = _episode(env, spec, policy, theta, seed, rng)
+                ret, fell = run_episode(env, spec, policy, theta, seed, rng)
                 res['returns'].append(float(ret))
                 res['falls'] += int(fell)
     finally:

@@ -46,7 +46,7 @@ def _make(config: AgentConfig, n_phi: int, policy: GaussianLinearPolicy) -> Crit
         return SarsaNAC(n_phi, n, config, policy)
     if config.critic == 'enac':
         return EpisodicNAC(n, config.gamma, config.window, config.forgetting, config.ridge,
-                           closed)
+                           closed, policy)
     if config.critic == 'lstd':
         return LSTDQNAC(n_phi, n, config.gamma, config.lam, config.forgetting, config.ridge,
                         closed)

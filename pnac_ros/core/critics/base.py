@@ -118,6 +118,15 @@ class Critic:
     def on_policy_update(self) -> None:
         """Forget or drop the old policy's data after an actor step."""
 
+    def after_step(self, step: ArrayLike) -> None:
+        """
+        Carry the data over an actor step: theta moved by ``step`` = theta_{k+1} - theta_k.
+
+        By default ``on_policy_update``; a critic that can carry its data over to the new
+        theta (eNAC: re-scored, importance-weighted episodes) overrides it.
+        """
+        self.on_policy_update()
+
     def set_alpha(self, alpha: Schedule) -> None:
         """Change the critic's own step size, if it has one (runtime parameters)."""
 

@@ -4,15 +4,19 @@
 Sources: Peters & Schaal, Neural Networks 2008, sec. 3; Kakade 2002. Over the episodes
 since the last actor step:
 
-    G_t = sum_{k>=t} gamma^(k-t) r_k              (reward-to-go; gamma cuts variance only,
-                                                   it never weights step t by gamma^t)
+    G_t = sum_{k>=t} gamma^(k-t) r_k              (reward-to-go; never weighted by gamma^t)
     b(s) = phi(s)^T beta, beta by least squares of G_t on phi_t (a state baseline)
     g = mean_t psi_t (G_t - b(s_t)),   F = mean_t psi_t psi_t^T (or its closed form)
     w = F^-1 g                                    (Cholesky with a relative ridge)
 
 Each score meets only the rewards after it. With gamma = 1, g = grad J / T for episodes of
 T steps and F = (trajectory Fisher) / T, so w -> F^-1 grad J, the natural gradient of the
-undiscounted episode return. The batch is dropped after every actor step (on-policy).
+undiscounted episode return. With gamma < 1, w -> (sum_t F_t)^-1 sum_t E[psi_t G_t] (F_t the
+per-step Fisher): it cuts the variance of the score's credit (rewards long after step t
+count less) but also biases the direction, towards effects within about 1 / (1 - gamma)
+steps: the natural gradient of neither J nor the discounted J_gamma (which would weight
+step t by gamma^t; test/test_critics_discounted.py, docs/tuning.md "The objective"). The
+batch is dropped after every actor step (on-policy).
 """
 
 from typing import Any
