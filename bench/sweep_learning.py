@@ -11,11 +11,17 @@ The same settings serve pnac, pnac-e and nac: they differ only in the projection
 Per setting it prints: falls and episodes outside the region during training, and per
 evaluated count the median over trials of the evaluation return, of the relative
 improvement over the initial gains and (where the region file has a reference optimum)
-of the fraction of the available improvement. Settings are ranked by the mean of those
-medians over the evaluated counts (fraction where known, else relative improvement,
-with noise); a setting with a fall or an episode outside the region ranks last.
+of the fraction of the available improvement, then every trial's final relative
+improvement (with noise and noise-free), the worst trial and how many trials end worse
+than the initial gains.
+Settings are ranked by the mean of those medians over the evaluated counts (fraction
+where known, else relative improvement, with noise); a setting with a fall or an episode
+outside the region ranks last. The parameter file is the task's (config/TASK.yaml, or
+config/joint.yaml for a task file without one) unless --params names another; a
+setting {} is that file's own defaults.
 Usage: python bench/sweep_learning.py bench/sweeps/ubot.json [--task ubot] [--trials 8]
-       [--episodes 100] [--at 30] [--eval-episodes 10] [--workers 2] [--out FILE]
+       [--episodes 100] [--at 30] [--eval-episodes 10] [--workers 2] [--params FILE]
+       [--out FILE]
 """
 
 import argparse
@@ -38,7 +44,7 @@ except ImportError:                 # a source checkout that is not installed
 import numpy as np  # noqa: E402
 from pnac_ros.config.params import load_parameters  # noqa: E402
 from pnac_ros.config.regions import load_reference, load_safe_region  # noqa: E402
-from pnac_ros.config.tasks import get_task  # noqa: E402
+from pnac_ros.config.tasks import default_params, get_task  # noqa: E402
 from pnac_ros.experiment.assessment import baseline, summarise_evaluation  # noqa: E402
 from pnac_ros.experiment.trial import run_trial  # noqa: E402
 
@@ -53,14 +59,16 @@ def settings(spec):
     return out
 
 
-def _params(task, overrides, seed):
-    return load_parameters(f'{task}.yaml', overrides=dict(overrides, seed=seed, task=task,
-                                                          algorithm='pnac'))
+def _params(task, overrides, seed, params_file=None):
+    name = params_file or default_params(task)
+    return load_parameters(name, overrides=dict(overrides, seed=seed, task=task,
+                                                algorithm='pnac'))
 
 
 def _trial(args):
-    task, overrides, seed, trial, episodes, evaluate = args
-    record = run_trial(_params(task, overrides, seed), trial, episodes, evaluate=evaluate)
+    task, overrides, seed, trial, episodes, evaluate, params_file = args
+    record = run_trial(_params(task, overrides, seed, params_file), trial, episodes,
+                       evaluate=evaluate)
     for key in ('gains', 'returns', 'statuses'):
         record.pop(key)
     record['falls'], record['outside'] = sum(record.pop('fell')), sum(record.pop('outside'))
@@ -68,8 +76,8 @@ def _trial(args):
 
 
 def _baseline(args):
-    task, sigma, seed, episodes = args
-    p = _params(task, {'sigma': sigma}, seed)
+    task, sigma, seed, episodes, params_file = args
+    p = _params(task, {'sigma': sigma}, seed, params_file)
     region_file = p['safe_region_file'] or get_task(task).safe_region_file
     _, theta0 = load_safe_region(region_file)
     reference, _ = load_reference(region_file)
@@ -83,22 +91,24 @@ def score(summary):
     return float(np.mean(values))
 
 
-def run(spec, task, trials, episodes, at, eval_episodes, workers, seed):
+def run(spec, task, trials, episodes, at, eval_episodes, workers, seed, params_file=None):
     """Run the sweep; return the ranked rows."""
     configs = settings(spec)
     evaluate = {'episodes': eval_episodes, 'at': at}
-    sigmas = sorted({_params(task, c, seed)['sigma'] for c in configs})
-    jobs = [(task, c, seed, t, episodes, evaluate) for c in configs for t in range(trials)]
+    sigmas = sorted({_params(task, c, seed, params_file)['sigma'] for c in configs})
+    jobs = [(task, c, seed, t, episodes, evaluate, params_file) for c in configs
+            for t in range(trials)]
     ctx = multiprocessing.get_context('spawn')
     with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-        bases = dict(pool.map(_baseline, [(task, s, seed, eval_episodes) for s in sigmas]))
+        bases = dict(pool.map(_baseline, [(task, s, seed, eval_episodes, params_file)
+                                          for s in sigmas]))
         records = list(pool.map(_trial, jobs))
     rows = []
     for i, c in enumerate(configs):
         rs = records[i * trials:(i + 1) * trials]
         for r in rs:
             r['algorithm'] = 'pnac'
-        sigma = _params(task, c, seed)['sigma']
+        sigma = _params(task, c, seed, params_file)['sigma']
         ev = summarise_evaluation(rs, bases[sigma])['pnac']
         bad = sum(r['falls'] + r['outside'] for r in rs)
         rows.append({'settings': c, 'falls': sum(r['falls'] for r in rs),
@@ -116,9 +126,16 @@ def _line(row):
             frac = '' if s['median_fraction'] is None else f' f {s["median_fraction"]:.3f}'
             parts.append(f'{mode[:6]}@{key} {s["median_return"]:.4f} '
                          f'rel {s["median_relative"]:+.3f}{frac}')
+    trials = []
+    for mode in ('noise', 'noise_free'):
+        rel = row['evaluation'][mode]['final']['relative']
+        trials.append(f'{mode[:6]} final per trial [{", ".join(f"{x:+.3f}" for x in rel)}] '
+                      f'worst {min(rel):+.3f}, {sum(x < 0.0 for x in rel)}/{len(rel)} worse '
+                      f'than the initial gains')
     head = 'unsafe' if row['score'] is None else f'{row["score"]:.3f}'
     return (f'{head:>7}  falls {row["falls"]} outside {row["outside"]}  '
-            f'{json.dumps(row["settings"], sort_keys=True)}\n         ' + '; '.join(parts))
+            f'{json.dumps(row["settings"], sort_keys=True)}\n         ' + '; '.join(parts) +
+            ''.join(f'\n         {t}' for t in trials))
 
 
 def main(argv=None):
@@ -132,6 +149,7 @@ def main(argv=None):
     ap.add_argument('--eval-episodes', type=int, default=10)
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--seed', type=int, default=100, help='training seed (not the README one)')
+    ap.add_argument('--params', default=None, help="parameter file (default: the task's)")
     ap.add_argument('--out', default=None)
     args = ap.parse_args(argv)
     spec = json.loads(Path(args.spec).read_text())
@@ -140,11 +158,11 @@ def main(argv=None):
     at = [int(k) for k in (args.at or spec.get('at', '')).split(',') if k]
     start = time.perf_counter()
     rows, bases = run(spec, task, args.trials, episodes, at, args.eval_episodes, args.workers,
-                      args.seed)
+                      args.seed, args.params)
     seconds = time.perf_counter() - start
     print(f'{task}: {len(rows)} settings x {args.trials} trials x {episodes} episodes, '
           f'training seed {args.seed}, {args.eval_episodes} evaluation episodes, '
-          f'{seconds:.0f} s')
+          f'{seconds:.0f} s, parameters {args.params or default_params(task)}')
     for sigma, b in bases.items():
         print(f'sigma {sigma:g}: initial {b["noise"]["initial"]:.4f} / '
               f'{b["noise_free"]["initial"]:.4f} noise-free, reference '

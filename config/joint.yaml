@@ -1,6 +1,9 @@
 # Your robot: the default parameters of a joint task file (`pnac bringup --task-file F`,
 # `pnac experiment --task-file F`); the task file names its own safe region. The learner
-# settings are the Panda's (config/panda.yaml); copy this file to change them (--params).
+# settings are the Panda's (config/panda.yaml), chosen for every joint task by
+# `python bench/sweep_learning.py bench/sweeps/joint_steps.json --task panda --params
+# panda.yaml --trials 3 --eval-episodes 6 --workers 1` (and --task two_joint --params
+# joint.yaml; docs/tuning.md, step sizes); copy this file to change them (--params).
 /**:
   ros__parameters:
     task: file
@@ -12,13 +15,17 @@ controller:
 learner:
   ros__parameters:
     algorithm: pnac
-    critic: npg             # natural policy gradient, per-step (GPOMDP) estimator
-    gamma: 0.97             # discount inside the reward-to-go only (a variance cut)
+    critic: enac            # episodic natural actor-critic (summed score and return)
+    gamma: 1.0
+    window: 20              # episodes in the regression window
     update_every: 0
-    update_episodes: 2      # one policy update per 2 episodes (1,400 steps)
+    update_episodes: 1      # one policy update point per episode, from the last 20
     warmup_episodes: 0
     ridge: 0.000001
-    actor_alpha: 0.3        # G-length of the first actor step (normalise: fisher)
-    actor_alpha_tau: 50.0
+    actor_alpha: 1.0        # with normalise fisher: every step as long as kl_episode allows
+    actor_alpha_tau: 0.0
     normalise: fisher
+    kl_episode: 64.0        # KL between successive policies over an episode (G-length
+                            # sqrt(2 * 64 / T), T steps per episode), the same for every task
+    significance: 0.3       # no step at a sign-flip p-value >= 0.3, full at <= 0.075
     fisher_closed_form: false

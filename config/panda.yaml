@@ -1,9 +1,10 @@
 # Franka Panda set-point tracking (config/panda_task.yaml): ROS 2 parameters of the pnac_ros
 # nodes (--ros-args --params-file). `pnac experiment panda` reads the same file, so
-# in-process and ROS runs use identical settings. The learner's settings were chosen by
-# `python bench/sweep_learning.py bench/sweeps/panda_enac2.json --trials 3
-# --eval-episodes 5` (after panda_npg, panda_explore and panda_enac;
-# training seed 100, 200 episodes, held-out evaluation; see README).
+# in-process and ROS runs use identical settings. The learner's settings are those of
+# config/joint.yaml (every joint task), chosen by `python bench/sweep_learning.py
+# bench/sweeps/joint_steps.json --task panda --params panda.yaml --trials 3
+# --eval-episodes 6 --workers 1` (training seed 100, 200 episodes, held-out evaluation;
+# docs/tuning.md, step sizes), after panda_npg, panda_explore and panda_enac*.
 /**:
   ros__parameters:
     task: panda
@@ -20,10 +21,13 @@ learner:
     gamma: 1.0
     window: 20              # episodes in the regression window (14 gains + baseline)
     update_every: 0
-    update_episodes: 1      # one policy update per episode, from the last 20
+    update_episodes: 1      # one policy update point per episode, from the last 20
     warmup_episodes: 0
     ridge: 0.000001
-    actor_alpha: 1.0        # G-length of the first actor step (normalise: fisher)
-    actor_alpha_tau: 100.0  # alpha_k = 1.0 / (1 + k / 100)
+    actor_alpha: 1.0        # with normalise fisher: every step as long as kl_episode allows
+    actor_alpha_tau: 0.0
     normalise: fisher
+    kl_episode: 64.0        # KL between successive policies over an episode (G-length
+                            # sqrt(2 * 64 / T), T steps per episode), the same for every task
+    significance: 0.3       # no step at a sign-flip p-value >= 0.3, full at <= 0.075
     fisher_closed_form: false

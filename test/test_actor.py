@@ -178,3 +178,32 @@ def test_bad_arguments():
         act.step(np.zeros(2), np.zeros(2), np.eye(3))
     with pytest.raises(ValueError, match='theta must'):
         act.step(np.zeros(3), np.zeros(2), np.eye(2))
+
+
+def test_episode_trust_region_caps_the_g_length_at_sqrt_2_epsilon_over_t():
+    theta, w = np.zeros(2), np.array([3.0, 4.0])
+    G = np.array([[4.0, 1.0], [1.0, 2.0]])
+    for T, alpha in ((700.0, 1.0), (10.0, 1.0), (700.0, 1e-3)):
+        act = Actor(2, 'nac', alpha, normalise='fisher', kl_episode=2.0)
+        s = act.step(theta, w, G, T).theta
+        cap = np.sqrt(2 * 2.0 / T)
+        assert np.sqrt(s @ G @ s) == pytest.approx(min(alpha, cap))   # capped, or alpha
+        np.testing.assert_allclose(s / np.linalg.norm(s), w / np.linalg.norm(w))
+    act = Actor(2, 'nac', 1.0, normalise='fisher', kl_episode=2.0)
+    act.step_scale = 0.5
+    res = act.step(theta, w, G, 700.0, scale=0.4)
+    assert res.scale == pytest.approx(0.2)
+    assert np.sqrt(res.theta @ G @ res.theta) == pytest.approx(0.2 * np.sqrt(4.0 / 700))
+    other = Actor(2, 'nac', 1.0)
+    other.load_state_dict(act.state_dict())
+    assert other.step_scale == 0.5 and other.k == 1
+    other.load_state_dict({'k': 3})                    # an older checkpoint
+    assert other.step_scale == 1.0
+    with pytest.raises(ValueError, match='kl_episode'):
+        Actor(2, 'nac', 1.0, kl_episode=-1.0)
+    with pytest.raises(ValueError, match='steps'):
+        act.step(theta, w, G, 0.0)
+    with pytest.raises(ValueError, match='scale'):
+        act.step(theta, w, G, 10.0, scale=1.5)
+    with pytest.raises(ValueError, match='step_scale'):
+        other.load_state_dict({'k': 0, 'step_scale': 0.0})

@@ -96,15 +96,16 @@ def test_same_inputs_give_identical_theta_sequence():
         np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize('update_every, critic', [('episode', 'sarsa'), (5, 'sarsa'),
-                                                  ('episode', 'enac'), ('episode', 'lstd'),
-                                                  ('episode', 'npg')])
-def test_state_dict_round_trip_gives_identical_continuation(update_every, critic):
+@pytest.mark.parametrize('update_every, critic, steps', [
+    ('episode', 'sarsa', {}), (5, 'sarsa', {}), ('episode', 'enac', {}), ('episode', 'lstd', {}),
+    ('episode', 'npg', {}), ('episode', 'npg', {'kl_episode': 0.5, 'significance': 0.5}),
+    ('episode', 'enac', {'kl_episode': 0.5, 'significance': 0.5})])
+def test_state_dict_round_trip_gives_identical_continuation(update_every, critic, steps):
     schedules = {'update_every': update_every, 'warmup_episodes': 2,   # positions matter
                  'critic_alpha': DecayingSchedule(0.003, 500.0),
                  'actor_alpha': DecayingSchedule(0.05, 5.0),
                  'fisher_mu': DecayingSchedule(0.5, 10.0), 'critic': critic,
-                 'forgetting': 0.7, 'window': 5, 'update_episodes': 2}
+                 'forgetting': 0.7, 'window': 5, 'update_episodes': 2, **steps}
     agent = make_agent('pnac', **schedules)
     rng = np.random.default_rng(9)
     run(agent, rng, 12)

@@ -14,7 +14,7 @@ import lq_plant as P
 import numpy as np
 from pnac_ros.core import AgentConfig, Episode, Estimate, make_critic, NACAgent, NumericsError
 from pnac_ros.core import SafeRegionBuilder
-from pnac_ros.core.agent_state import NUMERICS_FIELDS
+from pnac_ros.core.agent_state import NUMERICS_FIELDS, STEP_FIELDS
 from pnac_ros.wire.messages import StepRecord
 from pnac_ros.wire.transitions import TransitionLearner
 import pytest
@@ -261,10 +261,11 @@ def test_the_counters_survive_a_checkpoint_and_older_checkpoints_still_load():
     assert clone.numerics == agent.numerics and clone.numerics.rejected_transitions == 3
     scales = agent.door.state_dict()
     assert clone.door.state_dict() == scales and min(scales.values()) > 0.0
+    # written before the numerics fields, and so before the later step-size fields too
     old = {k: v for k, v in agent.state_dict().items()
-           if not k.startswith(('numerics.', 'door.'))}
+           if not k.startswith(('numerics.', 'door.', 'step_data.'))}
     old['config'] = repr({k: v for k, v in asdict(agent.config).items()
-                          if k not in NUMERICS_FIELDS})
+                          if k not in NUMERICS_FIELDS + STEP_FIELDS})
     fresh = make('npg')
     fresh.load_state_dict(old)                      # written before these fields existed
     assert fresh.numerics.rejected_transitions == 0 and np.array_equal(fresh.theta,

@@ -8,11 +8,11 @@ so a run in-process and a run through the ROS graph use identical settings.
 """
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
-import math
 import os
 from typing import Any
 
+from pnac_ros.config.deployment_params import DEPLOYMENT_PARAMETERS
+from pnac_ros.config.parameter import Parameter
 from pnac_ros.config.regions import ConfigError, load_yaml
 from pnac_ros.config.tasks import NAMES as TASK_NAMES
 from pnac_ros.core import (AgentConfig, CRITICS, NORMALISATIONS, SOLVERS, VARIANTS,
@@ -21,35 +21,6 @@ from pnac_ros.core import (AgentConfig, CRITICS, NORMALISATIONS, SOLVERS, VARIAN
 __all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS']
 
 ALGORITHMS = tuple(VARIANTS)
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """One parameter: default, type, allowed range or choices, and what it means."""
-
-    default: Any                    # its type is the parameter's: bool, int, float, str, list
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[object, ...] | None = None
-
-    def check(self, name: str, value: Any, where: str) -> Any:
-        """Return value converted to the parameter's type, or raise ConfigError."""
-        kind = type(self.default)
-        if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if type(value) is not kind:
-            raise ConfigError(f'{where}: {name}: expected {kind.__name__}, got {value!r}')
-        if kind is float and not math.isfinite(value):
-            raise ConfigError(f'{where}: {name}: must be finite, got {value!r}')
-        if self.low is not None and not value >= self.low:
-            raise ConfigError(f'{where}: {name}: must be >= {self.low}, got {value!r}')
-        if self.high is not None and not value <= self.high:
-            raise ConfigError(f'{where}: {name}: must be <= {self.high}, got {value!r}')
-        if self.choices is not None and value not in self.choices:
-            raise ConfigError(f'{where}: {name}: must be one of {list(self.choices)}, '
-                              f'got {value!r}')
-        return value
 
 
 PARAMETERS = {
@@ -90,6 +61,11 @@ PARAMETERS = {
     'settle_angle': Parameter(0.0, 'degrees: step only when successive w agree to within '
                               'this angle; 0 = always step', 0.0, 180.0),
     'trust_region': Parameter(0.0, 'largest G-length of an actor step; 0 = no cap', 0.0),
+    'kl_episode': Parameter(0.0, 'largest KL between successive policies summed over an '
+                            'episode (G-length sqrt(2 kl / T), T steps per episode); 0 = no '
+                            'cap', 0.0, 1e6),
+    'significance': Parameter(0.0, 'sign-flip p-value of the estimate at which its step is 0 '
+                              '(full at a quarter of it; episodic critics); 0 = off', 0.0, 1.0),
     'solver': Parameter('auto', "the projection's QP solver: daqp (small dense), osqp, or "
                         'auto (daqp up to 64 gains and 512 rows, else osqp; osqp answers '
                         'when daqp fails)', choices=SOLVERS),
@@ -157,13 +133,15 @@ PARAMETERS = {
     'bag': Parameter('', 'recorder: the MCAP file to write (it must not exist yet)'),
     'record_topics': Parameter(['/clock', '/joint_states', '/diagnostics', '/pnac/step',
                                 '/pnac/command', '/pnac/gains', '/pnac/applied_gains',
-                                '/pnac/safe_region', '/pnac/operator'],
+                                '/pnac/safe_region', '/pnac/operator', '/pnac/deployment',
+                                '/pnac/deployment_certificate'],
                                'recorder: topics to record (every other /pnac/ topic that '
                                'appears is recorded too)'),
     'params_file': Parameter('', 'recorder: the parameter file the run uses (empty: the '
                              '--params-file of its command line)'),
     'diagnostics_period': Parameter(1.0, 'seconds (wall clock) between /diagnostics reports',
                                     0.05, 60.0),
+    **DEPLOYMENT_PARAMETERS,
 }
 
 
@@ -177,7 +155,8 @@ def agent_config(p: Mapping[str, Any]) -> AgentConfig:
         critic=p['critic'], gamma=p['gamma'], lam=p['lambda'], unbiased=p['unbiased'],
         variant=p['algorithm'], update_episodes=p['update_episodes'], window=p['window'],
         forgetting=p['forgetting'], ridge=p['ridge'], settle_angle=p['settle_angle'],
-        trust_region=p['trust_region'], solver=p['solver'],
+        trust_region=p['trust_region'], kl_episode=p['kl_episode'],
+        significance=p['significance'], solver=p['solver'],
         critic_alpha=_schedule(p['critic_alpha'], p['critic_alpha_tau']),
         actor_alpha=_schedule(p['actor_alpha'], p['actor_alpha_tau']),
         normalise=p['normalise'],

@@ -13,7 +13,15 @@ Direction d_k (the optional normalisation of w, same for every variant):
 and d = 0 when w = 0.  A trust region (``trust_region`` delta > 0) then caps the G-length of
 the step: s = alpha d, scaled by delta / sqrt(s^T G s) when that length exceeds delta (the
 natural-gradient step is full length while small, never longer than delta; KL ~ delta^2 / 2
-at most).  For the projected variants a y already inside Theta is kept without
+at most).  A trust region on the episode (``kl_episode`` epsilon > 0) then caps the
+G-length at sqrt(2 epsilon / T), T the steps per episode of the estimate's data, so that
+the KL between the policies before and after the step, summed over an episode, is at
+most epsilon (derivation and sources: pnac_ros.core.step_size; the G-projection of
+'pnac' is non-expansive in G about theta_k, so it keeps the bound; 'pnac-e' need not).
+Last, the step is multiplied by ``scale`` (the estimate's significance,
+pnac_ros.core.step_size) and by ``step_scale`` (the caller's factor: shrunk when a
+candidate fails its deployment test, grown back on success; checkpointed).  For the
+projected variants a y already inside Theta is kept without
 a solver call (Pi(y) = y).  Otherwise the projection's answer is checked here again,
 A @ theta <= b row by row in floating point; if the projection raises or the check fails,
 theta_k (assumed safe) is kept and the step result says so.  An unverified point is never
@@ -45,7 +53,8 @@ class ActorStep:
     'projection_failed', 'verification_failed' or 'step_not_finite' (y overflowed), or,
     from the agent, 'no_estimate' (the critic has no w yet), 'not_settled' (w still
     turning) or 'update_rejected' (w, G or the new theta non-finite or absurdly large,
-    pnac_ros.core.numerics); theta_k is kept in all but the first three.
+    pnac_ros.core.numerics) or 'not_significant' (the estimate is noise,
+    pnac_ros.core.step_size); theta_k is kept in all but the first three.
     ``feasible`` is A theta_{k+1} <= b, or None when no region is set. ``theta`` (the
     gains after the step) and ``y`` (theta_k + alpha_k d_k) have shape (n,).
     """
@@ -57,12 +66,14 @@ class ActorStep:
     status: str
     feasible: bool | None
     message: str = ''
+    scale: float = 1.0          # the factor applied to the step: significance x step_scale
 
     @property
     def kept(self) -> bool:
         """Return True when theta_k was kept: no step, a failed projection or y not finite."""
         return self.status in ('projection_failed', 'verification_failed', 'step_not_finite',
-                               'no_estimate', 'not_settled', 'update_rejected')
+                               'no_estimate', 'not_settled', 'update_rejected',
+                               'not_significant')
 
 
 class Actor:
@@ -81,7 +92,7 @@ class Actor:
 
     def __init__(self, n: int, variant: str, alpha: ScheduleSpec, A: ArrayLike | None = None,
                  b: ArrayLike | None = None, normalise: str = 'none', trust_region: float = 0.0,
-                 solver: str = 'auto') -> None:
+                 solver: str = 'auto', kl_episode: float = 0.0) -> None:
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
         self.n = int(n)
@@ -93,6 +104,10 @@ class Actor:
         self.trust_region = float(trust_region)
         if not (math.isfinite(self.trust_region) and self.trust_region >= 0.0):
             raise ValueError(f'trust_region must be finite and >= 0, got {trust_region!r}')
+        self.kl_episode = float(kl_episode)
+        if not (math.isfinite(self.kl_episode) and self.kl_episode >= 0.0):
+            raise ValueError(f'kl_episode must be finite and >= 0, got {kl_episode!r}')
+        self.step_scale = 1.0
         self.alpha = as_schedule(alpha, 'alpha')
         self.A = self.b = None
         if (A is None) != (b is None):
@@ -137,8 +152,18 @@ class Actor:
             return np.full_like(w, np.nan)
         return w / norm if norm > 0.0 else np.zeros_like(w)
 
-    def step(self, theta: ArrayLike, w: ArrayLike, G: ArrayLike) -> ActorStep:
-        """Take one actor step from theta_k with natural-gradient estimate w and Fisher G."""
+    def step(self, theta: ArrayLike, w: ArrayLike, G: ArrayLike, steps: float = 1.0,
+             scale: float = 1.0) -> ActorStep:
+        """
+        Take one actor step from theta_k with natural-gradient estimate w and Fisher G.
+
+        ``steps`` is T, the mean steps per episode of the estimate's data (for
+        ``kl_episode``); ``scale`` in [0, 1] the significance factor (module docstring).
+        """
+        if not (steps > 0.0 and math.isfinite(steps)):
+            raise ValueError(f'steps must be finite and > 0, got {steps!r}')
+        if not 0.0 <= scale <= 1.0:
+            raise ValueError(f'scale must be in [0, 1], got {scale!r}')
         theta = self._check('theta', theta, (self.n,))
         w = self._check('w', w, (self.n,))
         G = self._check('G', G, (self.n, self.n))
@@ -150,16 +175,23 @@ class Actor:
                 length = math.sqrt(max(float(s @ G @ s), 0.0))
                 if length > self.trust_region:
                     s = s * (self.trust_region / length)
+            if self.kl_episode > 0.0:
+                cap = math.sqrt(2.0 * self.kl_episode / steps)
+                length = math.sqrt(max(float(s @ G @ s), 0.0))
+                if length > cap:
+                    s = s * (cap / length)
+            factor = scale * self.step_scale
+            s = s * factor
             y = theta + s
         if not np.all(np.isfinite(y)):      # keep the current (safe) gains
             return ActorStep(theta.copy(), y, k, alpha, 'step_not_finite',
                              self.is_feasible(theta) if self.A is not None else None,
-                             'theta + alpha d is not finite (w too large); theta kept')
+                             'theta + alpha d is not finite (w too large); theta kept', factor)
         if self.variant == 'nac':
             return ActorStep(y.copy(), y, k, alpha, 'unconstrained',
-                             None if self.A is None else self.is_feasible(y))
+                             None if self.A is None else self.is_feasible(y), scale=factor)
         if self.is_feasible(y):
-            return ActorStep(y.copy(), y, k, alpha, 'inside', True)
+            return ActorStep(y.copy(), y, k, alpha, 'inside', True, scale=factor)
         metric = G if self.variant == 'pnac' else np.eye(self.n)
         try:
             if self._projector is None:
@@ -169,17 +201,20 @@ class Actor:
             x = np.asarray(self._projector(y, metric), dtype=float)
         except (ProjectionError, InfeasibleRegionError) as exc:
             return ActorStep(theta.copy(), y, k, alpha, 'projection_failed',
-                             self.is_feasible(theta), f'{type(exc).__name__}: {exc}')
+                             self.is_feasible(theta), f'{type(exc).__name__}: {exc}', factor)
         if x.shape != (self.n,) or not self.is_feasible(x):
             return ActorStep(theta.copy(), y, k, alpha, 'verification_failed',
                              self.is_feasible(theta),
-                             'projection returned a point outside A theta <= b')
-        return ActorStep(x.copy(), y, k, alpha, 'projected', True)
+                             'projection returned a point outside A theta <= b', factor)
+        return ActorStep(x.copy(), y, k, alpha, 'projected', True, scale=factor)
 
-    def state_dict(self) -> dict[str, int]:
-        """Return the step-schedule position k."""
-        return {'k': self.k}
+    def state_dict(self) -> dict[str, float]:
+        """Return the step-schedule position k and the caller's step_scale."""
+        return {'k': self.k, 'step_scale': self.step_scale}
 
     def load_state_dict(self, state: StateIn) -> None:
-        """Restore the step-schedule position k."""
-        self.k = int(state['k'])
+        """Restore k and step_scale (1 when an older checkpoint has none)."""
+        scale = float(state.get('step_scale', 1.0))
+        if not 0.0 < scale <= 1.0:
+            raise ValueError(f'state step_scale must be in (0, 1], got {scale!r}')
+        self.k, self.step_scale = int(state['k']), scale

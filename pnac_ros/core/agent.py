@@ -23,29 +23,30 @@ clock t, of gamma^t or of the return; only ``done`` is taken), so the in-process
 and the ROS learner, which make the same calls, stay identical. An episodic critic's
 update that is undone drops that episode from learning: it neither feeds the critic nor
 counts toward ``update_episodes`` (its return is still recorded).
-An estimate (w, G) or a new theta that is non-finite or above ``state_bound`` gives no
-actor step ('update_rejected' or 'step_not_finite'): theta, the actor's step count and
-the critic's data are kept.
+Update points (the actor step, its numerics checks, settling and the step size):
+pnac_ros.core.agent_update.
 """
 
-import math
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
+from pnac_ros.core import agent_transition, agent_update
 from pnac_ros.core.actor import Actor, ActorStep
 from pnac_ros.core.agent_config import AgentConfig, check_config
 from pnac_ros.core.agent_state import agent_state, load_agent_state
 from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
 from pnac_ros.core.critics import make_critic
 from pnac_ros.core.episode import EpisodeBuffer
-from pnac_ros.core.numerics import Door, exceeds, Numerics, NumericsError
+from pnac_ros.core.numerics import Door, Numerics, NumericsError
 from pnac_ros.core.policy import GaussianLinearPolicy
 from pnac_ros.core.schedules import Schedule
+from pnac_ros.core.step_size import StepData
 
 __all__ = ['AgentConfig', 'NACAgent', 'STATUSES']
 
 STATUSES = ('unconstrained', 'inside', 'projected', 'projection_failed', 'verification_failed',
-            'step_not_finite', 'no_estimate', 'not_settled', 'update_rejected')
+            'step_not_finite', 'no_estimate', 'not_settled', 'update_rejected',
+            'not_significant')
 
 
 class NACAgent:
@@ -84,7 +85,10 @@ class NACAgent:
             raise ValueError(f'update_every {config.update_every!r} (steps) needs an '
                              f'incremental critic (sarsa), not {config.critic!r}')
         self.actor = Actor(n, config.variant, config.actor_alpha, A, b, config.normalise,
-                           config.trust_region, config.solver)
+                           config.trust_region, config.solver, config.kl_episode)
+        # episode lengths T and contributions u_i for the step's size (core.step_size)
+        self.step_data = StepData(n, n_phi, config.gamma, (config.window or n + 1)
+                                  if config.critic == 'enac' else 0, config.ridge)
         self.buffer = EpisodeBuffer(n_phi, policy.n_features, policy.n_actions)
         shapes = {'phi': (n_phi,), 'e': (policy.n_features,), 'a': (policy.n_actions,)}
         self._shapes = {**shapes, **{k + '_next': v for k, v in shapes.items()}}
@@ -146,6 +150,15 @@ class NACAgent:
         self._theta, self._next_score = theta, None
         self.since_update = self.episodes_since_update = 0
         self.critic.on_policy_update()
+        self.step_data.on_policy_update()
+
+    def shrink_steps(self, factor: float) -> float:
+        """Multiply the actor's step_scale by factor in (0, 1] (a failed candidate)."""
+        return agent_update.shrink_steps(self.actor, factor)
+
+    def grow_steps(self, factor: float, ceiling: float = 1.0) -> float:
+        """Multiply step_scale by factor >= 1, up to ceiling <= 1 (a deployed candidate)."""
+        return agent_update.grow_steps(self.actor, factor, ceiling)
 
     def begin_episode(self) -> None:
         """Start an episode: restart the episode clock t and the critic's trace."""
@@ -186,7 +199,8 @@ class NACAgent:
         if incremental:
             try:
                 with np.errstate(over='ignore', invalid='ignore'):
-                    self._step_incremental(phi, e, a, r, phi_next, e_next, a_next, done)
+                    agent_transition.step_incremental(self, phi, e, a, r, phi_next,
+                                                      e_next, a_next, done)
             except NumericsError as exc:
                 return self._skip('update', str(exc), done)
             self.numerics.accept('update')
@@ -219,21 +233,6 @@ class NACAgent:
         self.done = bool(done)
         return None
 
-    def _step_incremental(self, phi: ArrayLike, e: ArrayLike, a: ArrayLike, r: float,
-                          phi_next: ArrayLike | None, e_next: ArrayLike | None,
-                          a_next: ArrayLike | None, done: bool) -> None:
-        psi = self._score(e, a)
-        if done:
-            psi_next = None
-        elif a_next is None:    # truncation: E_a[Q(s', a)] = v^T phi(s') since E[psi] = 0
-            psi_next = np.zeros(self.policy.n_params)
-        else:
-            psi_next = self.policy.score(self._theta, cast(ArrayLike, e_next), a_next)
-            # The next observe() usually scores this same (e, a) under the same theta.
-            self._next_score = (np.array(e_next, dtype=float), np.array(a_next, dtype=float),
-                                psi_next)
-        self.critic.step(phi, psi, r, phi_next, psi_next, bool(done), self.t, e)
-
     def end_episode(self) -> ActorStep | None:
         """Close the episode (terminal or truncated); returns the ActorStep or None."""
         if not self.in_episode:
@@ -245,9 +244,12 @@ class NACAgent:
             try:
                 self.critic.end_episode(ep)
                 self.numerics.accept('update')
+                self.step_data.add(ep)
             except NumericsError as exc:
                 self.numerics.reject('update', f'episode {self.episode}: {exc}')
                 learned = False
+        elif self.critic.incremental and self.t:
+            self.step_data.add_length(self.t)
         self.in_episode = False
         self._append(self.returns, self.ep_return)
         self._append(self.disc_returns, self.ep_disc_return)
@@ -269,68 +271,9 @@ class NACAgent:
         if len(lst) > self.config.history_len:
             del lst[0]
 
-    def _score(self, e: ArrayLike, a: ArrayLike) -> FloatArray:
-        """Return psi(e, a) under theta, reusing the previous step's psi_next when equal."""
-        cached, self._next_score = self._next_score, None
-        if cached is not None and np.array_equal(cached[0], e) and np.array_equal(cached[1], a):
-            return cached[2]
-        return self.policy.score(self._theta, e, a)
-
-    def _settled(self, w: FloatArray) -> bool:
-        """Return True when w is within settle_angle degrees of the previous estimate."""
-        prev, self.last_w = self.last_w, w.copy()
-        if self.config.settle_angle <= 0.0:
-            return True
-        if prev is None:
-            return False
-        norms = float(np.linalg.norm(w) * np.linalg.norm(prev))
-        if not norms > 0.0:
-            return False
-        cos = min(1.0, max(-1.0, float(w @ prev) / norms))
-        return math.degrees(math.acos(cos)) <= self.config.settle_angle
-
     def _policy_update(self) -> ActorStep | None:
         """theta_{k+1} = Pi_Theta^G(theta_k + alpha_k w_k), then the critic forgets."""
-        self.since_update = self.episodes_since_update = 0
-        if self.episode < self.config.warmup_episodes:
-            return None
-        try:
-            est = self.critic.estimate()
-            reason = None if est is None else (exceeds('w', est.w, self.critic.bound) or
-                                               exceeds('G', est.G, self.critic.bound))
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
-            est, reason = None, f'{type(exc).__name__}: {exc}'
-        k, last_w = self.actor.k, self.last_w
-        if reason is not None:
-            res = self._kept('update_rejected', f'no actor step: {reason}')
-        elif est is None or not self._settled(est.w):
-            res = self._kept('no_estimate' if est is None else 'not_settled',
-                             'no actor step: theta kept')
-        else:
-            res = self.actor.step(self._theta, est.w, est.G)
-            reason = res.message if res.status == 'step_not_finite' else \
-                exceeds('theta', res.theta, self.critic.bound)
-            if reason is not None:          # theta, k, last_w and the critic's data stay
-                self.actor.k, self.last_w = k, last_w
-                if res.status != 'step_not_finite':
-                    res = self._kept('update_rejected', f'theta kept: {reason}')
-            else:
-                self._theta = res.theta.copy()
-                self._next_score = None
-                self.critic.on_policy_update()
-                self.numerics.accept('update')
-        if reason is not None:
-            self.numerics.reject('update', f'actor step {self.actor.k}: {reason}')
-        for key, item in (('theta', res.theta.copy()), ('status', res.status),
-                          ('episode', self.episode), ('feasible', res.feasible)):
-            self._append(self.history[key], item)
-        return res
-
-    def _kept(self, status: str, message: str) -> ActorStep:
-        """Return the ActorStep of no step: theta_k kept."""
-        return ActorStep(self._theta.copy(), self._theta.copy(), self.actor.k, 0.0, status,
-                         self.actor.is_feasible(self._theta) if self.actor.A is not None
-                         else None, message)
+        return agent_update.policy_update(self)
 
     def state_dict(self) -> State:
         """Flat dict of numpy arrays and Python scalars (np.savez-friendly); no generators."""

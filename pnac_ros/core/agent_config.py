@@ -23,7 +23,11 @@ class AgentConfig:
     step; ``window``, ``forgetting`` and ``ridge`` shape the least-squares critics
     (window 0: n + 1 episodes); ``settle_angle`` (degrees, 0 = off) lets the actor step
     only when successive w agree to within it; ``trust_region`` (0 = off) caps the
-    G-length of a step; ``solver`` is the projection's QP solver (auto, daqp, osqp:
+    G-length of a step; ``kl_episode`` (0 = off) bounds the KL between successive
+    policies summed over an episode (G-length sqrt(2 kl_episode / T), T the steps per
+    episode of the estimate's data); ``significance`` (0 = off) is the sign-flip test's
+    p-value at and above which the step is 0, full at a quarter of it
+    (pnac_ros.core.step_size); ``solver`` is the projection's QP solver (auto, daqp, osqp:
     pnac_ros.core.qp_solvers); ``fisher_discounted`` None means "same as ``unbiased``";
     ``history_len`` bounds the stored update and return history.
 
@@ -53,6 +57,8 @@ class AgentConfig:
     ridge: float = 1e-6
     settle_angle: float = 0.0
     trust_region: float = 0.0
+    kl_episode: float = 0.0
+    significance: float = 0.0
     solver: str = 'auto'
     fisher_beta: float = 1.0
     fisher_mu: ScheduleSpec = 0.01
@@ -87,7 +93,8 @@ def check_config(c: AgentConfig) -> None:
             raise ValueError(f'{name} must be an integer >= {low}, got {getattr(c, name)!r}')
     for name, low, high in (('gamma', 0.0, 1.0), ('lam', 0.0, 1.0), ('forgetting', 0.0, 1.0),
                             ('ridge', 0.0, math.inf), ('settle_angle', 0.0, 180.0),
-                            ('trust_region', 0.0, math.inf)):
+                            ('trust_region', 0.0, math.inf), ('kl_episode', 0.0, math.inf),
+                            ('significance', 0.0, 1.0)):
         value = getattr(c, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or \
                 not low <= value <= high or not math.isfinite(value):

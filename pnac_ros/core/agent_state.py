@@ -3,7 +3,9 @@ The agent's checkpoint state: one flat dict of numpy arrays and Python scalars.
 
 Checkpoints written before the numerics fields (NUMERICS_FIELDS of AgentConfig, the
 ``numerics.*`` and ``door.*`` entries) existed still load when those fields have their
-defaults: the rejection counters and the door's data scales then start at zero.
+defaults: the rejection counters and the door's data scales then start at zero. So do
+checkpoints from before the step-size fields (STEP_FIELDS, ``step_data.*``,
+``actor.step_scale``): step_scale 1, no kept episode sums.
 """
 
 from __future__ import annotations
@@ -21,9 +23,10 @@ if TYPE_CHECKING:       # the agent imports this module
 
 __all__ = ['agent_state', 'load_agent_state']
 
-_PARTS = ('critic', 'actor', 'buffer', 'policy', 'numerics', 'door')
+_PARTS = ('critic', 'actor', 'buffer', 'policy', 'numerics', 'door', 'step_data')
 NUMERICS_FIELDS = ('reward_bound', 'feature_bound', 'bound_multiple', 'state_bound',
                    'numerics_error_after')
+STEP_FIELDS = ('kl_episode', 'significance')
 
 
 def agent_state(agent: NACAgent, statuses: Sequence[str]) -> State:
@@ -55,8 +58,11 @@ def _config_reprs(config: AgentConfig) -> list[str]:
     d = asdict(config)
     out = [repr(d)]
     defaults = {f.name: f.default for f in fields(config)}
-    if all(d[k] == defaults[k] for k in NUMERICS_FIELDS):
-        out.append(repr({k: v for k, v in d.items() if k not in NUMERICS_FIELDS}))
+    at_default = [group for group in (STEP_FIELDS, NUMERICS_FIELDS)
+                  if all(d[k] == defaults[k] for k in group)]
+    for i in range(len(at_default)):        # the newer group first, then both
+        dropped = {k for group in at_default[:i + 1] for k in group}
+        out.append(repr({k: v for k, v in d.items() if k not in dropped}))
     return out
 
 
@@ -69,7 +75,7 @@ def load_agent_state(agent: NACAgent, state: StateIn, statuses: Sequence[str]) -
     """Restore ``agent`` from ``agent_state`` output (config and policy must match)."""
     if str(state['config']) not in _config_reprs(agent.config):
         raise ValueError('state config does not match this agent')
-    for part in ('policy', 'critic', 'actor', 'buffer', 'numerics', 'door'):
+    for part in ('policy', 'critic', 'actor', 'buffer', 'numerics', 'door', 'step_data'):
         getattr(agent, part).load_state_dict(_part(state, part))
     theta = np.array(state['theta'], dtype=float)
     if theta.shape != agent._theta.shape or not np.all(np.isfinite(theta)):
