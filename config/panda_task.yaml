@@ -31,11 +31,10 @@ task:
   gains: per_joint
   effort_limits: {panda_joint1: 87, panda_joint2: 87, panda_joint3: 87, panda_joint4: 87,
                   panda_joint5: 12, panda_joint6: 12, panda_joint7: 12}
-  # N m, about 7 % of each effort limit (chosen by bench/sweeps/panda_enac*.json: less
-  # exploration gave the episodic critic too little signal over 14 gains)
-  exploration_sigma: {panda_joint1: 6.0, panda_joint2: 6.0, panda_joint3: 6.0,
-                      panda_joint4: 6.0, panda_joint5: 0.9, panda_joint6: 0.9,
-                      panda_joint7: 0.9}
+  # auto (pnac_ros.config.joint_model): from each joint's model in the region file; the
+  # hand-tuned 6 / 0.9 N m (7 % of each effort limit) drove joint 7 past its velocity limit
+  # at the initial gains themselves (pnac joint-region refused the region)
+  exploration_sigma: auto
   episode: {duration: 3.5, initial_noise: 0.02}
   reward:
     cost: {position_error: 1.0, velocity: 0.01, effort: 0.0001}

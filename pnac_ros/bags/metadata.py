@@ -103,8 +103,10 @@ def task_from_metadata(record, p, where):
     import yaml
     from pnac_ros.config.task_file import parse_task
     try:
+        region = record.get('safe_region_yaml')     # exploration_sigma auto reads its model
         return parse_task(yaml.safe_load(text), f'{where} metadata {RUN}.task_file_yaml '
-                                                f'({record.get("task_file", "")})').spec()
+                                                f'({record.get("task_file", "")})',
+                          yaml.safe_load(region) if region else None).spec()
     except yaml.YAMLError as exc:
         raise ValueError(f'{where}: metadata {RUN}.task_file_yaml is not YAML: {exc}') \
             from None

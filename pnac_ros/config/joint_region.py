@@ -1,15 +1,17 @@
 """
 A safe region for per-joint PD gains of a joint task, from each joint's linearised loop.
 
-Each joint i is taken alone as the inertia M_i (the diagonal of the arm's mass matrix, over
-the range it takes at the task's set-points) under u = kp (r - q) - kd qdot, gravity
+Each joint i is taken alone as the inertia M_i under u = kp (r - q) - kd qdot, gravity
 compensated, sampled at the control period dt with the command held (exact zero-order
 hold of the double integrator M qdd = u):
 
     x = (q - r, qdot),  x' = (A - B K) x,  A = [[1, dt], [0, 1]],
     B = [dt^2 / (2 M), dt / M],  K = [kp, kd].
 
-Per joint, a box and one effort row:
+M ranges over [M_min, M_max] at the task's set-points (sims/urdf_region.py): M_max the
+largest diagonal entry M_ii of the arm's mass matrix, M_min the smallest effective inertia
+1 / (M^-1)_ii (what joint i accelerates against when the other joints give way, <= M_ii).
+Per joint, a box and two rows:
 - kp >= M_max w_lo^2 (a bandwidth of at least w_lo at the heaviest inertia: the joint
   follows its set-point) and kp <= kp_max, the smaller of M_min w_hi^2 (at most w_hi at
   the lightest inertia: far below the sampling rate, so the sampled model holds) and the
@@ -19,11 +21,18 @@ Per joint, a box and one effort row:
   1 - kd dt / M stays in [0, 1): no sampled oscillation);
 - e_max kp + v_d kd <= effort limit, v_d = speed_fraction x the joint's velocity limit
   (the PD output stays inside the limit, unclipped, while |e| <= e_max, the largest
-  set-point step, and |qdot| <= v_d).
+  set-point step, and |qdot| <= v_d);
+- e_max kp - v_d kd <= 0: the step response's peak velocity stays below v_d. For
+  M qdd + kd qdot + kp q = kp e (a step e from rest) the peak velocity is below e kp / kd at
+  every damping ratio (e wn exp(-zeta phi / sqrt(1 - zeta^2)), phi = arccos(zeta), against
+  e wn / (2 zeta); the first-order limit e kp / kd as zeta grows), so the row bounds it.
 Every corner of every box is then checked: the sampled poles lie inside |z| < 1 at M_min
 and M_max (``certificate``). The joints' coupling through the off-diagonal inertia and
-Coriolis terms is not part of this model; the derivation checks it by simulation
-(``pnac joint-region``, sims/urdf_region.py).
+Coriolis terms is not part of this model; the derivation checks it by simulation and
+shrinks the region where the coupled arm fails (``pnac joint-region``,
+sims/coupled_check.py): ``shrink`` s_i in (0, 1] scales joint i's box and the slack of its
+rows at the initial gains by s_i, so every shrunk region lies inside the unshrunk one and
+holds the same initial gains.
 """
 
 from __future__ import annotations
@@ -39,7 +48,8 @@ if TYPE_CHECKING:       # for the checker only: this module imports numpy alone
 __all__ = ['DESIGN', 'certificate', 'closed_loop_radius', 'design_joint_region']
 
 DESIGN = {'omega_low': 4.0, 'omega_high': 30.0, 'zeta_min': 0.4, 'kd_dt_max': 1.0,
-          'speed_fraction': 0.5, 'initial': (0.2, 0.5)}
+          'speed_fraction': 0.5, 'initial': (0.2, 0.5), 'initial_speed': 0.6}
+_MARGIN = 0.9           # the initial gains use at most 90 % of the effort row
 
 
 def closed_loop_radius(kp: float, kd: float, M: float, dt: float) -> float:
@@ -49,9 +59,27 @@ def closed_loop_radius(kp: float, kd: float, M: float, dt: float) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(A - B @ np.array([[kp, kd]])))))
 
 
+def _initial(j: str, box: tuple[float, float, float, float], e: float, v: float,
+             effort: float, fractions: tuple[float, float],
+             speed: float) -> tuple[float, float]:
+    """Return (kp0, kd0) at the box fractions, inside both rows with their margins."""
+    kp_lo, kp_hi, kd_lo, kd_hi = box
+    p0, d0 = kp_lo + fractions[0] * (kp_hi - kp_lo), kd_lo + fractions[1] * (kd_hi - kd_lo)
+    # both rows grow with kp: lower kp first (to kp_lo at most), then move kd
+    p0 = max(kp_lo, min(p0, (_MARGIN * effort - v * d0) / e, speed * v * d0 / e))
+    d_low = max(kd_lo, e * p0 / (speed * v))
+    d_high = min(kd_hi, (_MARGIN * effort - e * p0) / v)
+    if d_low > d_high:
+        raise ValueError(f'joint {j}: no initial gains inside the effort row and the velocity '
+                         f'row with their margins (kp {p0:.4g}, kd '
+                         f'{d_low:.4g}..{d_high:.4g}); lower omega_low or the set-point steps')
+    return p0, min(max(d0, d_low), d_high)
+
+
 def design_joint_region(joints: Sequence[str], m_min: FloatArray, m_max: FloatArray,
                         e_max: FloatArray, v_max: FloatArray, effort: FloatArray, dt: float,
-                        design: Mapping[str, Any] | None = None
+                        design: Mapping[str, Any] | None = None,
+                        shrink: FloatArray | None = None
                         ) -> tuple[list[dict[str, Any]], dict[str, float], list[dict[str, Any]]]:
     """
     Return (constraints, initial gains, rows of figures) for the region YAML (module doc).
@@ -59,9 +87,12 @@ def design_joint_region(joints: Sequence[str], m_min: FloatArray, m_max: FloatAr
     Arrays are per joint (shape (len(joints),)), in the order of ``joints``; constraints are
     the safe-region file's items over the gains kp_<joint>, kd_<joint>. Initial gains lie at
     the fractions ``design['initial']`` of the way from each box's lower to its upper corner
-    in kp and kd, pulled inside the effort row.
+    in kp and kd, pulled inside the effort row with a 10 % margin and to a step velocity of
+    ``design['initial_speed']`` x v_d (a sluggish start); ``shrink`` (n,) scales each
+    joint's box and row slack towards them (1: the design itself).
     """
     d = dict(DESIGN, **(design or {}))
+    s = np.ones(len(joints)) if shrink is None else np.asarray(shrink, dtype=float)
     constraints: list[dict[str, Any]]
     initial: dict[str, float]
     rows: list[dict[str, Any]]
@@ -81,25 +112,34 @@ def design_joint_region(joints: Sequence[str], m_min: FloatArray, m_max: FloatAr
         if e_max[i] * kp_lo + v_max[i] * kd_lo >= effort[i]:
             raise ValueError(f'joint {j}: the effort row {e_max[i]:.3g} kp + {v_max[i]:.3g} kd '
                              f'<= {effort[i]:.4g} leaves nothing of the box')
+        p0, d0 = _initial(j, (kp_lo, kp_hi, kd_lo, kd_hi), e_max[i], v_max[i], effort[i],
+                          d['initial'], d['initial_speed'])
+        p0, d0 = _r(p0), _r(d0)
+        si = float(s[i])
+        kp_lo, kp_hi = p0 - si * (p0 - kp_lo), p0 + si * (kp_hi - p0)
+        kd_lo, kd_hi = d0 - si * (d0 - kd_lo), d0 + si * (kd_hi - d0)
+        at0 = e_max[i] * p0 + v_max[i] * d0
+        effort_rhs = at0 + si * (effort[i] - at0)
+        vel0 = e_max[i] * p0 - v_max[i] * d0
+        velocity_rhs = vel0 - si * vel0            # vel0 < 0: the slack is -vel0
         kp, kd = f'kp_{j}', f'kd_{j}'
+        shrunk = '' if si == 1.0 else f' (shrunk x {si:.3g})'
         constraints += [
             {'bounds': kp, 'lower': _r(kp_lo), 'upper': _r(kp_hi),
-             'label': f'{kp}: bandwidth {d["omega_low"]:g}..{d["omega_high"]:g} rad/s'},
+             'label': f'{kp}: bandwidth {d["omega_low"]:g}..{d["omega_high"]:g} rad/s{shrunk}'},
             {'bounds': kd, 'lower': _r(kd_lo), 'upper': _r(kd_hi),
-             'label': f'{kd}: damping >= {d["zeta_min"]:g}, kd dt / M <= {d["kd_dt_max"]:g}'},
-            {'row': {kp: _r(e_max[i]), kd: _r(v_max[i])}, 'upper': _r(effort[i]),
-             'label': f'{j}: peak effort <= {effort[i]:g}'}]
-        f_kp, f_kd = d['initial']
-        p0, d0 = kp_lo + f_kp * (kp_hi - kp_lo), kd_lo + f_kd * (kd_hi - kd_lo)
-        peak = e_max[i] * p0 + v_max[i] * d0
-        if peak > 0.9 * effort[i]:          # inside the effort row with a margin
-            s = (0.9 * effort[i] - e_max[i] * kp_lo - v_max[i] * kd_lo) / (
-                peak - e_max[i] * kp_lo - v_max[i] * kd_lo)
-            p0, d0 = kp_lo + s * (p0 - kp_lo), kd_lo + s * (d0 - kd_lo)
-        initial[kp], initial[kd] = _r(p0), _r(d0)
+             'label': f'{kd}: damping >= {d["zeta_min"]:g}, kd dt / M <= {d["kd_dt_max"]:g}'
+                      f'{shrunk}'},
+            {'row': {kp: _r(e_max[i]), kd: _r(v_max[i])}, 'upper': _r(effort_rhs),
+             'label': f'{j}: peak effort <= {effort_rhs:.4g}{shrunk}'},
+            {'row': {kp: _r(e_max[i]), kd: -_r(v_max[i])}, 'upper': _r(velocity_rhs),
+             'label': f'{j}: step velocity e_max kp / kd <= {v_max[i]:.4g} rad/s{shrunk}'}]
+        initial[kp], initial[kd] = p0, d0
         rows.append({'joint': j, 'm_min': m_min[i], 'm_max': m_max[i],
                      'kp': (_r(kp_lo), _r(kp_hi)), 'kd': (_r(kd_lo), _r(kd_hi)),
-                     'e_max': e_max[i], 'v_max': v_max[i], 'effort': effort[i]})
+                     'e_max': e_max[i], 'v_max': v_max[i], 'effort': effort[i],
+                     'effort_rhs': _r(effort_rhs), 'velocity_rhs': _r(velocity_rhs),
+                     'shrink': si})
     return constraints, initial, rows
 
 

@@ -17,9 +17,11 @@ The file format (every key is checked; errors name the file and the key)::
         # topic: /pnac/reference, initial: {...}, max_step: {joint1: 0.5, joint2: 0.5}
       gains: per_joint                    # kp_<joint>, kd_<joint>; or full (every pair)
       effort_limits: {joint1: 87, joint2: 87}        # N m, the command is clipped to them
-      exploration_sigma: {joint1: 1.0, joint2: 1.0}  # N m, per joint (or one number)
+      exploration_sigma: auto             # default; or N m per joint {joint1: 1.0} or one
+                                          # number (auto: pnac_ros.config.joint_model)
       episode: {duration: 4.0, initial_noise: 0.02}  # s; start at the first set-point
-      reward:                             # a declared cost, per step (times the period)
+      reward:                             # a declared cost, per step (times the period;
+                                          # pnac_ros.config.task_reward)
         cost: {position_error: 1.0, velocity: 0.01, effort: 0.0001}
         termination: {joint_limits: true, margin: 0.05, penalty: 100.0}
         # or topic: /my_robot/reward          std_msgs/Float64, one per /joint_states message
@@ -42,6 +44,7 @@ from typing import Any
 
 import numpy as np
 from pnac_ros.config.regions import ConfigError, load_yaml
+from pnac_ros.config.task_reward import parse_reward
 from pnac_ros.config.task_spec import TaskSpec
 from pnac_ros.config.yaml_checks import (mapping_keys as _unknown, names as _names,
                                          need as _need, number as _number,
@@ -53,7 +56,6 @@ __all__ = ['JointTask', 'load_task_file', 'parse_task']
 _KEYS = {'name', 'joints', 'command', 'control_period', 'reference', 'gains',
          'effort_limits', 'exploration_sigma', 'episode', 'reward', 'safe_region', 'robot',
          'description', 'feature_scales'}
-_COSTS = ('position_error', 'velocity', 'effort')
 
 
 class JointTask:
@@ -70,11 +72,14 @@ class JointTask:
     holds: FloatArray
     switch_times: FloatArray
     max_step: FloatArray | None
+    sigma: FloatArray | None
     weights: dict[str, float]
     robot: dict[str, Any]
 
-    def __init__(self, data: object, source: str | os.PathLike[str]) -> None:
+    def __init__(self, data: object, source: str | os.PathLike[str],
+                 region_data: object = None) -> None:
         where = f'{source}: task'
+        self.region_data = region_data      # the region file's YAML, if not to be read
         if not isinstance(data, dict) or not isinstance(data.get('task'), dict):
             raise ConfigError(f'{source}: missing top-level mapping task')
         t = data['task']
@@ -93,10 +98,10 @@ class JointTask:
                               f'{self.coupling!r}')
         self.effort_limits = self._per_joint(_need(t, 'effort_limits', where),
                                              f'{where}.effort_limits')
-        self.sigma = self._per_joint(_need(t, 'exploration_sigma', where),
-                                     f'{where}.exploration_sigma', scalar=True)
+        self._sigma(t.get('exploration_sigma', 'auto'), f'{where}.exploration_sigma')
         self._episode(_need(t, 'episode', where), f'{where}.episode')
-        self._reward(_need(t, 'reward', where), f'{where}.reward')
+        (self.weights, self.reward_topic, self.terminate_at_limits, self.limit_margin,
+         self.penalty) = parse_reward(_need(t, 'reward', where), f'{where}.reward')
         self.safe_region_file = _text(_need(t, 'safe_region', where), f'{where}.safe_region')
         scales = t.get('feature_scales', {'position': 0.1, 'velocity': 1.0})
         _unknown(scales, {'position', 'velocity'}, f'{where}.feature_scales')
@@ -161,6 +166,24 @@ class JointTask:
         # the largest set-point change the region must allow for (pnac joint-region)
         self.max_step = self._per_joint(_need(r, 'max_step', where), f'{where}.max_step')
 
+    def _sigma(self, value: object, where: str) -> None:
+        """Read exploration_sigma: auto (the default; pnac_ros.config.joint_model) or N m."""
+        if isinstance(value, str) and value != 'auto' or isinstance(value, (list, bool)):
+            raise ConfigError(f'{where}: expected auto, a positive number (N m) or a mapping '
+                              f'of joint to N m, got {value!r}')
+        self.sigma = None if value == 'auto' else self._per_joint(value, where, scalar=True)
+        self.sigma_auto = self.sigma is None
+        self.sigma_reasons: list[str] = []
+        self.sigma_warnings: list[str] = []
+
+    def resolve_sigma(self) -> FloatArray:
+        """Return the sigma per joint (auto from the region file's model), with its reasons."""
+        if not self.sigma_reasons:
+            from pnac_ros.config.joint_model import task_sigma
+            self.sigma, self.sigma_reasons, self.sigma_warnings = task_sigma(self)
+        assert self.sigma is not None
+        return self.sigma
+
     def _episode(self, e: object, where: str) -> None:
         if not isinstance(e, dict):
             raise ConfigError(f'{where}: expected a mapping with duration')
@@ -172,46 +195,6 @@ class JointTask:
         self.initial_noise = _number(e.get('initial_noise', 0.0), f'{where}.initial_noise')
         if self.initial_noise < 0:
             raise ConfigError(f'{where}.initial_noise: must be >= 0')
-
-    def _reward(self, r: object, where: str) -> None:
-        if not isinstance(r, dict):
-            raise ConfigError(f'{where}: expected a mapping with cost (and termination), or '
-                              'topic')
-        _unknown(r, {'cost', 'termination', 'topic'}, where)
-        self.weights, self.reward_topic = dict.fromkeys(_COSTS, 0.0), ''
-        if 'topic' in r:
-            self.reward_topic = _text(r['topic'], f'{where}.topic')
-            if not self.reward_topic.strip('/'):
-                raise ConfigError(f'{where}.topic: expected a topic name')
-            if 'cost' in r:
-                raise ConfigError(f'{where}: give cost or topic, not both')
-        else:
-            self._cost(_need(r, 'cost', where), f'{where}.cost')
-        self._termination(r.get('termination', {}), f'{where}.termination')
-
-    def _cost(self, cost: object, where: str) -> None:
-        if not isinstance(cost, dict) or not cost:
-            raise ConfigError(f'{where}: expected weights of {list(_COSTS)}')
-        _unknown(cost, set(_COSTS), where)
-        for k in _COSTS:
-            w = _number(cost.get(k, 0.0), f'{where}.{k}')
-            if w < 0:
-                raise ConfigError(f'{where}.{k}: a cost weight must be >= 0, got {w!r}')
-            self.weights[k] = w
-        if not any(self.weights.values()):
-            raise ConfigError(f'{where}: at least one weight must be > 0')
-
-    def _termination(self, term: object, where: str) -> None:
-        if not isinstance(term, dict):
-            raise ConfigError(f'{where}: expected a mapping')
-        _unknown(term, {'joint_limits', 'margin', 'penalty'}, where)
-        self.terminate_at_limits = term.get('joint_limits', False)
-        if not isinstance(self.terminate_at_limits, bool):
-            raise ConfigError(f'{where}.joint_limits: expected true or false')
-        self.limit_margin = _number(term.get('margin', 0.0), f'{where}.margin')
-        self.penalty = _number(term.get('penalty', 0.0), f'{where}.penalty')
-        if self.limit_margin < 0 or self.penalty < 0:
-            raise ConfigError(f'{where}: margin and penalty must be >= 0')
 
     def _positions(self, value: object, where: str) -> FloatArray:
         return self._joint_values(value, where, _number, 'position')
@@ -282,17 +265,20 @@ class JointTask:
             gain_names=names, n_actions=self.n, n_features=2 * self.n,
             features=self.features, baseline_features=self.baseline_features,
             n_baseline=2 + 3 * self.n, sigma=1.0, safe_region_file=self.safe_region_file,
-            dt=self.dt, structure=structure, sigma_weights=tuple(self.sigma),
+            dt=self.dt, structure=structure, sigma_weights=tuple(self.resolve_sigma()),
             source=self.source, command_topic=self.command_topic,
             reference_topic=self.reference_topic, reward_topic=self.reward_topic,
             command_order=tuple(int(i) for i in self.command_order),
             joint_names=tuple(self.joints),
-            notes={'features': 'e = (r - q, -qdot)', 'source': self.source})
+            notes={'features': 'e = (r - q, -qdot)', 'source': self.source,
+                   'exploration_sigma': '; '.join(self.sigma_reasons),
+                   'exploration_warnings': '; '.join(self.sigma_warnings)})
 
 
-def parse_task(data: object, source: str | os.PathLike[str]) -> JointTask:
-    """Return the JointTask of parsed YAML `data` read from `source`."""
-    return JointTask(data, source)
+def parse_task(data: object, source: str | os.PathLike[str],
+               region_data: object = None) -> JointTask:
+    """Return the JointTask of parsed YAML `data` read from `source` (and its region's)."""
+    return JointTask(data, source, region_data)
 
 
 def load_task_file(name: str | os.PathLike[str]) -> JointTask:
