@@ -58,6 +58,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Tuning the built-in tasks: tuning.md
+  - Certified deployment: deployment.md
   - Tuning your own robot: own-robot.md
   - The safety model: safety.md
   - Bags: bags.md

@@ -74,7 +74,8 @@ def test_the_learning_sweep_ranks_settings_from_their_evaluation(tmp_path):
     assert set(rows) == {1e-9, 0.2}
     frozen = rows[1e-9]['evaluation']['noise']
     assert frozen['final']['median_relative'] == pytest.approx(0.0, abs=1e-6)   # no movement
-    assert set(frozen) == {'2', 'final'} and frozen['final']['median_fraction'] is not None
+    assert set(frozen) == {'2', 'final', 'deployed'}
+    assert frozen['final']['median_fraction'] is not None
     scores = [r['score'] for r in result['rows']]
     assert scores == sorted(scores, reverse=True)              # ranked best first
     assert 'ubot: 2 settings x 2 trials x 3 episodes' in done.stdout

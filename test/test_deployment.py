@@ -122,8 +122,8 @@ def test_spending_and_state_round_trip():
         CertifiedDeployment([1.0], delta=0.0)
 
 
-@pytest.mark.parametrize('budget,pairs,every', [(200, 8, 40), (100, 8, 40), (17, 8, 40),
-                                                 (60, 4, 0), (33, 1, 1), (300, 10, 50)])
+@pytest.mark.parametrize('budget,pairs,every', [
+    (200, 8, 40), (100, 8, 40), (17, 8, 40), (60, 4, 0), (33, 1, 1), (300, 10, 50)])
 def test_plan_spends_the_budget_and_ends_with_a_test(budget, pairs, every):
     plan = deployment_plan(budget, pairs, every)
     tests = [i for i, slot in enumerate(plan) if slot == 'test']

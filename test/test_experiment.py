@@ -106,9 +106,11 @@ def test_evaluation_on_held_out_seeds_reports_initial_final_and_reference(tmp_pa
     params = load_parameters('ubot.yaml', overrides={'seed': 5})
     _, theta0 = load_safe_region('ubot_safe_region.yaml')
     reference, _ = load_reference('ubot_safe_region.yaml')
+    quiet, _ = load_reference('ubot_safe_region.yaml', noise_free=True)
     assert base['reference_gains'] == reference.tolist()
-    for mode, noise in (('noise', True), ('noise_free', False)):
-        direct = evaluate_gains(params, [theta0, reference], 3, noise=noise)
+    assert base['reference_noise_free_gains'] == quiet.tolist()
+    for mode, noise, ref in (('noise', True, reference), ('noise_free', False, quiet)):
+        direct = evaluate_gains(params, [theta0, ref], 3, noise=noise)
         assert base[mode]['initial'] == direct[0]['mean']           # the same seeds again
         assert base[mode]['reference'] == direct[1]['mean']
         records = json.loads((out / 'results.json').read_text())['records']

@@ -8,7 +8,8 @@ import pytest
 
 
 def _trained(task, episodes, seed=0):
-    params = load_parameters(f'{task}.yaml', overrides={'seed': seed})
+    # the learner alone: every episode trains (no deployment tests: test_deployment.py)
+    params = load_parameters(f'{task}.yaml', overrides={'seed': seed, 'certify_pairs': 0})
     record = run_trial(params, 0, episodes)
     # safe all along: every episode ran inside the region, the final gains are inside
     assert not any(record['outside']) and record['final_gains_safe']

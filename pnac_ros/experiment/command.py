@@ -67,31 +67,42 @@ def add_arguments(parser):
 
 def format_table(summary):
     """Format the per-algorithm summary as an aligned text table."""
-    head = (f'{"algorithm":<9} {"trials":>6} {"falls":>6} {"fell in":>8} {"unsafe ep":>9} '
-            f'{"last-quarter return":>22} {"final safe":>10} {"steps/s":>9}')
+    head = (f'{"algorithm":<9} {"trials":>6} {"plant ep":>9} {"falls":>6} {"fell in":>8} '
+            f'{"unsafe ep":>9} {"last-quarter return":>22} {"final safe":>10} '
+            f'{"deployed":>9} {"steps/s":>9}')
     lines = [head]
     for alg, s in summary.items():
         safe = f'{s["final_gains_safe"].count(True)}/{s["trials"]}'
         ret = f'{s["mean_return_last_quarter"]:.3f} +- {s["std_return_last_quarter"]:.3f}'
-        lines.append(f'{alg:<9} {s["trials"]:>6} {s["falls"]:>6} {s["trials_with_falls"]:>8} '
-                     f'{s["unsafe_episodes"]:>9} {ret:>22} {safe:>10} '
+        plant = f'{min(s["plant_episodes"])}' + (
+            '' if min(s['plant_episodes']) == max(s['plant_episodes'])
+            else f'-{max(s["plant_episodes"])}')
+        falls = s['falls'] + s['certification_falls']
+        lines.append(f'{alg:<9} {s["trials"]:>6} {plant:>9} {falls:>6} '
+                     f'{s["trials_with_falls"]:>8} {s["unsafe_episodes"]:>9} {ret:>22} '
+                     f'{safe:>10} {s["trials_deployed"]:>4}/{s["trials"]:<4} '
                      f'{s["steps_per_second"]:>9.0f}')
+    lines.append('plant ep: every episode run, deployment tests included; falls: in training '
+                 'and tests; deployed: trials whose gains passed a deployment test')
     return '\n'.join(lines)
 
 
 def format_evaluation(evaluation, base):
     """Format the evaluation summary: median returns and fractions per algorithm."""
+    refs = [base[mode]['reference'] for mode in ('noise', 'noise_free')]
     lines = [f'evaluation on {base["episodes"]} held-out episodes (median over trials); '
              f'initial {base["noise"]["initial"]:.4f} with noise, '
              f'{base["noise_free"]["initial"]:.4f} noise-free' +
-             (f'; reference {base["noise"]["reference"]:.4f} / '
-              f'{base["noise_free"]["reference"]:.4f}' if base['reference_gains'] else '')]
+             ('' if refs == [None, None] else '; reference ' + ' / '.join(
+                 '-' if r is None else f'{r:.4f}' for r in refs))]
     for alg, modes in evaluation.items():
         for mode, keys in modes.items():
             for key, s in keys.items():
                 frac = '' if s['median_fraction'] is None else \
                     f', fraction of the available improvement {s["median_fraction"]:.3f}'
-                lines.append(f'  {alg:<7} {mode:<10} after {key:>5}: return '
+                what = {'final': 'last iterate', 'deployed': 'deployed'}.get(
+                    key, f'after {key} training episodes')
+                lines.append(f'  {alg:<7} {mode:<10} {what:>12}: return '
                              f'{s["median_return"]:.4f}, relative improvement '
                              f'{s["median_relative"]:+.3f}{frac}')
     return '\n'.join(lines)
@@ -124,6 +135,7 @@ def run_command(args):
         region_file = params['safe_region_file'] or task_spec(params).safe_region_file
         region, theta0 = load_safe_region(region_file)     # fail early if bad
         reference, _ = load_reference(region_file)
+        reference_noise_free, _ = load_reference(region_file, noise_free=True)
     except (ConfigError, ValueError) as exc:
         raise CommandError(str(exc)) from None
     evaluate = {'episodes': args.evaluate, 'at': args.evaluate_at} if args.evaluate else None
@@ -138,7 +150,8 @@ def run_command(args):
         except RuntimeError as exc:         # no ray package, or Ray could not start
             raise CommandError(str(exc)) from None
         summary = summarise(records)
-        base = baseline(params, theta0, reference, args.evaluate) if evaluate else None
+        base = baseline(params, theta0, reference, args.evaluate,
+                        reference_noise_free) if evaluate else None
         out = open_out_dir(args)
         dump = json.dumps({'task': args.task, 'parameters': params, 'records': records})
         write_new_file(out / 'results.json', lambda f: f.write(dump.encode()))

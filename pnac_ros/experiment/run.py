@@ -97,7 +97,7 @@ def _bar(total, enabled):
 
 
 def summarise(records):
-    """Per algorithm: falls, unsafe episodes, last-quarter return, final gains, speed."""
+    """Per algorithm: falls, unsafe episodes, returns, final and deployed gains, speed."""
     out = {}
     for alg in dict.fromkeys(r['algorithm'] for r in records):
         rs = [r for r in records if r['algorithm'] == alg]
@@ -118,5 +118,13 @@ def summarise(records):
             'final_gains_safe': [bool(r['final_gains_safe']) for r in rs],
             'all_final_gains_safe': bool(all(r['final_gains_safe'] for r in rs)),
             'steps_per_second': float(np.mean([r['steps_per_second'] for r in rs])),
+            'plant_episodes': [r['plant_episodes'] for r in rs],
+            'deployed_gains': [r['deployed_gains'] for r in rs],
+            'all_deployed_gains_safe': bool(all(r['deployed_gains_safe'] for r in rs)),
+            'deployment_tests': int(sum(len(r['deployments']) for r in rs)),
+            'deployments': int(sum(d['deployed'] for r in rs for d in r['deployments'])),
+            'trials_deployed': int(sum(any(d['deployed'] for d in r['deployments'])
+                                       for r in rs)),
+            'certification_falls': int(sum(r['certification_falls'] for r in rs)),
         }
     return out

@@ -14,6 +14,7 @@ from pnac_ros.config.regions import load_safe_region
 from pnac_ros.config.seeding import action_rng, episode_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.core import NACAgent
+from pnac_ros.experiment.certify import Certifier
 from pnac_ros.experiment.evaluate import evaluate_gains, in_process_env
 
 __all__ = ['Trial', 'run_trial']
@@ -77,22 +78,36 @@ class Trial:
 
 def run_trial(params, trial, episodes, progress=None, evaluate=None):
     """
-    Train for `episodes` episodes; return a JSON-ready record of the trial.
+    Spend a budget of `episodes` plant episodes; return a JSON-ready record of the trial.
 
+    The budget holds the training episodes and the deployment tests' paired episodes
+    (pnac_ros.experiment.certify; ``certify_pairs`` 0: training only, the last iterate
+    deployed). ``record['returns']`` are the training episodes', ``plant_episodes`` all
+    of them, ``deployments`` one certificate per test with the plant episodes used by its
+    end (``at_episode``), ``deployed_gains`` the gains deployed at the end.
     ``evaluate`` ({'episodes': N, 'at': [k, ...]}) adds ``record['evaluation']``: the mean
-    evaluation return (held-out seeds, pnac_ros.experiment.evaluate) of the gains after
-    each k < episodes episodes and of the final gains, with the training noise ('noise')
-    and without ('noise_free'), keyed by str(k) and 'final'.
+    evaluation return (held-out seeds, pnac_ros.experiment.evaluate) of the learner's gains
+    after each k training episodes, of its final gains ('final', the last iterate) and of
+    the deployed gains ('deployed'), with the training noise ('noise') and without
+    ('noise_free'), keyed by str(k), 'final' and 'deployed'.
     """
     run = Trial(params, trial)
+    cert = Certifier(params, trial, run.agent.theta, episodes)
     record = {'algorithm': params['algorithm'], 'critic': params['critic'], 'trial': trial,
               'seed': params['seed'],
               'returns': [], 'fell': [], 'outside': [], 'gains': []}
-    steps, start = 0, time.perf_counter()
+    steps, used, start = 0, 0, time.perf_counter()
     try:
-        for k in range(episodes):
-            ret, fell, theta, outside, n = run.episode(k)
+        for slot in cert.plan:
+            if slot == 'test':
+                if cert.test(run, used, len(record['returns'])) is not None:
+                    used += 2 * cert.pairs
+                    if progress is not None:
+                        progress(2 * cert.pairs)
+                continue
+            ret, fell, theta, outside, n = run.episode(len(record['returns']))
             steps += n
+            used += 1
             record['returns'].append(float(ret))
             record['fell'].append(fell)
             record['outside'].append(outside)
@@ -103,8 +118,12 @@ def run_trial(params, trial, episodes, progress=None, evaluate=None):
         final = run.agent.theta
     finally:
         run.close()
+    deployed = final if cert.pairs == 0 else cert.deployed
     record.update(final_gains=final.tolist(), final_gains_safe=run.region.contains(final),
-                  steps=steps, seconds=seconds,
+                  deployed_gains=deployed.tolist(),
+                  deployed_gains_safe=run.region.contains(deployed),
+                  deployments=cert.records, certification_falls=cert.falls,
+                  plant_episodes=used, steps=steps, seconds=seconds,
                   steps_per_second=steps / seconds if seconds > 0 else float('nan'),
                   gain_names=list(run.region.gain_names),
                   statuses=list(run.agent.history['status']))
@@ -115,10 +134,11 @@ def run_trial(params, trial, episodes, progress=None, evaluate=None):
 
 
 def evaluate_record(params, record, evaluate):
-    """Evaluate a trial record's gains after each k in evaluate['at'] episodes and final."""
+    """Evaluate a record's gains after each k in evaluate['at'] episodes, final and deployed."""
     n = len(record['returns'])
-    keys = [str(k) for k in evaluate['at'] if 0 < k < n] + ['final']
-    gains = [record['gains'][int(k)] for k in keys[:-1]] + [record['final_gains']]
+    keys = [str(k) for k in evaluate['at'] if 0 < k < n] + ['final', 'deployed']
+    gains = [record['gains'][int(k)] for k in keys[:-2]]
+    gains += [record['final_gains'], record['deployed_gains']]
     out = {}
     for mode, noise in (('noise', True), ('noise_free', False)):
         res = evaluate_gains(params, gains, evaluate['episodes'], noise=noise)
