@@ -65,8 +65,13 @@ def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_
     out = tmp_path / 'run'
     # The simulator waits for the resumed gains as long as the respawn takes (under load
     # longer than the default step_timeout of 10 s, then it would go on without them).
+    # The learner's own resume, every episode learned (no deployment tests: their resume
+    # is test_deployment_graph.py's).
     params_file = _arm_parameters_with(
         tmp_path, 'simulator:\n  ros__parameters:\n    step_timeout: 200.0\n')
+    section = 'learner:\n  ros__parameters:\n'
+    params_file.write_text(params_file.read_text().replace(
+        section, section + '    certify_pairs: 0\n'))
     params = load_parameters(params_file)
     assert params['update_episodes'] == 5 and params['update_every'] == 0
     budget = Deadline(240)

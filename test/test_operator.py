@@ -59,13 +59,14 @@ def test_rollback_freeze_and_resume_through_the_services(ros_domain):
             spinner.wait_for(lambda: any(not f.get('frozen') and 'episode' in f and
                                          v != theta0.tolist() for f, v in probe.gains[n:]),
                              30, 'learning again')
-            best = learner.operator.best()
+            # rollback_best: the deployed gains (no test has run yet: the initial gains)
+            deployed = learner.deployment.deployed
             answer = _call(spinner, clients['rollback_best'], 'rollback_best')
-            assert answer.success and answer.message.startswith('rollback: best gains')
+            assert answer.success and answer.message.startswith('rollback: deployed gains')
             spinner.wait_for(lambda: len([f for f, v in probe.gains if f.get('rollback')]) == 2,
                              10, 'the second rollback')
             last = [v for f, v in probe.gains if f.get('rollback')][-1]
-            assert best is not None and last == best[0].tolist() and best[2] >= 1
+            assert last == deployed.tolist() == theta0.tolist()
             assert learner.region.contains(np.array(last))
             spinner.wait_for(lambda: len(events) == 4, 10, 'the operator events')
         finally:

@@ -52,7 +52,8 @@ def test_bag_reads_with_the_plain_mcap_readers(recorded):
                      '/pnac/command': 'std_msgs/msg/Float64MultiArray',
                      '/pnac/gains': 'std_msgs/msg/Float64MultiArray',
                      '/pnac/applied_gains': 'std_msgs/msg/Float64MultiArray',
-                     '/pnac/safe_region': 'std_msgs/msg/Float64MultiArray'}
+                     '/pnac/safe_region': 'std_msgs/msg/Float64MultiArray',
+                     '/pnac/deployment': 'std_msgs/msg/Float64MultiArray'}
     assert {s.encoding for s in info.schemas.values()} == {'ros2msg'}
     assert 'MSG: std_msgs/Header' in next(s.data.decode() for s in info.schemas.values()
                                           if s.name == 'sensor_msgs/msg/JointState')

@@ -59,7 +59,8 @@ def test_the_rewards_of_a_users_node_reach_the_learner_paired_with_their_states(
                                    wait_for_nodes=['controller', 'learner', 'probe']),
                  'controller': common, 'learner': dict(common, critic='npg', gamma=0.99,
                                                        update_episodes=1, actor_alpha=1.0,
-                                                       actor_alpha_tau=0.0)}
+                                                       actor_alpha_tau=0.0,
+                                                       significance=0.0)}
     records, decoder = [], messages.StepDecoder()
     with GraphContext(ros_domain, CONFIG / 'joint.yaml') as context:
         nodes = graph_nodes(context, overrides)

@@ -15,7 +15,10 @@ first violation (time, topic, tag, gains, the violated rows). Exit status: 0 whe
 violates (and the record checks pass), 1 when something does, 2 when the bag or the region
 cannot be used (missing, truncated or corrupt bag, no metadata and no --config, gains of
 the wrong length, no gain message at all); --partial audits the readable part of a
-truncated bag.
+truncated bag. The learner's deployments (/pnac/deployment and its certificates) are
+audited too (pnac_ros.bags.deployment_check): inside the region, signed with --key, each
+certificate's bounds recomputed from its returns, and with --summary every certificate
+of the run in the bag.
 """
 
 from datetime import datetime, timezone
@@ -105,6 +108,7 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
     """
     import numpy as np
     from pnac_ros.bags import record_check
+    from pnac_ros.bags.deployment_check import check_deployments
     from pnac_ros.wire.gains_auth import split_mac
     paths = [path] if isinstance(path, (str, bytes)) or not hasattr(path, '__iter__') \
         else list(path)
@@ -137,15 +141,16 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
                          '/pnac/applied_gains message to audit')
     auth = record_check.authentication(gains, key) if key is not None else None
     record = record_check.completeness(gains, summary, key) if summary is not None else None
+    deployment = check_deployments(paths, region, key, summary, partial)
     return {'bag': ', '.join(map(str, paths)), 'region_source': source,
             'gain_names': region.gain_names, 'rows': len(region.b),
             'checked': sum(checked.values()), 'checked_by_topic': checked,
             'worst_margin': worst, 'first_violation': first, 'safe': first is None,
             'complete': all(b.complete for b in bags),
             'problem': '; '.join(b.problem for b in bags if b.problem),
-            'authentication': auth, 'record': record,
+            'authentication': auth, 'record': record, 'deployment': deployment,
             'passed': first is None and (auth is None or auth['ok'])
-            and (record is None or record['complete'])}
+            and (record is None or record['complete']) and deployment['ok']}
 
 
 def add_arguments(parser):
@@ -184,7 +189,8 @@ def _report(r):
                          for x in v['violated_rows']) or 'non-finite gains'
         lines.append(f'VIOLATION: first at {v["time"]} on {v["topic"]} {v["tag"]!r} gains '
                      f'{v["gains"]}: {rows}')
-    return '\n'.join(lines + _record_lines(r))
+    from pnac_ros.bags.deployment_check import report_lines
+    return '\n'.join(lines + _record_lines(r) + report_lines(r['deployment']))
 
 
 def _record_lines(r):

@@ -7,7 +7,9 @@ process on one executor (``--single-process``), prefixes every node's output wit
 name, prints one progress line per episode, forwards SIGINT and SIGTERM, and writes
 summary.json and the experiment runner's figures into the run folder (never overwriting);
 the recorder node writes every topic into run.mcap there (--record FILE elsewhere,
---no-record for none), for `pnac audit`, `pnac replay` and `pnac relearn`.
+--no-record for none), for `pnac audit`, `pnac replay` and `pnac relearn`. summary.json
+holds the learner's deployed gains and every deployment test's certificate (read from its
+checkpoint at the end: ``deployed_gains``, ``deployments``).
 Exit status: 0 when every episode ran, 1 when a node died or failed, 130 / 143 when
 interrupted. With --algorithm nac the controller's gate is turned off (``gate: false``,
 said on the console and in summary.json) unless --gate on is given.
@@ -121,7 +123,12 @@ def _check_record(s, summary, printer):
     for row in rec['last_words']:
         printer.line('bringup', f'  in the bag only, sent by the learner as it was killed: '
                      f'{row["tag"]!r} (not counted against the record)')
-    return {k: r[k] for k in ('passed', 'safe', 'record', 'authentication', 'problem')}
+    dep = r['deployment']
+    printer.line('bringup', f'deployment check: {dep["messages"]} deployment messages, '
+                 f'{dep["certificates"]} certificates, '
+                 + ('all inside, certified' if dep['ok'] else 'FAILED'))
+    return {k: r[k] for k in ('passed', 'safe', 'record', 'authentication', 'deployment',
+                              'problem')}
 
 
 def _gains_key(args, out):
@@ -144,7 +151,7 @@ def run_command(args):
     from pnac_ros.config.command_line import CommandError, open_out_dir
     from pnac_ros.graph.launch import run_graph
     from pnac_ros.graph.processes import Printer
-    from pnac_ros.graph.summary import build_summary, write_outputs
+    from pnac_ros.graph.summary import add_deployment, build_summary, write_outputs
     from pnac_ros.config.regions import ConfigError
     s = _settings(args)
     if args.record and not args.no_record and Path(args.record).exists():
@@ -171,6 +178,7 @@ def run_command(args):
     run = {k: v for k, v in s.items() if k != 'region'}
     run['out'] = str(out)
     summary = build_summary(monitor, run, status, codes, seconds)
+    add_deployment(summary, s['checkpoint'], s['region'])
     summary['record_check'] = _check_record(s, summary, printer)
     written = write_outputs(out, summary, s['region'])
     printer.line('bringup', f'{status}: {summary["episodes"]} episodes, {summary["falls"]} '

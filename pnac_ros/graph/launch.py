@@ -50,6 +50,7 @@ def node_overrides(s):
         'learner': dict(common, **timeouts, algorithm=s['algorithm'], use_sim_time=True,
                         gains_key_file=s.get('gains_key') or '',
                         checkpoint_file=str(s.get('checkpoint') or ''),
+                        episodes=s['episodes_requested'],     # the plant budget (tests)
                         gains_readers=[n for n in waiting if n != 'learner']),
         'simulator': dict(common, **timeouts, episodes=s['episodes_requested'],
                           real_time=s['mode'] == 'real-time',

@@ -2,7 +2,8 @@
 
 import json
 
-__all__ = ['ARTEFACTS', 'BAG', 'CHECKPOINT', 'KEY', 'build_summary', 'write_outputs']
+__all__ = ['ARTEFACTS', 'BAG', 'CHECKPOINT', 'KEY', 'add_deployment', 'build_summary',
+           'deployment_summary', 'write_outputs']
 
 ARTEFACTS = ('summary.json', 'returns.png', 'gain_trace.png', 'final_returns.png', 'run.mcap',
              'learner_checkpoint.npz', 'gains.key')
@@ -38,6 +39,51 @@ def build_summary(monitor, run, status, exit_codes, seconds):
         gate_reported_by_controller=monitor.controller_status.get('gate'),
         rejected_gain_messages=_int(monitor.controller_status.get('rejected gain messages')),
         record=record)
+    return summary
+
+
+def deployment_summary(checkpoint_path):
+    """
+    Return summary.json's deployment fields from the learner's checkpoint at the run's end.
+
+    ``deployed_gains`` (theta_D; None without a checkpoint: no episode ended),
+    ``deployment_tests`` and ``deployments`` (every test's certificate: pairs, mean
+    difference, bounds, delta, method, the paired returns; pnac_ros.nodes.deployment).
+    The checkpoint, written before each answer of the learner, survives its respawns.
+    """
+    from pathlib import Path
+    from pnac_ros.config.checkpoint import deployment_state
+    from pnac_ros.config.regions import ConfigError
+    state = None
+    if checkpoint_path and Path(checkpoint_path).is_file():
+        try:
+            state = deployment_state(checkpoint_path)
+        except ConfigError:
+            state = None
+    if state is None:
+        return {'deployed_gains': None, 'deployment_tests': 0, 'deployments': []}
+    return {'deployed_gains': [float(v) for v in state['deployed']],
+            'deployment_tests': int(state['tests']),
+            'deployments': json.loads(str(state.get('certificates', '[]')))}
+
+
+def add_deployment(summary, checkpoint_path, region):
+    """
+    Add the deployment fields to summary.json and its record (as run_trial's record has).
+
+    Every plant episode is in ``returns``, test episodes included; ``certification_falls``
+    counts the falls of the test episodes.
+    """
+    import numpy as np
+    summary.update(deployment_summary(checkpoint_path))
+    deployed, fell = summary['deployed_gains'], summary['fell']
+    tests = {e for c in summary['deployments']
+             for e in range(c['at_episode'] - 2 * c['episodes'], c['at_episode'])}
+    summary['record'].update(
+        plant_episodes=summary['episodes'], deployed_gains=deployed,
+        deployed_gains_safe=deployed is not None and bool(region.contains(np.array(deployed))),
+        deployments=summary['deployments'],
+        certification_falls=int(sum(bool(f) for e, f in enumerate(fell) if e in tests)))
     return summary
 
 

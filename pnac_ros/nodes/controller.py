@@ -10,6 +10,9 @@ on) outside A theta <= b is never applied; the last safe gains stay, the rejecti
 logged and reported on /diagnostics at ERROR. After each gains message, and at startup, the
 gains applied now go out on /pnac/applied_gains (tagged like the message they answer).
 Only ``gate: false`` turns the region check off (needed for nac), and the node says so.
+Gains tagged ``noise=0`` (a learner's noise-free deployment test episode,
+pnac_ros.nodes.deployment) are applied with the mean action a = K e(s) and no draw
+until the next gains message is applied.
 
 Faults. Gains arriving faster than ``max_gains_rate`` per second are rejected like unsafe
 ones. A state with a non-finite value is answered with ``safe_command`` instead of a
@@ -56,6 +59,7 @@ class ControllerNode(GraphNode):
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta = load_region(p)
         self.draw = self.draw_for = None    # policy.sampler of self.theta (see _on_step)
+        self.mean_action = False            # the applied gains were tagged noise=0
         self.policy = self.spec.make_policy(p['sigma'])
         self.rng = action_rng(p['seed'], p['trial'])
         self.decoder = SerializedStepDecoder(self.spec.n_actions)
@@ -117,7 +121,7 @@ class ControllerNode(GraphNode):
         theta = np.array(msg.data, dtype=float)
         verdict = self.gate.check(theta, label, fields)
         if not verdict.reason:
-            self.theta = theta
+            self.theta, self.mean_action = theta, fields.get('noise', 1) == 0
             self.gate.applied(verdict)
             if not self.p['gate'] and not self.region.contains(theta):
                 self.get_logger().warning(f'gate off: applying gains outside the safe '
@@ -166,6 +170,8 @@ class ControllerNode(GraphNode):
         self.last_state, self.fallback, self.armed = time.monotonic(), '', True
         if self.draw_for is not self.theta:     # new gains: a sampler for them (same draws)
             self.draw, self.draw_for = self.policy.sampler(self.theta, self.rng), self.theta
+            if self.mean_action:                # noise-free: K e, no draw from the rng
+                self.draw = lambda e, theta=self.theta: self.policy.mean(theta, e)
         a = self.draw(self.spec.features(rec.obs))
         self.draws += 1
         self.answered = (rec.episode, rec.step)
@@ -230,6 +236,7 @@ class ControllerNode(GraphNode):
                 'gains messages': self.received, 'rejected gain messages': self.rejected,
                 'foreign gain messages': self.foreign,
                 'authentication': 'on' if self.gate.key is not None else 'off',
+                'exploration': 'off (mean action)' if self.mean_action else 'on',
                 'last rejection': self.last_rejection or '-', 'commands': self.draws,
                 'loop rate (commands/s)': self.reporter.rate(self.draws),
                 'bad step messages': self.bad_steps, 'safe commands': self.safe_commands,

@@ -1,8 +1,9 @@
 """
 The controller's gate for /pnac/gains: who sent the gains, whether they are new, whether safe.
 
-Checks, in order: the authentication code and the sequence number (with a key: a message
-without a valid code is foreign, one whose ``seq`` is not newer than the last applied is a
+Checks, in order: the authentication code, the kind and the sequence number (with a key:
+a message without a valid code, or signed with a tag of another kind than ``gains``, is
+foreign, one whose ``seq`` is not newer than the last applied is a
 replay; neither counts towards the rate limit, so a flood of them cannot displace the
 learner's gains), the rate (``max_gains_rate`` per second), the length, finiteness and
 (gate on) A theta <= b. Only gains that pass every check may be applied.
@@ -69,6 +70,8 @@ class GainsGate:
                 return Verdict('not authenticated (no code)', True, seq)
             if not self.key.verify(label, theta):
                 return Verdict('not authenticated (wrong code)', True, seq)
+            if label.split()[0] != 'gains':     # e.g. a /pnac/deployment message replayed
+                return Verdict(f'a signed {label.split()[0]!r} message, not gains', True, seq)
             if seq <= self.last_seq:
                 return Verdict(f'replayed or out of order (seq {seq} is not newer than '
                                f'{self.last_seq})', True, seq)

@@ -9,6 +9,8 @@ published (pnac_ros.wire.transitions.publishable). The
 exploration sigma is the controller's own parameter, read from its parameter service at
 startup (``controller_node``), so that both use one value. While bringup holds the run
 (``/pnac/hold``: a respawned recorder is joining) new gains wait and go out on release.
+The deployed gains, their tests and /pnac/deployment: pnac_ros.nodes.deployment (test
+episodes are not fed to the TransitionLearner; the checkpoint keeps theta_D).
 """
 
 from pathlib import Path
@@ -21,9 +23,11 @@ from pnac_ros.config.params import agent_config
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
 from pnac_ros.core import as_schedule, NACAgent
+from pnac_ros.nodes.deployment import GraphDeployment
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gains_writer import GainsWriter
 from pnac_ros.nodes.gate import node_key
+from pnac_ros.nodes.learner_status import diagnose
 from pnac_ros.nodes.operator_commands import Operator
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node, STOP_REQUESTED
@@ -67,6 +71,11 @@ class LearnerNode(GraphNode):
                                   stopping=STOP_REQUESTED.is_set)
         self.gains_pub = self.writer.pub
         self.operator = Operator(self)
+        budget = p['episodes'] if 'episodes' in (getattr(self, '_parameter_overrides', {})
+                                                 or {}) else None
+        self.deployment = GraphDeployment(self, self.theta0, budget)
+        planned, text = self.deployment.plan_text()
+        (self.get_logger().info if planned else self.get_logger().warning)(text)
         self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
         self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
                                                  qos.STEP, raw=True)    # its bytes: below
@@ -112,11 +121,16 @@ class LearnerNode(GraphNode):
         if resumed:
             try:
                 episode = checkpoint.load(path, self.agent, self.p, self.region)
-            except ConfigError as exc:
+                state = checkpoint.deployment_state(path)
+                if state is not None:
+                    self.deployment.restore(state)
+            except (ConfigError, ValueError) as exc:
                 return self._fail(str(exc))
             self.get_logger().info(f'resumed from {path}: {self.agent.episode} episodes '
                                    f'learned, gains {self.agent.theta.tolist()}, next '
-                                   f'episode {episode}')
+                                   f'episode {episode}, deployed gains '
+                                   f'{self.deployment.deployed.tolist()} after '
+                                   f'{self.deployment.rule.tests} tests')
             label = messages.tag('gains', episode=episode, resumed=1)
         else:
             label = messages.tag('gains', episode=0)
@@ -148,6 +162,7 @@ class LearnerNode(GraphNode):
             return                          # let the simulator's step writer match us too
         self.timer.cancel()
         self.publish_gains(self.first_label)
+        self.deployment.publish()
 
     def _fail(self, message):
         self.get_logger().error(message)
@@ -184,10 +199,17 @@ class LearnerNode(GraphNode):
             self.rejected += 1
             self._problem(f'rejected a /pnac/step message: {exc}')
             return
-        self.operator.observe(rec, self.operator.gains_in_effect())
         if self.operator.frozen:            # no learning; every episode end is answered
+            self.deployment.abandon('learning frozen')
             if rec.final:
                 self.publish_gains(messages.tag('gains', episode=rec.episode + 1, frozen=1))
+            return
+        if self.deployment.owns(rec):       # a test episode: its return, no learning
+            decided = self.deployment.observe(rec)
+            if (decided or rec.final) and self.p['checkpoint_file']:
+                self._save(rec.episode + 1)
+            if rec.final:
+                self._answer(rec.episode + 1, messages.tag('gains', episode=rec.episode + 1))
             return
         try:
             self._learn(rec)
@@ -226,15 +248,26 @@ class LearnerNode(GraphNode):
                 f'{update.status if update is not None else "no update"}, gains '
                 f'{self.agent.theta.tolist()}')
             if self.p['checkpoint_file']:       # saved before the gains go out
-                checkpoint.save(self.p['checkpoint_file'], self.agent, self.p, self.region,
-                                rec.episode + 1)
-        self.publish_gains(label)
+                self._save(rec.episode + 1)
+        if rec.final:
+            self._answer(rec.episode + 1, label)
+        else:
+            self.publish_gains(label)
+
+    def _save(self, next_episode):
+        checkpoint.save(self.p['checkpoint_file'], self.agent, self.p, self.region,
+                        next_episode, deployment=self.deployment.state())
+
+    def _answer(self, episode, label):
+        """Publish the gains of plant episode `episode`: a test's, else the learner's."""
+        theta, label = self.deployment.gains_for(episode, self.agent.theta, label)
+        self.publish_gains(label, theta)
 
     def _on_hold(self, msg):
         self.writer.hold(msg.data)
 
-    def publish_gains(self, label):
-        theta = self.agent.theta
+    def publish_gains(self, label, theta=None):
+        theta = self.agent.theta if theta is None else theta
         if not publishable(self.region, self.p['algorithm'], theta):
             self.refused += 1
             self.message = f'refused to publish gains outside the safe region: {theta}'
@@ -246,40 +279,7 @@ class LearnerNode(GraphNode):
         self.writer.publish(theta, label)
 
     def _diagnose(self):
-        values = {'steps': self.steps, 'loop rate (steps/s)': self.reporter.rate(self.steps),
-                  'gains published': self.writer.published, 'gains refused': self.refused,
-                  'dropped messages': self.dropped, 'algorithm': self.p['algorithm'],
-                  'rejected step messages': self.rejected, 'dropped episodes': self.aborted,
-                  'gains not acknowledged in time': self.writer.unacknowledged,
-                  'operator actions': self.operator.actions,
-                  'learning': 'frozen' if self.operator.frozen else 'on',
-                  'last problem': self.last_problem or '-'}
-        if self.agent is None:
-            return ('ERROR' if self.exit_code else 'STALE'), self.message, values
-        theta = self.agent.theta
-        values['fisher regularised'] = self.agent.critic.n_regularised
-        values['authentication'] = 'on' if self.key is not None else 'off'
-        numerics = self.agent.numerics
-        values.update(numerics.summary())
-        rejected = numerics.rejected_transitions + numerics.rejected_updates
-        values.update(episode=self.agent.episode, gains=theta.tolist(),
-                      margin=float(np.min(self.region.margins(theta))),
-                      **{'return': self.agent.returns[-1] if self.agent.returns else
-                         float('nan')})
-        if self.exit_code or self.refused:
-            return 'ERROR', self.message, values
-        if self.last_problem:
-            message, self.last_problem = self.last_problem, ''
-            return 'ERROR', message, values
-        if numerics.level == 'ERROR':
-            return 'ERROR', (f'{numerics.consecutive} rejected transitions or updates in a '
-                             f'row: {numerics.last_reason}'), values
-        if rejected > self.reported_rejections or numerics.level == 'WARN':
-            self.reported_rejections = rejected
-            return 'WARN', f'learner numerics: {numerics.last_reason}', values
-        if not self.region.contains(theta):
-            return 'WARN', 'gains outside the safe region (nac)', values
-        return 'OK', self.message, values
+        return diagnose(self)
 
     # Within bringup's 10 s between SIGINT and SIGTERM: a recorder taking a flood of foreign
     # gains on a loaded machine was seconds behind and lost the last gains after 1 s.
@@ -288,6 +288,7 @@ class LearnerNode(GraphNode):
     def destroy_node(self):
         """Let every reader have the last gains (bounded), then destroy the node."""
         try:
+            self.deployment.flush(2.0)
             if not self.writer.flush(self.FLUSH_SECONDS):
                 self.get_logger().error('the last gains were not acknowledged by every '
                                         f'reader of /pnac/gains within {self.FLUSH_SECONDS:g} s')

@@ -6,10 +6,11 @@ Operator commands on the learner: freeze, resume and roll back (std_srvs/Trigger
 - ``learner/resume``: learn again, from the next episode that starts, from the gains in
   effect.
 - ``learner/rollback_initial`` / ``learner/rollback_best``: publish the initial gains, or the
-  gains with the best mean training return so far (over the complete episodes run with
-  them, exploration noise included: not a held-out evaluation), at once; learning stays
-  frozen until ``resume``. The gains carry the tag field ``rollback=1`` and pass the
-  controller's gate like any other gains.
+  *deployed* gains theta_D (the last candidate certified never worse by a deployment test,
+  pnac_ros.nodes.deployment; the initial gains until one is; kept in the checkpoint, so a
+  respawned learner rolls back to the same gains), at once; learning stays frozen until
+  ``resume``. A deployment test in progress is abandoned. The gains carry the tag field
+  ``rollback=1`` and pass the controller's gate like any other gains.
 
 Every action, and every refusal, goes out on /pnac/operator (std_msgs/String, reliable,
 transient local, the last 100 kept) and is recorded in the bag.
@@ -17,7 +18,6 @@ transient local, the last 100 kept) and is recorded in the bag.
 
 import numpy as np
 from pnac_ros.wire import qos
-from pnac_ros.wire.episodes import EpisodeReturn
 from pnac_ros.wire.messages import tag
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -26,7 +26,7 @@ __all__ = ['Operator']
 
 
 class Operator:
-    """The learner's operator interface: services, the returns per gains, the event log."""
+    """The learner's operator interface: services and the event log."""
 
     def __init__(self, node):
         self.node, self.frozen = node, False
@@ -36,24 +36,7 @@ class Operator:
                           ('rollback_best', self._rollback_best)):
             node.create_service(Trigger, f'{node.get_name()}/{name}',
                                 lambda request, response, act=act: self._serve(act, response))
-        self.returns = {}               # gains (tuple) -> returns of the episodes run with them
-        self._episode, self._gains = EpisodeReturn(), None     # the episode in progress
         self.actions = 0
-
-    def observe(self, rec, theta):
-        """Account one step record, run with gains theta, to those gains' returns."""
-        if not rec.has_action:
-            self._gains = tuple(np.asarray(theta, dtype=float).tolist())
-        ret = self._episode.add(rec)
-        if ret is not None:
-            self.returns.setdefault(self._gains, []).append(ret)
-
-    def best(self):
-        """Return (gains, mean return, episodes) of the best gains so far, or None."""
-        if not self.returns:
-            return None
-        gains, rets = max(self.returns.items(), key=lambda kv: np.mean(kv[1]))
-        return np.array(gains), float(np.mean(rets)), len(rets)
 
     def _serve(self, act, response):
         ok, message = act()
@@ -90,12 +73,13 @@ class Operator:
         return self._rollback(self.node.theta0, 'initial gains')
 
     def _rollback_best(self):
-        best = self.best()
-        if best is None:
-            return False, 'no complete episode yet: no best gains'
-        gains, mean, n = best
-        return self._rollback(gains, f'best gains (mean return {mean:.4f} over {n} '
-                                     'episodes)')
+        deployment = self.node.deployment
+        certificates = [c for c in deployment.certificates if c['deployed']]
+        why = (f'certified by test {certificates[-1]["test"]}, lower bound '
+               f'{certificates[-1]["lower_bound"]:.6g}' if certificates else
+               'no candidate certified yet: the initial gains')
+        return self._rollback(deployment.deployed, f'deployed gains ({why};'
+                                                   f' {deployment.rule.tests} tests)')
 
     def _rollback(self, theta, what):
         node = self.node
@@ -104,6 +88,7 @@ class Operator:
         if not node.region.contains(theta):
             return False, f'no roll-back to the {what}: they are outside the safe region'
         node.stream.abort()
+        node.deployment.abandon('roll-back')
         node.agent.set_theta(theta)
         node.publish_gains(tag('gains', rollback=1))
         self.frozen = True

@@ -29,7 +29,8 @@ _LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha
              'solver', 'update_every', 'update_episodes', 'warmup_episodes', 'window',
              'forgetting', 'ridge', 'settle_angle', 'w_after_update', 'w_decay', 'fisher_beta',
              'fisher_mu', 'fisher_mu_tau', 'fisher_closed_form', 'reward_bound', 'feature_bound',
-             'bound_multiple', 'state_bound', 'numerics_error_after')
+             'bound_multiple', 'state_bound', 'numerics_error_after', 'kl_episode',
+             'significance')
 NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',
                             'start_timeout', 'step_timeout', 'state_repeat',
@@ -38,7 +39,9 @@ NODE_PARAMETERS = {
                              'learner_timeout', 'max_gains_rate', 'gains_key_file',
                              'thread_priority', 'lock_memory'),
     'learner': _COMMON + _LEARNING + ('controller_node', 'gains_readers', 'start_timeout',
-                                      'checkpoint_file', 'gains_key_file'),
+                                      'checkpoint_file', 'gains_key_file', 'episodes',
+                                      'certify_pairs', 'certify_every', 'certify_delta',
+                                      'certify_margin', 'certify_noise', 'certify_shrink'),
     'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.

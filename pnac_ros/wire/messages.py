@@ -9,6 +9,9 @@ label is a tag, ``'<kind> key=value ...'``: ``gains episode=3`` is the learner's
 3 episodes, ``applied episode=3`` the controller's answer to it, ``command episode=3
 step=17`` the action for that state. Messages without a tag (other publishers) are still
 valid arrays; the tags only let the lock-step protocol pair answers with requests.
+Every field is ``key=integer``: a deployment test's gains carry ``certify=1 test=j pair=i
+candidate=1|0`` and, noise-free, ``noise=0`` (the controller then applies the mean action);
+/pnac/deployment's tag is ``deployment tests=T ...`` (pnac_ros.wire.certificates).
 """
 
 from __future__ import annotations

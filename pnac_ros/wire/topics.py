@@ -63,6 +63,14 @@ TOPICS: Final[tuple[Topic, ...]] = (
           ('simulator', 'bringup', 'recorder', 'foxglove'),
           'the gains the controller applies, at start and in answer to every gains message '
           'of the learner, tagged "applied episode=k seq=S"'),
+    Topic('/pnac/deployment', FLOAT64_MULTI_ARRAY, 'EVENTS', ('learner',),
+          ('recorder',),
+          "the learner's deployed gains (certified), at start and after every deployment "
+          'test, tagged "deployment tests=T test=j deployed=0|1 episode=e seq=S mac=HEX"'),
+    Topic('/pnac/deployment_certificate', 'std_msgs/msg/String', 'EVENTS', ('learner',),
+          ('recorder',),
+          "each deployment test's certificate as JSON (pairs, mean difference, bounds, "
+          'delta, method, returns), with the seq of its /pnac/deployment message'),
     Topic('/pnac/safe_region', FLOAT64_MULTI_ARRAY, 'LATCHED', ('controller',),
           ('bringup', 'recorder', 'foxglove'),
           "the controller's safe region [A | b], once (layout dims rows, cols)"),

@@ -1,0 +1,44 @@
+"""The learner node's /diagnostics status: learning, numerics, gains and deployment."""
+
+import numpy as np
+
+__all__ = ['diagnose']
+
+
+def diagnose(node):
+    """Return (level, message, values) of the learner node `node` for /diagnostics."""
+    values = {'steps': node.steps, 'loop rate (steps/s)': node.reporter.rate(node.steps),
+              'gains published': node.writer.published, 'gains refused': node.refused,
+              'dropped messages': node.dropped, 'algorithm': node.p['algorithm'],
+              'rejected step messages': node.rejected, 'dropped episodes': node.aborted,
+              'gains not acknowledged in time': node.writer.unacknowledged,
+              'operator actions': node.operator.actions,
+              'learning': 'frozen' if node.operator.frozen else 'on',
+              **node.deployment.values(),
+              'last problem': node.last_problem or '-'}
+    if node.agent is None:
+        return ('ERROR' if node.exit_code else 'STALE'), node.message, values
+    theta = node.agent.theta
+    values['fisher regularised'] = node.agent.critic.n_regularised
+    values['authentication'] = 'on' if node.key is not None else 'off'
+    numerics = node.agent.numerics
+    values.update(numerics.summary())
+    rejected = numerics.rejected_transitions + numerics.rejected_updates
+    values.update(episode=node.agent.episode, gains=theta.tolist(),
+                  margin=float(np.min(node.region.margins(theta))),
+                  **{'return': node.agent.returns[-1] if node.agent.returns else
+                     float('nan')})
+    if node.exit_code or node.refused:
+        return 'ERROR', node.message, values
+    if node.last_problem:
+        message, node.last_problem = node.last_problem, ''
+        return 'ERROR', message, values
+    if numerics.level == 'ERROR':
+        return 'ERROR', (f'{numerics.consecutive} rejected transitions or updates in a '
+                         f'row: {numerics.last_reason}'), values
+    if rejected > node.reported_rejections or numerics.level == 'WARN':
+        node.reported_rejections = rejected
+        return 'WARN', f'learner numerics: {numerics.last_reason}', values
+    if not node.region.contains(theta):
+        return 'WARN', 'gains outside the safe region (nac)', values
+    return 'OK', node.message, values
