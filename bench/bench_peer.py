@@ -1,13 +1,19 @@
 """
-Benchmark: PNAC against SafeOpt and NAC tuning the PD gains of the uBot or the arm (not a test).
+Benchmark: PNAC against SafeOpt, NAC and a random search tuning PD gains (not a test).
 
 Each method gets the same budget of --episodes episodes from the same initial safe gains,
 in --seeds trials; trial t of every method sees the same episode seeds and the same
 exploration-noise stream (bench/peer/trials.py). PNAC and NAC are our runner's agents
-with the task's parameter file (config/ubot.yaml, config/arm.yaml), unchanged: PNAC is not
+(pnac_ros.experiment.trial.run_trial) with the task's parameter file (config/ubot.yaml,
+config/arm.yaml, config/panda.yaml; two_joint: config/joint.yaml), unchanged: PNAC is not
 tuned here. SafeOpt (safeopt 0.16, GPy 1.13.2, in its own environment bench/peer/.venv)
 chooses the gains of each block of episodes and is told the block's mean return. A last
 method, initial, runs the initial gains throughout (no tuning): the baseline.
+random-search, on every task (bench/peer/random_search.py): N uniform points of our safe
+region (hit-and-run, pnac_ros.core.hit_and_run), point k judged on the trial's episode k,
+the best one deployed only if a certified paired test against the initial gains
+(pnac_ros.core.deployment.CertifiedDeployment, delta --delta) passes on P pairs of
+episodes; N + 2 P = --episodes (P = --rs-pairs, default episodes // 10, at least 2).
 
 --task ubot (default: 20 seeds x 100 episodes, 10 evaluation episodes): the two gains kp,
 kd (config/ubot_safe_region.yaml, initial kp 35, kd 6); a block is one episode; SafeOpt
@@ -27,6 +33,13 @@ steps' worth of reaches; 10 if that is not a whole number), so a block is B reac
                   (|kp| <= 1, |kd| <= 1 for the shoulder-error l1 pairs, 0.6 for the elbow
                   error ones, the boxes of the monoarticular elbow muscles); swarm_size 20,
                   the package default; its deployable gains: the greedy swarm's best point.
+--task panda (default: 4 seeds x 200 episodes, 10 evaluation episodes): the 14 gains of
+config/panda_safe_region.yaml (config/panda_task.yaml); PNAC updates every episode, so a
+block is one episode:
+  safeopt-swarm   as on the arm: SafeOptSwarm over the box around our region.
+--task two_joint (default: 10 seeds x 100 episodes): the 4 gains of
+config/two_joint_safe_region.yaml; pnac, nac, random-search, initial (no SafeOpt).
+On the joint tasks 'falls' are episodes ended at a joint limit.
 SafeOpt's settings (bench/peer/settings.py), measured at the initial gains over 10 blocks
 (the training episodes of trial index 20000, which no trial uses; printed):
   fmin        SafeOpt's safety threshold J_min. Its authors define safety as the return
@@ -54,9 +67,11 @@ SafeOpt's settings (bench/peer/settings.py), measured at the initial gains over 
   floor       the block returns SafeOpt is told are clipped at fmin - 2 prior std (uBot:
               fmin - 2): a fall's -340 would otherwise swamp a GP scaled for returns of
               -1 .. -3. The records keep every episode's true return.
-After training, each trial's deployable gains (ours: the final theta; SafeOpt: get_maximum(),
-the safe grid point with the best lower bound; SafeOptSwarm: the greedy swarm's best point)
-are evaluated by pnac_ros.experiment.evaluate.evaluate_gains on --eval-episodes held-out
+After training, each trial's deployed gains (trials.deployed_gains: record['deployed_gains']
+when the method certified its deployment, the random search and PNAC once run_trial records
+deployments; else the final gains: PNAC's last iterate, SafeOpt's get_maximum(), the safe
+grid point with the best lower bound, SafeOptSwarm's greedy swarm's best point) are
+evaluated by pnac_ros.experiment.evaluate.evaluate_gains on --eval-episodes held-out
 episodes, the same for every method and trial (common random numbers), with the training
 noise and without it (noise-free); so are the initial gains, for the relative improvement.
 Method: every (method, trial) job on a pool of --workers processes (or, --executor ray, as
@@ -64,10 +79,13 @@ Ray tasks on a local Ray instance of --workers CPUs or the cluster at --address:
 records, timing fields aside); timing per episode with
 perf_counter inside each job (learner's own time: our agent's calls; SafeOpt's requests in
 the worker spread over the block's episodes, the pipe excluded and reported apart).
+The table per method (bench/peer/report.py): the median, worst and count below zero over
+trials of the deployed gains' held-out improvement over the initial gains, and the plant
+episodes to the first certified deployment.
 Output: the table, --out/peer.json (every record), --out/peer_returns.png.
-Usage: python bench/bench_peer.py [--task ubot|arm] [--seeds N] [--episodes N]
-       [--eval-episodes N] [--workers 2] [--executor local|ray] [--address ADDR]
-       [--methods a,b,...] [--out DIR] [--json]
+Usage: python bench/bench_peer.py [--task ubot|arm|panda|two_joint] [--seeds N]
+       [--episodes N] [--eval-episodes N] [--rs-pairs P] [--delta D] [--workers 2]
+       [--executor local|ray] [--address ADDR] [--methods a,b,...] [--out DIR] [--json]
 """
 
 import argparse
@@ -87,7 +105,7 @@ except ImportError:                 # a source checkout that is not installed
     sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / 'bench'))
 
-from peer import report, trials  # noqa: E402
+from peer import random_search, report, trials  # noqa: E402
 from peer.settings import safeopt_settings, TASKS  # noqa: E402
 from pnac_ros.config.regions import load_safe_region  # noqa: E402
 from pnac_ros.experiment.evaluate import evaluate_gains  # noqa: E402
@@ -97,19 +115,22 @@ METHODS = TASKS['ubot']['methods']
 DEFAULT_PYTHON = ROOT / 'bench' / 'peer' / '.venv' / 'bin' / 'python'
 
 
-def evaluation(task, gains, episodes):
+def evaluation(task, gains, episodes, prefix='final'):
     """Return the evaluation of `gains` on the held-out episodes, with noise and without."""
     params, out = trials.params(task), {}
     for suffix, noise in (('', True), ('_noise_free', False)):
         res, = evaluate_gains(params, [gains], episodes, noise=noise)
-        out['final_returns' + suffix], out['final_falls' + suffix] = res['returns'], res['falls']
+        out[f'{prefix}_returns{suffix}'] = res['returns']
+        out[f'{prefix}_falls{suffix}'] = res['falls']
     return out
 
 
-def job(task, method, trial, episodes, eval_episodes, python, settings):
-    """Run one (method, trial): train, then evaluate the deployable gains."""
+def job(task, method, trial, episodes, eval_episodes, python, settings, search=None):
+    """Run one (method, trial): train, then evaluate the deployed gains."""
     start = time.perf_counter()
-    if method in settings:
+    if method == random_search.METHOD:
+        rec = random_search.run_random_search(task, trial, episodes, **(search or {}))
+    elif method in settings:
         rec = trials.run_safeopt(task, trial, episodes, python, settings[method])
         rec['method'] = method
     elif method == 'initial':
@@ -118,8 +139,14 @@ def job(task, method, trial, episodes, eval_episodes, python, settings):
         rec = trials.run_ours(task, method, trial, episodes)
     rec['wall_seconds'] = time.perf_counter() - start
     region, _ = load_safe_region(TASKS[task]['region'])
-    rec['final_gains_safe'] = bool(region.contains(rec['final_gains']))
-    rec.update(evaluation(task, rec['final_gains'], eval_episodes))
+    deployed = trials.deployed_gains(rec)
+    rec['final_gains_safe'] = bool(region.contains(deployed))
+    rec.update(evaluation(task, deployed, eval_episodes))
+    if method in ('pnac', 'nac') and 'deployed_gains' in rec:     # and the last iterate
+        same = deployed == rec['final_gains']
+        rec.update({k.replace('final', 'last_iterate'): v for k, v in rec.items()
+                    if k.startswith('final_returns') or k.startswith('final_falls')} if same
+                   else evaluation(task, rec['final_gains'], eval_episodes, 'last_iterate'))
     return rec
 
 
@@ -130,8 +157,9 @@ def _call(name, *args):
 
 def _run_all(args, settings, theta0):
     """Return (records in the jobs' order, the initial gains' evaluation)."""
+    search = {'pairs': args.rs_pairs, 'delta': args.delta}
     calls = [('job', args.task, m, t, args.episodes, args.eval_episodes, args.safeopt_python,
-              settings) for t in range(args.seeds) for m in args.methods]
+              settings, search) for t in range(args.seeds) for m in args.methods]
     calls.append(('evaluation', args.task, theta0.tolist(), args.eval_episodes))
     if args.executor == 'ray':
         # The workers import bench/peer and this checkout's pnac_ros, one BLAS thread each.
@@ -152,17 +180,21 @@ def _arguments(argv):
     parser.add_argument('--seeds', type=int, help='trials per method (ubot 20, arm 10)')
     parser.add_argument('--episodes', type=int, help='per trial (ubot 100, arm 1000)')
     parser.add_argument('--eval-episodes', type=int, help='held-out (ubot 10, arm 100)')
+    parser.add_argument('--rs-pairs', type=int, help='random search: certification pairs '
+                        '(2 plant episodes each) out of --episodes; the rest are judged '
+                        'points (default episodes // 10, at least 2)')
+    parser.add_argument('--delta', type=float, default=random_search.DELTA,
+                        help="random search: the certified test's level (one test)")
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--executor', choices=('local', 'ray'), default='local',
                         help='local: a process pool; ray: Ray tasks (pip install -r '
                         'requirements-ray.txt)')
     parser.add_argument('--address', help='with --executor ray: the Ray cluster to join '
                         '(default: a local instance of --workers CPUs)')
-    parser.add_argument('--methods', help="default: all of the task's (ubot: "
-                        f'{",".join(TASKS["ubot"]["methods"])}; arm: '
-                        f'{",".join(TASKS["arm"]["methods"])})')
+    parser.add_argument('--methods', help="default: all of the task's (" + '; '.join(
+        f'{name}: {",".join(task["methods"])}' for name, task in TASKS.items()) + ')')
     parser.add_argument('--safeopt-python', default=str(DEFAULT_PYTHON))
-    parser.add_argument('--out', help='default runs/bench_peer (ubot), runs/bench_peer_arm')
+    parser.add_argument('--out', help='default runs/bench_peer (ubot), runs/bench_peer_TASK')
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args(argv)
     task = TASKS[args.task]
@@ -181,6 +213,13 @@ def _arguments(argv):
         parser.error('--address is for --executor ray')
     if args.seeds < 1 or args.episodes < 1 or args.eval_episodes < 1:
         parser.error('need --seeds, --episodes and --eval-episodes >= 1')
+    if random_search.METHOD in args.methods:
+        try:
+            random_search.split(args.episodes, args.rs_pairs)
+        except ValueError as exc:
+            parser.error(f'--episodes {args.episodes}, --rs-pairs: {exc}')
+        if not 0.0 < args.delta < 1.0:
+            parser.error(f'--delta must be in (0, 1), got {args.delta}')
     if (any(m.startswith('safeopt') for m in args.methods)
             and not Path(args.safeopt_python).exists()):
         parser.error(f'--safeopt-python {args.safeopt_python} does not exist: make the peer '
@@ -210,9 +249,14 @@ def main(argv=None):
         print(json.dumps(result))
         return 0
     print(report.table(best, rows, window))
+    if random_search.METHOD in args.methods:
+        n, pairs = random_search.split(args.episodes, args.rs_pairs)
+        print(f'random search: {n} judged points + {pairs} certification pairs ({2 * pairs} '
+              f'plant episodes) = {args.episodes} episodes per trial; delta {args.delta}')
     unit = 'episodes' if initial['block'] == 1 else f'blocks of {initial["block"]} episodes'
+    fmin = f' (SafeOpt fmin {2 * initial["mean"]:.3f})' if settings else ''
     print(f'initial gains: return {initial["mean"]:.3f} +- {initial["std"]:.3f} over '
-          f'{initial["episodes"]} {unit} (SafeOpt fmin {2 * initial["mean"]:.3f}); held-out '
+          f'{initial["episodes"]} {unit}{fmin}; held-out '
           f'evaluation {sum(baseline["final_returns"]) / args.eval_episodes:.3f} '
           f'({args.eval_episodes} episodes); {args.seeds} trials x {args.episodes} '
           f'episodes per method, {result["seconds"]:.0f} s; {args.out}/peer.json, '

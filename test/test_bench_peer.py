@@ -255,8 +255,8 @@ def _bench_peer(tmp_path, *args):
     assert initial['final_returns'] != initial['final_returns_noise_free']
     rows = {r['method']: r for r in data['rows']}
     assert rows['initial']['improvement_median'] == 0.0
-    assert data['safeopt'][next(iter(data['safeopt']))]['fmin'] == pytest.approx(
-        2 * data['initial_return']['mean'])
+    for variant in data['safeopt'].values():
+        assert variant['fmin'] == pytest.approx(2 * data['initial_return']['mean'])
     return done.stdout, data, recs, rows
 
 
@@ -290,7 +290,8 @@ def test_bench_peer_smoke_records_what_ran(tmp_path):
 
 def test_bench_peer_arm_runs_every_method(tmp_path):
     text, data, recs, rows = _bench_peer(tmp_path, '--task', 'arm', '--seeds', '1',
-                                         '--episodes', '2', '--eval-episodes', '2')
+                                         '--episodes', '2', '--eval-episodes', '2', '--methods',
+                                         'pnac,nac,safeopt-swarm,initial')
     assert sorted(recs) == sorted(['pnac', 'nac', 'safeopt-swarm', 'initial'])
     from pnac_ros.config.params import load_parameters
     block = load_parameters('arm.yaml')['update_episodes']      # PNAC's reaches per update

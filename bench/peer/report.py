@@ -5,7 +5,7 @@ The peer comparison's figures from the trial records: one row per method, and th
                      mean over trials of the evaluation return of the gains each trial
                      would deploy (a mean, so that one lucky trial or one lucky noisy
                      training episode does not set it);
-  episodes to 95 %   per trial, the first episode at which the mean of the last `window`
+  episodes to 95 %   per trial, the first training episode at which the mean of the last `window`
                      training returns (uBot WINDOW episodes; arm WINDOW blocks of B
                      reaches, a single reach being too noisy) is within 5 % of the best
                      return (returns are costs, so within 5 % means >= best - 0.05 |best|);
@@ -18,7 +18,19 @@ The peer comparison's figures from the trial records: one row per method, and th
                      controller);
   improvement        the median over trials of the relative improvement of the trial's
                      evaluation return over the initial gains' on the same episodes,
-                     (final - initial) / |initial| (positive: better);
+                     (final - initial) / |initial| (positive: better); the gains evaluated
+                     are the trial's deployed gains (trials.deployed_gains: the certified
+                     ones where the method certifies, else the final gains);
+  worst              the lowest of those per-trial improvements;
+  worse              trials whose deployed gains evaluate worse than the initial gains
+                     (improvement < 0; gains equal to the initial ones are not worse);
+  last iterate       PNAC, NAC (when their record has deployed gains): the median
+                     improvement of the learner's final gains, deployed or not;
+  to certified       per trial, the plant episodes used until the first deployment that
+                     passed its test (record['deployments'][j]['at_episode'], the first j
+                     with 'deployed'); the median over trials, a trial with none counting
+                     as budget + 1 ('>budget' when the median is beyond it), and how many
+                     trials have one; '-' for a method that certifies nothing;
   falls              falling episodes in all trials (and trials with a fall);
   outside            episodes run with gains outside our safe region (and trials with one);
   learner ms/episode median over all episodes of the learner's own time in an episode;
@@ -37,6 +49,14 @@ PLOTS = {
              'ylabel': 'return (20 s episode; a fall is about -340)',
              'right': ('fell', 'falls so far, all trials', 'falls'),
              'title': 'uBot PD gains (kp, kd): return per episode'},
+    'panda': {'ylim': None, 'unit': 'episode', 'ylabel': 'return per 3.5 s episode',
+              'right': ('fell', 'episodes ended at a joint limit so far, all trials',
+                        'joint-limit ends'),
+              'title': 'Franka Panda, 14 PD gains: return per episode'},
+    'two_joint': {'ylim': None, 'unit': 'episode', 'ylabel': 'return per 1.5 s episode',
+                  'right': ('fell', 'episodes ended at a joint limit so far, all trials',
+                            'joint-limit ends'),
+                  'title': 'two-joint robot, 4 PD gains: return per episode'},
     'arm': {'ylim': (-1.2, -0.1), 'unit': 'reach',
             'ylabel': 'return per 2 s reach',
             'right': ('outside', 'reaches outside our region so far, all trials',
@@ -67,12 +87,42 @@ def best_return(records):
     return max(((m, float(np.mean(v))) for m, v in by_method.items()), key=lambda mv: mv[1])
 
 
-def _median_improvement(recs, key, initial):
+def _improvements(recs, key, initial, base=None):
+    """Return the per-trial relative improvements of the records' `key` over initial's."""
+    start = float(np.mean(initial[base or key]))
+    return [improvement(start, float(np.mean(r[key])))['relative'] for r in recs]
+
+
+def _median_improvement(recs, key, initial, base=None):
+    return statistics.median(_improvements(recs, key, initial, base)) if initial else None
+
+
+def certified_at(record):
+    """Return the plant episodes until the record's first passed deployment, or None."""
+    for certificate in record.get('deployments', []):
+        if certificate['deployed']:
+            return int(certificate['at_episode'])
+    return None
+
+
+def _certification(recs, budget):
+    """Return the 'to certified' figures of a method's records (module docstring)."""
+    if not any('deployments' in r for r in recs):
+        return {'certified_median': None, 'certified_trials': None,
+                'certified_per_trial': None}
+    at = [certified_at(r) for r in recs]
+    median = statistics.median(budget + 1 if k is None else k for k in at)
+    return {'certified_median': median if median <= budget else None,
+            'certified_trials': sum(k is not None for k in at), 'certified_per_trial': at}
+
+
+def _worse(recs, initial):
+    """Return the worst improvement and the trials worse than the initial gains."""
     if not initial:
-        return None
-    start = float(np.mean(initial[key]))
-    return statistics.median(improvement(start, float(np.mean(r[key])))['relative']
-                             for r in recs)
+        return {'improvement_worst': None, 'trials_worse': None}
+    rel = _improvements(recs, 'final_returns', initial)
+    return {'improvement_worst': min(rel), 'trials_worse': sum(x < 0 for x in rel),
+            'improvement_per_trial': rel}
 
 
 def summarise(records, methods, initial=None, window=WINDOW):
@@ -92,18 +142,26 @@ def summarise(records, methods, initial=None, window=WINDOW):
         reached = [k for k in reach if k is not None]
         budget = len(recs[0]['returns'])
         median = statistics.median(budget + 1 if k is None else k for k in reach)
+        plant = max(r.get('plant_episodes', len(r['returns'])) for r in recs)
+        row = {'method': method, 'plant_episodes': plant}
+        row.update(_worse(recs, initial), **_certification(recs, plant))
         final = [float(np.mean(r['final_returns'])) for r in recs]
         noise_free = [float(np.mean(r['final_returns_noise_free'])) for r in recs
                       if 'final_returns_noise_free' in r]
         seconds = [s for r in recs for s in r['learner_seconds']]
-        rows.append({
-            'method': method, 'trials': len(recs), 'episodes': len(recs[0]['returns']),
+        rows.append(dict(row, **{
+            'trials': len(recs), 'episodes': len(recs[0]['returns']),
+            'deployed': ('certified' if any('deployed_gains' in r for r in recs)
+                         else 'final gains'),
             'episodes_to_95': median if median <= budget else None,
             'reached_95': len(reached), 'reach_per_trial': reach,
             'final_return_mean': float(np.mean(final)), 'final_return_std': float(np.std(final)),
             'noise_free_return_mean': float(np.mean(noise_free)) if noise_free else None,
             'noise_free_return_std': float(np.std(noise_free)) if noise_free else None,
             'improvement_median': _median_improvement(recs, 'final_returns', initial),
+            'last_iterate_improvement_median': (
+                _median_improvement(recs, 'last_iterate_returns', initial, 'final_returns')
+                if all('last_iterate_returns' in r for r in recs) else None),
             'improvement_noise_free_median': (
                 _median_improvement(recs, 'final_returns_noise_free', initial)
                 if noise_free else None),
@@ -118,7 +176,7 @@ def summarise(records, methods, initial=None, window=WINDOW):
             'pipe_ms_per_episode': (1e3 * statistics.median(
                 s for r in recs for s in r['pipe_seconds']) if 'pipe_seconds' in recs[0]
                 else None),
-            'wall_seconds_per_trial': statistics.median(r['wall_seconds'] for r in recs)})
+            'wall_seconds_per_trial': statistics.median(r['wall_seconds'] for r in recs)}))
     return {'method': best_method, 'return': best, 'threshold_95': threshold}, rows
 
 
@@ -126,27 +184,49 @@ def _figure(value, spec, missing='-'):
     return missing if value is None else format(value, spec)
 
 
+def _reached(median, trials_with, budget):
+    """Format a median of episodes with the trials that reach it ('-' when not measured)."""
+    if trials_with is None:
+        return '-'
+    return f'{">" + str(budget) if median is None else format(median, "g")} ({trials_with})'
+
+
 def table(best, rows, window=WINDOW):
     """Format the rows as a text table."""
     head = (f'{"method":<15}{"to 95 %":>9}{"reached":>9}{"final return":>18}'
-            f'{"noise-free":>11}{"impr. %":>8}{"falls":>11}{"outside":>13}{"final out":>10}'
-            f'{"learner ms/ep":>14}')
+            f'{"noise-free":>11}{"impr. %":>8}{"worst %":>8}{"worse":>7}{"to certified":>14}'
+            f'{"falls":>11}{"outside":>13}{"final out":>10}{"learner ms/ep":>14}')
     lines = [head, '-' * len(head)]
     for r in rows:
         to95 = (f'>{r["episodes"]}' if r['episodes_to_95'] is None
                 else f'{r["episodes_to_95"]:g}')
         impr = None if r['improvement_median'] is None else 100 * r['improvement_median']
+        worst = None if r['improvement_worst'] is None else 100 * r['improvement_worst']
+        worse = '-' if r['trials_worse'] is None else f'{r["trials_worse"]}/{r["trials"]}'
         lines.append(
             f'{r["method"]:<15}{to95:>9}{r["reached_95"]:>5}/{r["trials"]:<3}'
             f'{r["final_return_mean"]:>10.3f} +-{r["final_return_std"]:<5.3f}'
             f'{_figure(r.get("noise_free_return_mean"), ".3f"):>11}{_figure(impr, "+.1f"):>8}'
+            f'{_figure(worst, "+.1f"):>8}{worse:>7}'
+            f'{_reached(r["certified_median"], r["certified_trials"], r["plant_episodes"]):>14}'
             f'{r["falls"]:>5} ({r["trials_with_falls"]:>2})'
             f'{r["outside_episodes"]:>7} ({r["trials_outside"]:>2})'
             f'{r["final_gains_outside"]:>7}/{r["trials"]:<2}{r["learner_ms_per_episode"]:>14.2f}')
     lines.append(f'best return {best["return"]:.3f} ({best["method"]}); 95 % threshold '
                  f'{best["threshold_95"]:.3f} (trailing mean of {window} training returns); '
-                 'impr. %: median over trials, against the initial gains on the same '
-                 'episodes')
+                 'impr. %, worst %, worse: median, lowest and count below 0 over trials of '
+                 'the deployed gains against the initial gains on the same held-out episodes; '
+                 'to certified: median plant episodes to the first certified deployment '
+                 '(trials with one)')
+    final = [r['method'] for r in rows if r.get('deployed') == 'final gains'
+             and r['method'] != 'initial']
+    for r in rows:
+        if r.get('last_iterate_improvement_median') is not None:
+            lines.append(f'{r["method"]}: last iterate (deployed or not) '
+                         f'{100 * r["last_iterate_improvement_median"]:+.1f} % median')
+    if final:
+        lines.append(f'deployed gains of {", ".join(final)}: the final gains (no certified '
+                     'deployment in the record)')
     return '\n'.join(lines)
 
 
@@ -184,7 +264,8 @@ def plot(records, methods, path, task='ubot', window=1):
         ax.fill_between(k, q25, q75, alpha=0.2, color=line.get_color())
         so_far = np.array([rec[key] for rec in recs]).sum(axis=0).cumsum()
         count.plot(k, so_far, label=method, color=line.get_color())
-    ax.set_ylim(*spec['ylim'])
+    if spec['ylim']:
+        ax.set_ylim(*spec['ylim'])
     ax.set_xlabel(spec['unit'])
     ax.set_ylabel(spec['ylabel'] + (f', trailing mean of {window}' if window > 1 else ''))
     ax.set_title(f'median over {len(r)} trials, band 25-75 %')

@@ -3,13 +3,15 @@ The peer comparison's tasks and SafeOpt's settings per variant.
 
 bench/bench_peer.py's docstring gives the reason for each setting.
 
-Both tasks follow one set of rules, measured at the initial gains over NOISE_EPISODES
+Every task with a SafeOpt variant (the uBot's grids, SafeOptSwarm on the arm's 24 gains and
+the Panda's 14) follows one set of rules, measured at the initial gains over NOISE_EPISODES
 blocks of `block` training episodes (trials.measure_initial: seeds no trial uses): fmin
 twice the initial cost (2 x the mean return), prior mean the mean return, noise_var and
 threshold from the standard deviation of a block's mean return, lengthscales a fifth of
 each side of the box, beta 2, floor fmin - 2 prior standard deviations. The uBot's block
-is one episode and its kernel variance 1 (prior knowledge); the arm's block is the
-reaches per PNAC update and its variance that of the single reaches in the blocks.
+is one episode and its kernel variance 1 (prior knowledge); the arm's and the Panda's block
+is the episodes per PNAC update (arm 5 reaches, Panda 1 episode) and their variance that of
+the single episodes in the blocks.
 """
 
 import math
@@ -27,13 +29,22 @@ SWARM = 20                         # particles per swarm (SafeOptSwarm's default
 FALLBACK_BLOCK = 10                # arm reaches per SafeOpt block if arm.yaml gives none
 TASKS = {
     'ubot': {'methods': ('pnac', 'nac', 'safeopt', 'safeopt-region', 'safeopt-wide',
-                         'initial'),
+                         'random-search', 'initial'),
              'region': 'ubot_safe_region.yaml', 'seeds': 20, 'episodes': 100,
              'eval_episodes': 10, 'out': 'bench_peer'},
-    'arm': {'methods': ('pnac', 'nac', 'safeopt-swarm', 'initial'),
+    'arm': {'methods': ('pnac', 'nac', 'safeopt-swarm', 'random-search', 'initial'),
             'region': 'arm_safe_region.yaml', 'seeds': 10, 'episodes': 1000,
             'eval_episodes': 100, 'out': 'bench_peer_arm'},
+    # the joint tasks (pnac_ros.config.tasks.TASK_FILES): config/panda.yaml with
+    # config/panda_task.yaml; two_joint: config/joint.yaml with config/two_joint_task.yaml
+    'panda': {'methods': ('pnac', 'nac', 'safeopt-swarm', 'random-search', 'initial'),
+              'region': 'panda_safe_region.yaml', 'seeds': 4, 'episodes': 200,
+              'eval_episodes': 10, 'out': 'bench_peer_panda'},
+    'two_joint': {'methods': ('pnac', 'nac', 'random-search', 'initial'),
+                  'region': 'two_joint_safe_region.yaml', 'seeds': 10, 'episodes': 100,
+                  'eval_episodes': 10, 'out': 'bench_peer_two_joint'},
 }
+SWARM_TASKS = ('arm', 'panda')     # SafeOptSwarm (no grid: 24 and 14 gains)
 
 
 def region_box(region):
@@ -52,17 +63,20 @@ def region_box(region):
 
 def block_size(task):
     """
-    Return the episodes per SafeOpt block: 1 on the uBot, the reaches per PNAC update on the arm.
+    Return the episodes per SafeOpt block: 1 on the uBot, else the episodes per PNAC update.
 
     The arm's PNAC (config/arm.yaml) updates once per update_episodes reaches when
     update_every is 0, else once per update_every steps, i.e. update_every / steps per
-    reach reaches; FALLBACK_BLOCK if that is not a whole number.
+    reach reaches; FALLBACK_BLOCK if that is not a whole number (or, on a joint task,
+    whenever update_every is set; the Panda's config/panda.yaml updates every episode).
     """
     if task == 'ubot':
         return 1
     p = trials.params(task, 'pnac')
     if p['update_every'] == 0:
         return p['update_episodes']
+    if task != 'arm':
+        return FALLBACK_BLOCK
     from pnac_ros.sims.arm import ARM
     whole = p['update_every'] % ARM.steps == 0
     return p['update_every'] // ARM.steps if whole else FALLBACK_BLOCK
@@ -76,7 +90,11 @@ def measure(task, block):
 
 
 def safeopt_settings(task):
-    """Return SafeOpt's settings per variant of `task`, and the initial gains' measurement."""
+    """
+    Return SafeOpt's settings per variant of `task`, and the initial gains' measurement.
+
+    A task without a SafeOpt variant (two_joint) gets no settings, only the measurement.
+    """
     region, _ = load_safe_region(TASKS[task]['region'])
     block = block_size(task)
     returns, blocks, mean, std = measure(task, block)
@@ -89,8 +107,11 @@ def safeopt_settings(task):
         domains = {'safeopt': {'bounds': box},
                    'safeopt-region': {'bounds': box, 'inside': region.matrix().tolist()},
                    'safeopt-wide': {'bounds': WIDE}}
-    else:
+    elif task in SWARM_TASKS:
         domains = {'safeopt-swarm': {'bounds': box, 'swarm': SWARM}}
+    else:
+        return {}, {'mean': mean, 'std': std, 'episodes': NOISE_EPISODES, 'block': block,
+                    'blocks': blocks}
     variants = {method: dict(common, **domain,
                              lengthscales=[0.2 * (hi - lo) for lo, hi in domain['bounds']])
                 for method, domain in domains.items()}

@@ -1,14 +1,23 @@
 """
-One peer-comparison trial per method on a task (ubot or arm), all through one episode loop.
+One peer-comparison trial per method on a task, all through one episode loop.
 
 Every method runs pnac_ros.experiment.trial.Trial.episode with the task's parameter file
-(config/<task>.yaml): the same simulator, the same PD controller with the same exploration
+(pnac_ros.config.tasks.default_params: config/<task>.yaml, config/joint.yaml for
+two_joint): the same simulator, the same PD controller with the same exploration
 noise (sigma from that file, drawn per step from the same per-trial generator, hence the
 same noise for as long as the episodes have the same lengths, i.e. until one method's
 episode ends in a fall) and the same episode seeds; they differ only in who chooses the
-gains. PNAC and NAC are our agents; SafeOpt chooses the gains of each block of
+gains. PNAC and NAC are our agents, run by pnac_ros.experiment.trial.run_trial (the runner
+of `pnac experiment`, so whatever it adds, e.g. certified deployments, comes with it);
+SafeOpt chooses the gains of each block of
 settings['block'] whole episodes (1 on the uBot; bench/peer/safeopt_worker.py in its own
-environment) and sees only the block's mean return.
+environment) and sees only the block's mean return; the random search is in
+bench/peer/random_search.py.
+
+The deployed gains of a record (deployed_gains below) are what the held-out evaluation
+judges: record['deployed_gains'] when the method certified a deployment (the random
+search; PNAC once run_trial records its deployments), else the final gains (PNAC's last
+iterate, SafeOpt's best point).
 """
 
 import json
@@ -19,7 +28,9 @@ import time
 
 import numpy as np
 from pnac_ros.config.params import load_parameters
-from pnac_ros.experiment.trial import Trial
+from pnac_ros.config.tasks import default_params
+from pnac_ros.core import NACAgent
+from pnac_ros.experiment.trial import run_trial, Trial
 
 # the initial gains' measurement: a trial index no trial uses (20000, where the measurement
 # has always been: the uBot's SafeOpt settings are unchanged)
@@ -43,40 +54,55 @@ class FixedGains:
         """Nothing to update."""
 
 
-class TimedAgent:
-    """Our agent with the seconds spent in its calls summed (the learner's overhead)."""
+class LearnerClock:
+    """
+    The seconds spent in our agent's calls (the learner's overhead) while the clock runs.
 
-    def __init__(self, agent):
-        self.agent, self.seconds = agent, 0.0
+    run_trial builds its own agent, so the clock wraps NACAgent's begin_episode, observe
+    and end_episode for the duration of a `with` block (one job per process at a time)
+    and restores them after; `seconds` is their running total.
+    """
 
-    @property
-    def theta(self):
-        """Return the agent's current gains."""
-        return self.agent.theta
+    NAMES = ('begin_episode', 'observe', 'end_episode')
 
-    def _timed(self, fn, *args, **kwargs):
-        start = time.perf_counter()
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            self.seconds += time.perf_counter() - start
+    def __init__(self):
+        self.seconds, self._saved = 0.0, {}
 
-    def begin_episode(self):
-        """Time the agent's begin_episode."""
-        return self._timed(self.agent.begin_episode)
+    def _timed(self, fn):
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - start
+        return timed
 
-    def observe(self, *args, **kwargs):
-        """Time one transition: critic and Fisher, and the actor when an update is due."""
-        return self._timed(self.agent.observe, *args, **kwargs)
+    def __enter__(self):
+        self._saved = {name: NACAgent.__dict__[name] for name in self.NAMES}
+        for name, fn in self._saved.items():
+            setattr(NACAgent, name, self._timed(fn))
+        return self
 
-    def end_episode(self):
-        """Time the end of an episode: the policy update."""
-        return self._timed(self.agent.end_episode)
+    def __exit__(self, *exc):
+        for name, fn in self._saved.items():
+            setattr(NACAgent, name, fn)
 
 
 def params(task, algorithm='nac'):
-    """Return the validated parameters of config/<task>.yaml with `algorithm`."""
-    return load_parameters(f'{task}.yaml', overrides={'algorithm': algorithm})
+    """Return the validated parameters of `task` (its default parameter file), `algorithm`."""
+    return load_parameters(default_params(task), overrides={'algorithm': algorithm,
+                                                            'task': task})
+
+
+def deployed_gains(record):
+    """
+    Return the gains a trial record deploys: the hook where certified deployments are read.
+
+    record['deployed_gains'] when present (a method that certifies its deployments: the
+    random search here; PNAC's run_trial record once it keeps the deployed gains apart
+    from the last iterate), else record['final_gains'] (the last iterate).
+    """
+    return record.get('deployed_gains', record['final_gains'])
 
 
 def _record(method, trial):
@@ -116,18 +142,32 @@ def measure_initial(task, episodes):
 
 
 def run_ours(task, algorithm, trial, episodes):
-    """Train `algorithm` (pnac or nac) for `episodes` episodes; return its record."""
-    run = Trial(params(task, algorithm), trial)
+    """
+    Train `algorithm` (pnac or nac) by run_trial for `episodes` episodes; return its record.
+
+    `episodes` is the budget of plant episodes: run_trial spends it on training episodes
+    ('returns') and on its deployment tests' paired episodes (parameter certify_pairs).
+    The record keeps run_trial's 'deployed_gains' and 'deployments' (certificates, each
+    with 'at_episode', the plant episodes used when it was decided) and 'plant_episodes'
+    when run_trial gives them; learner_seconds per training episode from LearnerClock.
+    """
     record = _record(algorithm, trial)
-    try:
-        timed = run.agent = TimedAgent(run.agent)
-        for k in range(episodes):
-            before = timed.seconds
-            result = run.episode(k)
-            _append(record, result, timed.seconds - before)
-        record['final_gains'] = timed.theta.tolist()
-    finally:
-        run.close()
+    marks = []
+
+    def progress(n):        # 1 per training episode, 2 x pairs per deployment test
+        if n == 1:
+            marks.append(clock.seconds)
+    with LearnerClock() as clock:
+        ran = run_trial(params(task, algorithm), trial, episodes, progress=progress)
+    for key in ('returns', 'fell', 'outside', 'gains', 'final_gains'):
+        record[key] = ran[key]
+    record['fell'] = [bool(f) for f in record['fell']]
+    record['outside'] = [bool(o) for o in record['outside']]
+    record['learner_seconds'] = np.diff([0.0] + marks).tolist()
+    for key in ('deployed_gains', 'deployments', 'plant_episodes', 'certification_falls',
+                'statuses'):
+        if key in ran:
+            record[key] = ran[key]
     return record
 
 
