@@ -175,7 +175,9 @@ def test_a_respawned_learner_rolls_back_to_the_deployed_gains(ros_domain, tmp_pa
         spinner = Spinner(context, nodes)
         try:
             first = nodes[2]
-            spinner.wait_for(lambda: first.deployment.rule.tests == 1, 120, 'the test')
+            # the certificate is recorded after the rule counts the test (the spinner's
+            # thread runs the callback while this one polls): wait for the record itself
+            spinner.wait_for(lambda: len(first.deployment.certificates) == 1, 120, 'the test')
             cert = first.deployment.certificates[0]
             assert cert['deployed'], 'no deployment: the test checks too little'
             deployed = first.deployment.deployed
