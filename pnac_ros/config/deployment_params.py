@@ -11,8 +11,8 @@ __all__ = ['DEPLOYMENT_PARAMETERS']
 
 DEPLOYMENT_PARAMETERS = {
     'certify_pairs': Parameter(8, 'learner: paired episodes (candidate, deployed gains) of a '
-                               'deployment test, 2 plant episodes each; 0 = no tests, the '
-                               'last iterate is deployed uncertified', 0, 10000),
+                               'deployment test, 2 plant episodes each; 0 = no tests (the '
+                               'deployed gains stay the initial ones)', 0, 10000),
     'certify_every': Parameter(40, 'learner: training episodes between deployment tests; '
                                'a last test always closes the run; 0 = that one only', 0),
     'certify_delta': Parameter(0.05, 'learner: probability that any deployment of the run is '

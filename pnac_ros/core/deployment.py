@@ -168,7 +168,7 @@ def deployment_plan(budget: int, pairs: int, every: int) -> list[str]:
     closes the run (``every`` = 0: that one only). With ``pairs`` = 0, or a budget too small
     for one training episode and one test (``budget`` < 2 pairs + 1), every episode trains
     and no test is planned: nothing is certified, and the deployed gains stay the initial
-    ones unless the caller deploys uncertified gains itself (``pairs`` = 0).
+    ones.
     """
     cost = 2 * pairs
     if pairs == 0 or budget < cost + 1:

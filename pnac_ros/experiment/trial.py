@@ -81,10 +81,11 @@ def run_trial(params, trial, episodes, progress=None, evaluate=None):
     Spend a budget of `episodes` plant episodes; return a JSON-ready record of the trial.
 
     The budget holds the training episodes and the deployment tests' paired episodes
-    (pnac_ros.experiment.certify; ``certify_pairs`` 0: training only, the last iterate
-    deployed). ``record['returns']`` are the training episodes', ``plant_episodes`` all
-    of them, ``deployments`` one certificate per test with the plant episodes used by its
-    end (``at_episode``), ``deployed_gains`` the gains deployed at the end.
+    (pnac_ros.experiment.certify; ``certify_pairs`` 0: training only, and the deployed
+    gains stay the initial ones, as through the graph). ``record['returns']`` are the
+    training episodes', ``plant_episodes`` all of them, ``deployments`` one certificate
+    per test with the plant episodes used by its end (``at_episode``), ``deployed_gains``
+    the gains deployed at the end.
     ``evaluate`` ({'episodes': N, 'at': [k, ...]}) adds ``record['evaluation']``: the mean
     evaluation return (held-out seeds, pnac_ros.experiment.evaluate) of the learner's gains
     after each k training episodes, of its final gains ('final', the last iterate) and of
@@ -118,7 +119,7 @@ def run_trial(params, trial, episodes, progress=None, evaluate=None):
         final = run.agent.theta
     finally:
         run.close()
-    deployed = final if cert.pairs == 0 else cert.deployed
+    deployed = cert.deployed             # the initial gains until a test passes
     record.update(final_gains=final.tolist(), final_gains_safe=run.region.contains(final),
                   deployed_gains=deployed.tolist(),
                   deployed_gains_safe=run.region.contains(deployed),
