@@ -140,3 +140,36 @@ def test_plan_spends_the_budget_and_ends_with_a_test(budget, pairs, every):
 def test_plan_without_room_for_a_test_trains_only():
     assert deployment_plan(16, 8, 40) == ['train'] * 16
     assert deployment_plan(30, 0, 10) == ['train'] * 30
+
+
+class _Learner:
+    """A learner that records what a verdict asks of it."""
+
+    def __init__(self):
+        self.calls = []
+
+    def grow_steps(self, factor, ceiling=1.0):
+        self.calls.append(('grow', factor))
+        return 1.0
+
+    def shrink_steps(self, factor):
+        self.calls.append(('shrink', factor))
+        return factor
+
+    def set_theta(self, theta):
+        self.calls.append(('set_theta', list(theta)))
+
+
+def test_settle_adjusts_the_learner_by_the_verdict():
+    dep = CertifiedDeployment([0.0], delta=0.05)
+    learner = _Learner()
+    cert, restarted = dep.settle(learner, [1.0], [2.0, 2.1, 2.2], [1.0, 1.0, 1.1], 0.5)
+    assert cert.deployed and not restarted and learner.calls == [('grow', 2.0)]
+    learner.calls.clear()                   # worse with confidence: refused and restarted
+    cert, restarted = dep.settle(learner, [3.0], [0.0, 0.1, 0.0], [2.0, 2.1, 2.2], 0.5)
+    assert not cert.deployed and cert.worse and restarted
+    assert learner.calls == [('shrink', 0.5), ('set_theta', [1.0])]
+    learner.calls.clear()                   # no evidence either way: refused, not restarted
+    cert, restarted = dep.settle(learner, [2.0], [1.0, 3.0], [2.0, 2.0], 0.5)
+    assert not cert.deployed and not cert.worse and not restarted
+    assert learner.calls == [('shrink', 0.5)]

@@ -22,13 +22,14 @@ the candidates are, since each test uses fresh episodes).
 
 from dataclasses import asdict, dataclass
 import math
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
 from scipy import stats
 
-__all__ = ['Certificate', 'CertifiedDeployment', 'paired_bounds', 'TEST_NAME', 'deployment_plan']
+__all__ = ['Certificate', 'CertifiedDeployment', 'deployment_plan', 'Learner', 'paired_bounds',
+           'TEST_NAME']
 
 TEST_NAME = 'paired one-sided Student t'
 
@@ -80,6 +81,19 @@ class Certificate:
     def as_dict(self) -> dict[str, Any]:
         """Return the certificate as a JSON-ready dict."""
         return asdict(self)
+
+
+class Learner(Protocol):
+    """What a test's verdict adjusts: the learner's step scale and its gains (NACAgent)."""
+
+    def grow_steps(self, factor: float, ceiling: float = 1.0) -> float:
+        """Multiply the step scale by factor >= 1, up to ceiling."""
+
+    def shrink_steps(self, factor: float) -> float:
+        """Multiply the step scale by factor in (0, 1]."""
+
+    def set_theta(self, theta: ArrayLike) -> None:
+        """Move the learner to theta at once."""
 
 
 class CertifiedDeployment:
@@ -142,6 +156,25 @@ class CertifiedDeployment:
         if deployed:
             self._deployed = candidate
         return cert
+
+    def settle(self, learner: Learner, candidate: ArrayLike, candidate_returns: ArrayLike,
+               incumbent_returns: ArrayLike, shrink: float) -> tuple[Certificate, bool]:
+        """
+        Decide a test and adjust the learner; return (certificate, restarted).
+
+        Deployed: the learner's steps grow by 1 / shrink (up to full length); refused: they
+        shrink by ``shrink``, and when the candidate is worse with confidence (UCB < 0) the
+        learner restarts from the deployed gains (``restarted``).
+        """
+        cert = self.decide(candidate, candidate_returns, incumbent_returns)
+        if cert.deployed:
+            learner.grow_steps(1.0 / shrink)
+        else:
+            learner.shrink_steps(shrink)
+        restarted = bool(not cert.deployed and cert.worse)
+        if restarted:
+            learner.set_theta(self._deployed)
+        return cert, restarted
 
     def state_dict(self) -> State:
         """Return the deployed gains and the test count (the certificates go to the record)."""

@@ -57,16 +57,10 @@ class Certifier:
                 out.append(ret)
                 self.falls += int(fell)
             self.episodes += 1
-        cert = self.rule.decide(candidate, rc, rd)
-        shrink = self.params['certify_shrink']
-        if cert.deployed:
-            run.agent.grow_steps(1.0 / shrink)
-        else:
-            run.agent.shrink_steps(shrink)
-        if not cert.deployed and cert.worse:
-            run.agent.set_theta(self.rule.deployed)
+        cert, restarted = self.rule.settle(run.agent, candidate, rc, rd,
+                                           self.params['certify_shrink'])
         record = dict(cert.as_dict(), at_episode=at_episode + 2 * self.pairs,
                       training_episodes=trained, candidate_returns=rc, deployed_returns=rd,
-                      restarted=bool(not cert.deployed and cert.worse))
+                      restarted=restarted)
         self.records.append(record)
         return record

@@ -177,15 +177,8 @@ class GraphDeployment:
 
     def _decide(self, test, at_episode):
         node, self.active = self.node, None
-        cert = self.rule.decide(test.candidate, test.rc, test.rd)
-        shrink = node.p['certify_shrink']       # as in-process (experiment.certify)
-        if cert.deployed:
-            node.agent.grow_steps(1.0 / shrink)
-        else:
-            node.agent.shrink_steps(shrink)
-        restarted = bool(not cert.deployed and cert.worse)
-        if restarted:
-            node.agent.set_theta(self.rule.deployed)
+        cert, restarted = self.rule.settle(node.agent, test.candidate, test.rc, test.rd,
+                                           node.p['certify_shrink'])
         record = dict(cert.as_dict(), at_episode=at_episode,
                       training_episodes=int(node.agent.episode), candidate_returns=test.rc,
                       deployed_returns=test.rd, restarted=restarted, noise=bool(self.noise),
