@@ -35,10 +35,9 @@ import time
 
 import numpy as np
 from peer.trials import _append, _record, FixedGains, params
-from pnac_ros.config.seeding import certification_rng, certification_seed
 from pnac_ros.core.deployment import CertifiedDeployment
 from pnac_ros.core.hit_and_run import hit_and_run
-from pnac_ros.experiment.evaluate import run_episode
+from pnac_ros.experiment.certify import run_pairs
 from pnac_ros.experiment.trial import Trial
 
 METHOD = 'random-search'
@@ -74,20 +73,6 @@ def _judge(run, record, points):
     return record['returns']
 
 
-def _certify(run, candidate, incumbent, pairs):
-    """Run the P interleaved pairs (module docstring); return both returns and the falls."""
-    p, noise = run.params, run.params['certify_noise']
-    out, falls = {'candidate': [], 'incumbent': []}, 0
-    for i in range(pairs):
-        seed = certification_seed(p['seed'], run.trial, i)
-        for role, theta in (('candidate', candidate), ('incumbent', incumbent)):
-            rng = certification_rng(p['seed'], run.trial, i) if noise else None
-            ret, fell = run_episode(run.env, run.spec, run.policy, theta, seed, rng)
-            out[role].append(float(ret))
-            falls += int(fell)
-    return out['candidate'], out['incumbent'], falls
-
-
 def run_random_search(task, trial, episodes, pairs=None, delta=DELTA):
     """Run the random search of `task`'s region for `episodes` plant episodes; its record."""
     n_points, pairs = split(episodes, pairs)
@@ -102,7 +87,7 @@ def run_random_search(task, trial, episodes, pairs=None, delta=DELTA):
         seconds = time.perf_counter() - start
         returns = _judge(run, record, points)
         best = int(np.argmax(returns))
-        cand, inc, falls = _certify(run, points[best], theta0, pairs)
+        cand, inc, falls = run_pairs(run, trial, 0, pairs, points[best], theta0)
         start = time.perf_counter()
         deployment = CertifiedDeployment(theta0, delta=delta, planned_tests=1)
         certificate = deployment.decide(points[best], cand, inc).as_dict()

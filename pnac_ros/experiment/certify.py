@@ -19,7 +19,28 @@ from pnac_ros.config.seeding import certification_rng, certification_seed
 from pnac_ros.core.deployment import CertifiedDeployment, deployment_plan
 from pnac_ros.experiment.evaluate import run_episode
 
-__all__ = ['Certifier']
+__all__ = ['Certifier', 'run_pairs']
+
+
+def run_pairs(run, trial, first, pairs, candidate, incumbent):
+    """
+    Run `pairs` interleaved pairs on certification episodes first, first + 1, ...
+
+    Pair i runs the candidate, then the incumbent, on certification episode first + i
+    (module docstring: one reset seed, and with ``certify_noise`` one noise stream, for
+    both). ``run`` is a pnac_ros.experiment.trial.Trial; returns (candidate returns,
+    incumbent returns, falls).
+    """
+    p = run.params
+    rc, rd, falls = [], [], 0
+    for i in range(first, first + pairs):
+        seed = certification_seed(p['seed'], trial, i)
+        for theta, out in ((candidate, rc), (incumbent, rd)):
+            rng = certification_rng(p['seed'], trial, i) if p['certify_noise'] else None
+            ret, fell = run_episode(run.env, run.spec, run.policy, theta, seed, rng)
+            out.append(float(ret))
+            falls += int(fell)
+    return rc, rd, falls
 
 
 class Certifier:
@@ -46,17 +67,10 @@ class Certifier:
         candidate = run.agent.theta
         if np.array_equal(candidate, self.rule.deployed):
             return None                 # nothing to test: the learner has not moved
-        noise = self.params['certify_noise']
-        rc, rd = [], []
-        for _ in range(self.pairs):
-            seed = certification_seed(self.params['seed'], self.trial, self.episodes)
-            for theta, out in ((candidate, rc), (self.rule.deployed, rd)):
-                rng = certification_rng(self.params['seed'], self.trial, self.episodes) \
-                    if noise else None
-                ret, fell = run_episode(run.env, run.spec, run.policy, theta, seed, rng)
-                out.append(ret)
-                self.falls += int(fell)
-            self.episodes += 1
+        rc, rd, falls = run_pairs(run, self.trial, self.episodes, self.pairs, candidate,
+                                  self.rule.deployed)
+        self.falls += falls
+        self.episodes += self.pairs
         cert, restarted = self.rule.settle(run.agent, candidate, rc, rd,
                                            self.params['certify_shrink'])
         record = dict(cert.as_dict(), at_episode=at_episode + 2 * self.pairs,
