@@ -97,6 +97,18 @@ def test_gate_applies_only_authenticated_new_safe_gains(tmp_path, region):
     assert _check(gate, [60.0, 5.0], newer).reason == ''
 
 
+def test_a_signed_deployment_message_is_not_applied_as_gains(tmp_path, region):
+    """The learner signs /pnac/deployment with the gains key: replayed on /pnac/gains, no."""
+    key = _key(tmp_path)
+    gate = GainsGate(region, 2, True, key, max_rate=20.0)
+    deployment = key.sign('deployment tests=1 test=0 deployed=1 episode=9 seq=8', [60.0, 5.0])
+    v = _check(gate, [60.0, 5.0], deployment)
+    assert v.foreign and "a signed 'deployment' message, not gains" in v.reason
+    assert gate.last_seq == 0               # nothing applied
+    gains = key.sign('gains episode=9 seq=9', [60.0, 5.0])
+    assert _check(gate, [60.0, 5.0], gains).reason == ''
+
+
 def test_foreign_flood_does_not_use_up_the_rate_limit(tmp_path, region):
     key = _key(tmp_path)
     gate = GainsGate(region, 2, True, key, max_rate=5.0)
