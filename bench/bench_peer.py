@@ -142,7 +142,7 @@ def job(task, method, trial, episodes, eval_episodes, python, settings, search=N
     deployed = trials.deployed_gains(rec)
     rec['final_gains_safe'] = bool(region.contains(deployed))
     rec.update(evaluation(task, deployed, eval_episodes))
-    if method in ('pnac', 'nac') and 'deployed_gains' in rec:     # and the last iterate
+    if method in ('pnac', 'pnac-ps', 'nac') and 'deployed_gains' in rec:   # the last iterate
         same = deployed == rec['final_gains']
         rec.update({k.replace('final', 'last_iterate'): v for k, v in rec.items()
                     if k.startswith('final_returns') or k.startswith('final_falls')} if same

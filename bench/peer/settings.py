@@ -28,19 +28,19 @@ WIDE = [[0.0, 200.0], [0.0, 16.0]]  # safeopt-wide's box (uBot)
 SWARM = 20                         # particles per swarm (SafeOptSwarm's default)
 FALLBACK_BLOCK = 10                # arm reaches per SafeOpt block if arm.yaml gives none
 TASKS = {
-    'ubot': {'methods': ('pnac', 'nac', 'safeopt', 'safeopt-region', 'safeopt-wide',
+    'ubot': {'methods': ('pnac', 'pnac-ps', 'nac', 'safeopt', 'safeopt-region', 'safeopt-wide',
                          'random-search', 'initial'),
              'region': 'ubot_safe_region.yaml', 'seeds': 20, 'episodes': 100,
              'eval_episodes': 10, 'out': 'bench_peer'},
-    'arm': {'methods': ('pnac', 'nac', 'safeopt-swarm', 'random-search', 'initial'),
+    'arm': {'methods': ('pnac', 'pnac-ps', 'nac', 'safeopt-swarm', 'random-search', 'initial'),
             'region': 'arm_safe_region.yaml', 'seeds': 10, 'episodes': 1000,
             'eval_episodes': 100, 'out': 'bench_peer_arm'},
     # the joint tasks (pnac_ros.config.tasks.TASK_FILES): config/panda.yaml with
     # config/panda_task.yaml; two_joint: config/joint.yaml with config/two_joint_task.yaml
-    'panda': {'methods': ('pnac', 'nac', 'safeopt-swarm', 'random-search', 'initial'),
+    'panda': {'methods': ('pnac', 'pnac-ps', 'nac', 'safeopt-swarm', 'random-search', 'initial'),
               'region': 'panda_safe_region.yaml', 'seeds': 4, 'episodes': 200,
               'eval_episodes': 10, 'out': 'bench_peer_panda'},
-    'two_joint': {'methods': ('pnac', 'nac', 'random-search', 'initial'),
+    'two_joint': {'methods': ('pnac', 'pnac-ps', 'nac', 'random-search', 'initial'),
                   'region': 'two_joint_safe_region.yaml', 'seeds': 10, 'episodes': 100,
                   'eval_episodes': 10, 'out': 'bench_peer_two_joint'},
 }

@@ -30,7 +30,9 @@ import numpy as np
 from pnac_ros.config.params import load_parameters
 from pnac_ros.config.tasks import default_params
 from pnac_ros.core import NACAgent
-from pnac_ros.experiment.trial import run_trial, Trial
+from pnac_ros.core.param_space import ParameterSpacePNAC
+from pnac_ros.experiment.run import runner
+from pnac_ros.experiment.trial import Trial
 
 # the initial gains' measurement: a trial index no trial uses (20000, where the measurement
 # has always been: the uBot's SafeOpt settings are unchanged)
@@ -59,11 +61,13 @@ class LearnerClock:
     The seconds spent in our agent's calls (the learner's overhead) while the clock runs.
 
     run_trial builds its own agent, so the clock wraps NACAgent's begin_episode, observe
-    and end_episode for the duration of a `with` block (one job per process at a time)
-    and restores them after; `seconds` is their running total.
+    and end_episode (ParameterSpacePNAC's ask and tell for pnac-ps) for the duration of a
+    `with` block (one job per process at a time) and restores them after; `seconds` is
+    their running total.
     """
 
-    NAMES = ('begin_episode', 'observe', 'end_episode')
+    NAMES = ((NACAgent, ('begin_episode', 'observe', 'end_episode')),
+             (ParameterSpacePNAC, ('ask', 'tell')))
 
     def __init__(self):
         self.seconds, self._saved = 0.0, {}
@@ -78,14 +82,15 @@ class LearnerClock:
         return timed
 
     def __enter__(self):
-        self._saved = {name: NACAgent.__dict__[name] for name in self.NAMES}
-        for name, fn in self._saved.items():
-            setattr(NACAgent, name, self._timed(fn))
+        self._saved = {(cls, name): cls.__dict__[name]
+                       for cls, names in self.NAMES for name in names}
+        for (cls, name), fn in self._saved.items():
+            setattr(cls, name, self._timed(fn))
         return self
 
     def __exit__(self, *exc):
-        for name, fn in self._saved.items():
-            setattr(NACAgent, name, fn)
+        for (cls, name), fn in self._saved.items():
+            setattr(cls, name, fn)
 
 
 def params(task, algorithm='nac'):
@@ -143,7 +148,9 @@ def measure_initial(task, episodes):
 
 def run_ours(task, algorithm, trial, episodes):
     """
-    Train `algorithm` (pnac or nac) by run_trial for `episodes` episodes; return its record.
+    Train `algorithm` (pnac, nac or pnac-ps) for `episodes` episodes; return its record.
+
+    run_trial runs pnac and nac, run_param_trial pnac-ps (pnac_ros.experiment.run.runner).
 
     `episodes` is the budget of plant episodes: run_trial spends it on training episodes
     ('returns') and on its deployment tests' paired episodes (parameter certify_pairs).
@@ -158,14 +165,15 @@ def run_ours(task, algorithm, trial, episodes):
         if n == 1:
             marks.append(clock.seconds)
     with LearnerClock() as clock:
-        ran = run_trial(params(task, algorithm), trial, episodes, progress=progress)
+        p = params(task, algorithm)
+        ran = runner(p)(p, trial, episodes, progress=progress)
     for key in ('returns', 'fell', 'outside', 'gains', 'final_gains'):
         record[key] = ran[key]
     record['fell'] = [bool(f) for f in record['fell']]
     record['outside'] = [bool(o) for o in record['outside']]
     record['learner_seconds'] = np.diff([0.0] + marks).tolist()
     for key in ('deployed_gains', 'deployments', 'plant_episodes', 'certification_falls',
-                'statuses'):
+                'statuses', 'iterates', 'search_sigma'):
         if key in ran:
             record[key] = ran[key]
     return record

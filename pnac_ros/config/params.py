@@ -14,13 +14,16 @@ from typing import Any
 from pnac_ros.config.deployment_params import DEPLOYMENT_PARAMETERS
 from pnac_ros.config.parameter import Parameter
 from pnac_ros.config.regions import ConfigError, load_yaml
+from pnac_ros.config.search_params import SEARCH_PARAMETERS
 from pnac_ros.config.tasks import NAMES as TASK_NAMES
 from pnac_ros.core import (AgentConfig, CRITICS, NORMALISATIONS, SOLVERS, VARIANTS,
                            W_AFTER_UPDATE)
 
-__all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS']
+__all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS',
+           'GRAPH_ALGORITHMS']
 
-ALGORITHMS = tuple(VARIANTS)
+GRAPH_ALGORITHMS = tuple(VARIANTS)               # what the learner node runs
+ALGORITHMS = GRAPH_ALGORITHMS + ('pnac-ps',)     # pnac-ps: pnac_ros.core.param_space
 
 
 PARAMETERS = {
@@ -28,7 +31,8 @@ PARAMETERS = {
                       '(panda, two_joint) or file (task_file)', choices=TASK_NAMES),
     'task_file': Parameter('', 'a joint task file (a path or a name in config/); when set it '
                            'is the task and task is only its label'),
-    'algorithm': Parameter('pnac', 'pnac (G-norm projection), pnac-e (Euclidean) or nac (none)',
+    'algorithm': Parameter('pnac', 'pnac (G-norm projection), pnac-e (Euclidean), nac (none) '
+                           'or pnac-ps (parameter-space exploration, in-process)',
                            choices=ALGORITHMS),
     'seed': Parameter(0, 'seed of the disturbances, targets and exploration noise', 0, 2**31),
     'safe_region_file': Parameter('', 'safe-region YAML (a path or a name in config/); '
@@ -142,6 +146,7 @@ PARAMETERS = {
     'diagnostics_period': Parameter(1.0, 'seconds (wall clock) between /diagnostics reports',
                                     0.05, 60.0),
     **DEPLOYMENT_PARAMETERS,
+    **SEARCH_PARAMETERS,
 }
 
 
@@ -150,7 +155,11 @@ def _schedule(alpha: float, tau: float) -> float | dict[str, Any]:
 
 
 def agent_config(p: Mapping[str, Any]) -> AgentConfig:
-    """Build the core AgentConfig from a validated parameter dict."""
+    """Build the core AgentConfig from a validated parameter dict (action-space PNAC)."""
+    if p['algorithm'] == 'pnac-ps':
+        raise ConfigError('algorithm pnac-ps explores in parameter space '
+                          '(pnac_ros.core.param_space): it has no action-space agent and '
+                          'runs in-process only (pnac experiment, bench/bench_peer.py)')
     return AgentConfig(
         critic=p['critic'], gamma=p['gamma'], lam=p['lambda'], unbiased=p['unbiased'],
         variant=p['algorithm'], update_episodes=p['update_episodes'], window=p['window'],

@@ -4,8 +4,9 @@ import numpy as np
 
 __all__ = ['plot_returns', 'plot_gain_trace', 'plot_final_returns', 'polygon']
 
-COLOURS = {'pnac': 'tab:blue', 'nac': 'tab:orange', 'pnac-e': 'tab:green'}
-NAMES = {'pnac': 'PNAC', 'nac': 'NAC', 'pnac-e': 'PNAC-E'}
+COLOURS = {'pnac': 'tab:blue', 'nac': 'tab:orange', 'pnac-e': 'tab:green',
+           'pnac-ps': 'tab:red'}
+NAMES = {'pnac': 'PNAC', 'nac': 'NAC', 'pnac-e': 'PNAC-E', 'pnac-ps': 'PNAC-PS'}
 CRITICS = {'sarsa': 'Sarsa', 'enac': 'eNAC', 'lstd': 'LSTD', 'npg': 'NPG'}
 
 

@@ -14,6 +14,7 @@ import queue
 import threading
 
 import numpy as np
+from pnac_ros.experiment.param_trial import run_param_trial
 from pnac_ros.experiment.ray_tasks import ray_map
 from pnac_ros.experiment.trial import run_trial
 
@@ -23,9 +24,14 @@ EXECUTORS = ('local', 'ray')
 TIMING_FIELDS = ('seconds', 'steps_per_second')     # the only fields that differ by run
 
 
+def runner(params):
+    """Return the trial runner of params['algorithm']: pnac-ps explores in parameter space."""
+    return run_param_trial if params['algorithm'] == 'pnac-ps' else run_trial
+
+
 def _job(params, trial, episodes, ticks, evaluate):
-    return run_trial(params, trial, episodes, progress=ticks.put if ticks else None,
-                     evaluate=evaluate)
+    return runner(params)(params, trial, episodes, progress=ticks.put if ticks else None,
+                          evaluate=evaluate)
 
 
 def run_experiment(base_params, algorithms, trials, episodes, workers=1, progress=True,
@@ -51,7 +57,7 @@ def run_experiment(base_params, algorithms, trials, episodes, workers=1, progres
             bar.close()
     if workers <= 1:
         try:
-            records = [run_trial(p, t, episodes, progress=bar.update, evaluate=evaluate)
+            records = [runner(p)(p, t, episodes, progress=bar.update, evaluate=evaluate)
                        for p, t in jobs]
         finally:
             bar.close()

@@ -23,7 +23,7 @@ __all__ = ['Trial', 'run_trial']
 class Trial:
     """The objects of one trial, built from validated parameters (see pnac_ros.config.params)."""
 
-    def __init__(self, params, trial=0):
+    def __init__(self, params, trial=0, agent=True):
         self.params = params
         self.trial = trial
         self.spec = task_spec(params)
@@ -35,8 +35,11 @@ class Trial:
             raise ValueError(f'{self.region.source}: gains {self.region.gain_names} do not '
                              f'match task {self.spec.name} gains {list(self.spec.gain_names)}')
         self.policy = self.spec.make_policy(params['sigma'])
+        self.theta0 = theta0
+        # agent=False: the caller brings its own learner (pnac_ros.experiment.param_trial)
         self.agent = NACAgent(self.policy, theta0, self.spec.n_baseline,
-                              agent_config(params), self.region.A, self.region.b)
+                              agent_config(params), self.region.A,
+                              self.region.b) if agent else None
         self.env = in_process_env(self.spec)
         self.rng = action_rng(params['seed'], trial)
 
@@ -119,26 +122,32 @@ def run_trial(params, trial, episodes, progress=None, evaluate=None):
         final = run.agent.theta
     finally:
         run.close()
-    deployed = cert.deployed             # the initial gains until a test passes
-    record.update(final_gains=final.tolist(), final_gains_safe=run.region.contains(final),
-                  deployed_gains=deployed.tolist(),
-                  deployed_gains_safe=run.region.contains(deployed),
-                  deployments=cert.records, certification_falls=cert.falls,
-                  plant_episodes=used, steps=steps, seconds=seconds,
-                  steps_per_second=steps / seconds if seconds > 0 else float('nan'),
-                  gain_names=list(run.region.gain_names),
-                  statuses=list(run.agent.history['status']))
-    record['final_margin'] = float(np.min(run.region.margins(final)))
+    finish_record(record, run.region, final, cert, used, steps, seconds,
+                  run.agent.history['status'])
     if evaluate:
         record['evaluation'] = evaluate_record(params, record, evaluate)
     return record
+
+
+def finish_record(record, region, final, cert, used, steps, seconds, statuses):
+    """Add the end of a trial to its record: final and deployed gains, tests, budget."""
+    deployed = cert.deployed             # the initial gains until a test passes
+    record.update(final_gains=final.tolist(), final_gains_safe=region.contains(final),
+                  deployed_gains=deployed.tolist(),
+                  deployed_gains_safe=region.contains(deployed),
+                  deployments=cert.records, certification_falls=cert.falls,
+                  plant_episodes=used, steps=steps, seconds=seconds,
+                  steps_per_second=steps / seconds if seconds > 0 else float('nan'),
+                  gain_names=list(region.gain_names), statuses=list(statuses))
+    record['final_margin'] = float(np.min(region.margins(final)))
 
 
 def evaluate_record(params, record, evaluate):
     """Evaluate a record's gains after each k in evaluate['at'] episodes, final and deployed."""
     n = len(record['returns'])
     keys = [str(k) for k in evaluate['at'] if 0 < k < n] + ['final', 'deployed']
-    gains = [record['gains'][int(k)] for k in keys[:-2]]
+    iterates = record.get('iterates', record['gains'])   # the learner's gains per episode
+    gains = [iterates[int(k)] for k in keys[:-2]]
     gains += [record['final_gains'], record['deployed_gains']]
     out = {}
     for mode, noise in (('noise', True), ('noise_free', False)):

@@ -1,0 +1,127 @@
+"""Parameter-space PNAC (pnac_ros.core.param_space) against exact objectives."""
+
+import math
+
+import numpy as np
+from pnac_ros.core.param_space import (pair_estimate, pair_scale, ParameterSpacePNAC,
+                                       region_sigma)
+import pytest
+
+
+def polytope(rng, n=3, m=8):
+    """Return a random bounded polytope {A x <= b} about 0 (a box and unit-normal cuts)."""
+    A = np.vstack([np.eye(n), -np.eye(n), rng.normal(size=(m, n))])
+    A[2 * n:] /= np.linalg.norm(A[2 * n:], axis=1, keepdims=True)
+    b = np.concatenate([np.full(2 * n, 2.0), rng.uniform(1.0, 1.5, m)])
+    return A, b
+
+
+def test_pair_scale_keeps_both_ends_inside_and_is_the_largest():
+    rng = np.random.default_rng(0)
+    A, b = polytope(rng)
+    for _ in range(500):
+        mu = rng.uniform(-0.9, 0.9, 3) * 0.5
+        eps = rng.normal(size=3) * rng.choice([0.1, 1.0, 5.0])
+        s = pair_scale(A, b, mu, eps)
+        assert 0.0 < s <= 1.0
+        assert np.all(A @ (mu + s * eps) <= b) and np.all(A @ (mu - s * eps) <= b)
+        if s < 1.0:                 # a row is tight at one end: a larger s leaves
+            slack = np.minimum(b - A @ (mu + s * eps), b - A @ (mu - s * eps))
+            assert slack.min() < 1e-9
+    with pytest.raises(ValueError, match='outside'):
+        pair_scale(A, b, np.full(3, 5.0), np.ones(3))
+
+
+def test_pair_estimate_is_the_natural_gradient_on_a_quadratic_return():
+    # R(theta) = c - (theta - t*)' H (theta - t*): R(mu + d) - R(mu - d) = 2 grad J(mu)' d
+    # exactly, so w = mean(eps eps') grad J whatever the scales, and E[w] = Sigma grad J.
+    rng = np.random.default_rng(1)
+    n = 4
+    H = np.diag([1.0, 2.0, 0.5, 3.0])
+    target = np.array([0.3, -0.2, 0.1, 0.4])
+    ret = lambda th: 5.0 - (th - target) @ H @ (th - target)       # noqa: E731
+    mu = np.zeros(n)
+    grad = 2.0 * H @ (target - mu)
+    sigma = np.array([0.1, 0.2, 0.05, 0.15])
+    eps = sigma * rng.standard_normal((4000, n))
+    s = rng.uniform(0.2, 1.0, 4000)                 # any scales: the estimate ignores them
+    delta = np.array([(ret(mu + si * e) - ret(mu - si * e)) / 2 for e, si in zip(eps, s)])
+    w, g = pair_estimate(eps, s, delta)
+    assert np.allclose(w, (eps.T @ eps / len(eps)) @ grad, rtol=1e-9, atol=1e-12)
+    se = g.std(axis=0) / math.sqrt(len(g))
+    assert np.all(np.abs(w - sigma ** 2 * grad) < 4.0 * se)
+
+
+def test_every_asked_gain_is_inside_and_the_mean_reaches_the_projected_optimum():
+    # the return's optimum t* lies outside the region: the mean must end at the best point
+    # of Theta_kappa (kappa deviations inside every face), no asked gains ever outside
+    rng = np.random.default_rng(2)
+    A, b = polytope(rng, n=2, m=4)
+    target = np.array([3.0, 3.0])
+    ret = lambda th: -float((th - target) @ (th - target))            # noqa: E731
+    theta0 = np.zeros(2)
+    sigma = region_sigma(A, b, theta0, 0.05)
+    learner = ParameterSpacePNAC(theta0, A, b, sigma, kl=0.5, pairs=2, kappa=1.0)
+    draws = np.random.default_rng(3)
+    for _ in range(400):
+        plus, minus = learner.ask(draws)
+        assert np.all(A @ plus <= b) and np.all(A @ minus <= b)
+        learner.tell(ret(plus), ret(minus))
+    mu = learner.theta
+    assert np.all(A @ mu <= b)
+    # the best point of a fine grid of Theta_kappa (kappa deviations from every face)
+    c = np.sqrt((A ** 2) @ sigma ** 2)
+    grid = np.stack(np.meshgrid(np.linspace(-2, 2, 801), np.linspace(-2, 2, 801)), -1)
+    pts = grid.reshape(-1, 2)
+    pts = pts[np.all(pts @ A.T <= b - learner.kappa * c, axis=1)]
+    best = max(ret(p) for p in pts)
+    assert ret(theta0) < best - 5.0                 # far to go: the test is not trivial
+    assert ret(mu) >= best - 0.05
+    assert 'projected' in learner.history['status']
+
+
+def test_the_step_has_the_trust_region_length():
+    rng = np.random.default_rng(4)
+    A, b = polytope(rng, n=3)
+    sigma = np.full(3, 0.01)
+    learner = ParameterSpacePNAC(np.zeros(3), A, b, sigma, kl=0.02, pairs=3)
+    before = learner.theta
+    for _ in range(3):
+        plus, minus = learner.ask(rng)
+        learner.tell(float(plus[0]), float(minus[0]))     # R = theta_0: grad along gain 0
+    step = learner.theta - before
+    assert learner.history['status'] == ['inside']
+    assert math.isclose(math.sqrt(step @ learner.G @ step), math.sqrt(2 * 0.02), rel_tol=1e-9)
+    w = learner.last_w                  # mean of eps_i eps_i0: gain 0 leads
+    assert step[0] > 0.0 and np.allclose(step / np.linalg.norm(step), w / np.linalg.norm(w))
+    learner.shrink_steps(0.5)
+    assert learner.step_scale == 0.5 and learner.grow_steps(4.0) == 1.0
+
+
+def test_theta0_on_a_face_starts_the_search_inside_and_state_round_trips():
+    A = np.vstack([np.eye(2), -np.eye(2)])
+    b = np.array([1.0, 1.0, 0.0, 1.0])          # theta0 = 0 sits on the face -x0 <= 0
+    learner = ParameterSpacePNAC(np.zeros(2), A, b, np.full(2, 0.1), kappa=1.0)
+    assert learner.theta[0] >= 0.1 - 1e-9               # one deviation inside
+    rng = np.random.default_rng(5)
+    plus, minus = learner.ask(rng)
+    assert pair_scale(A, b, learner.theta, plus - learner.theta) > 0.0
+    learner.tell(1.0, 0.0)
+    copy = ParameterSpacePNAC(np.zeros(2), A, b, np.full(2, 0.1), kappa=1.0)
+    copy.load_state_dict(learner.state_dict())
+    assert np.array_equal(copy.theta, learner.theta) and len(copy.batch) == 1
+    with pytest.raises(ValueError, match='region'):
+        learner.set_theta([2.0, 0.0])
+
+
+def test_an_empty_margin_band_halves_kappa_and_bad_input_is_refused():
+    A = np.vstack([np.eye(1), -np.eye(1)])
+    b = np.array([0.1, 0.1])                    # width 0.2 against sigma 0.5
+    learner = ParameterSpacePNAC(np.zeros(1), A, b, np.full(1, 0.5), kappa=1.0)
+    assert learner.kappa < 0.2
+    with pytest.raises(ValueError, match='sigma'):
+        ParameterSpacePNAC(np.zeros(1), A, b, np.zeros(1))
+    with pytest.raises(ValueError, match='outside'):
+        ParameterSpacePNAC(np.ones(1), A, b, np.full(1, 0.01))
+    with pytest.raises(RuntimeError, match='ask'):
+        learner.tell(0.0, 0.0)

@@ -1,0 +1,67 @@
+"""Parameter-space PNAC in one process, side by side with action-space PNAC (same budget)."""
+
+import argparse
+
+from pnac_ros.config.command_line import CommandError
+from pnac_ros.config.params import agent_config, load_parameters
+from pnac_ros.config.regions import ConfigError, load_safe_region
+from pnac_ros.experiment.evaluate import evaluate_gains, improvement
+from pnac_ros.experiment.run import run_experiment, runner
+from pnac_ros.graph.bringup import _settings, add_arguments
+import pytest
+
+BUDGET = 60
+
+
+def _params(algorithm, **overrides):
+    return load_parameters('joint.yaml', overrides=dict(task='two_joint', algorithm=algorithm,
+                                                        **overrides))
+
+
+@pytest.mark.timeout(120)
+def test_pnac_ps_tunes_the_two_joint_robot_beside_pnac_at_the_same_plant_episodes():
+    region, theta0 = load_safe_region('two_joint_safe_region.yaml')
+    got = {}
+    for algorithm in ('pnac-ps', 'pnac'):
+        params = _params(algorithm)
+        record = runner(params)(params, 0, BUDGET)
+        assert record['plant_episodes'] <= BUDGET
+        # every gain the plant ran, the perturbed ones included, is inside the region
+        assert all(region.contains(g) for g in record['gains'])
+        assert not any(record['outside']) and not any(record['fell'])
+        assert record['deployed_gains_safe'] and record['final_gains_safe']
+        initial, deployed = evaluate_gains(params, [theta0, record['deployed_gains']], 10,
+                                           noise=False)
+        got[algorithm] = improvement(initial['mean'], deployed['mean'])['relative']
+        if algorithm == 'pnac-ps':
+            assert record['algorithm'] == 'pnac-ps' and record['statuses']
+            assert len(record['iterates']) == len(record['gains'])
+            # pairs: episodes 2k and 2k + 1 run mu +- s eps about the same mean
+            for k in range(0, 8, 2):
+                mid = [(a + b) / 2 for a, b in zip(record['gains'][k], record['gains'][k + 1])]
+                assert mid == pytest.approx(record['iterates'][k], rel=1e-9, abs=1e-12)
+    # measured: pnac-ps +18.2 %, pnac +18.0 % (noise-free, 10 held-out episodes)
+    assert got['pnac-ps'] >= 0.12 and got['pnac'] >= 0.12, got
+    assert got['pnac-ps'] >= got['pnac'] - 0.02, got
+
+
+@pytest.mark.timeout(120)
+def test_pnac_ps_runs_in_the_experiment_runner_and_is_refused_where_it_cannot_run():
+    records = run_experiment(_params('pnac'), ['pnac-ps'], 1, 12, progress=False)
+    assert records[0]['algorithm'] == 'pnac-ps' and records[0]['plant_episodes'] <= 12
+    with pytest.raises(ConfigError, match='pnac-ps .*in-process'):
+        agent_config(_params('pnac-ps'))
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    with pytest.raises(SystemExit):          # not a choice of pnac bringup --algorithm
+        parser.parse_args(['--task', 'two_joint', '--algorithm', 'pnac-ps'])
+
+
+def test_a_parameter_file_asking_the_graph_for_pnac_ps_is_refused_by_name(tmp_path):
+    params = tmp_path / 'ps.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    algorithm: pnac-ps\n')
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(['--task', 'two_joint', '--params', str(params)])
+    with pytest.raises(CommandError, match=r'ps\.yaml: algorithm pnac-ps'):
+        _settings(args)
