@@ -83,7 +83,12 @@ The table per method (bench/peer/report.py): the median, worst and count below z
 trials of the deployed gains' held-out improvement over the initial gains, and the plant
 episodes to the first certified deployment.
 Output: the table, --out/peer.json (every record), --out/peer_returns.png.
-Usage: python bench/bench_peer.py [--task ubot|arm|panda|two_joint] [--seeds N]
+--task-file FILE: a joint task file of your own robot (config/joint.yaml, the region its
+task.safe_region names; 4 seeds x 150 episodes; pnac, pnac-ps, nac, random-search, initial).
+pnac-ps (every task): PNAC with exploration in parameter space (pnac_ros.core.param_space;
+pnac_ros.experiment.param_trial): symmetric pairs of fixed gains inside the region, each
+episode noise-free; its deployment tests are PNAC's.
+Usage: python bench/bench_peer.py [--task ubot|arm|panda|two_joint | --task-file F] [--seeds N]
        [--episodes N] [--eval-episodes N] [--rs-pairs P] [--delta D] [--workers 2]
        [--executor local|ray] [--address ADDR] [--methods a,b,...] [--out DIR] [--json]
 """
@@ -106,7 +111,7 @@ except ImportError:                 # a source checkout that is not installed
 sys.path.insert(0, str(ROOT / 'bench'))
 
 from peer import random_search, report, trials  # noqa: E402
-from peer.settings import safeopt_settings, TASKS  # noqa: E402
+from peer.settings import FILE_METHODS, safeopt_settings, task_entry, TASKS  # noqa: E402
 from pnac_ros.config.regions import load_safe_region  # noqa: E402
 from pnac_ros.experiment.evaluate import evaluate_gains  # noqa: E402
 from pnac_ros.experiment.ray_tasks import ray_map  # noqa: E402
@@ -138,7 +143,7 @@ def job(task, method, trial, episodes, eval_episodes, python, settings, search=N
     else:
         rec = trials.run_ours(task, method, trial, episodes)
     rec['wall_seconds'] = time.perf_counter() - start
-    region, _ = load_safe_region(TASKS[task]['region'])
+    region, _ = load_safe_region(task_entry(task)['region'])
     deployed = trials.deployed_gains(rec)
     rec['final_gains_safe'] = bool(region.contains(deployed))
     rec.update(evaluation(task, deployed, eval_episodes))
@@ -177,6 +182,10 @@ def _run_all(args, settings, theta0):
 def _arguments(argv):
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--task', choices=sorted(TASKS), default='ubot')
+    parser.add_argument('--task-file', metavar='FILE',
+                        help='a joint task file (a robot of yours; its region from '
+                             'pnac joint-region): replaces --task; default 4 seeds x 150 '
+                             'episodes, methods ' + ','.join(FILE_METHODS))
     parser.add_argument('--seeds', type=int, help='trials per method (ubot 20, arm 10)')
     parser.add_argument('--episodes', type=int, help='per trial (ubot 100, arm 1000)')
     parser.add_argument('--eval-episodes', type=int, help='held-out (ubot 10, arm 100)')
@@ -197,7 +206,9 @@ def _arguments(argv):
     parser.add_argument('--out', help='default runs/bench_peer (ubot), runs/bench_peer_TASK')
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args(argv)
-    task = TASKS[args.task]
+    if args.task_file:
+        args.task = str(Path(args.task_file).resolve())
+    task = task_entry(args.task)
     for name in ('seeds', 'episodes', 'eval_episodes'):
         if getattr(args, name) is None:
             setattr(args, name, task[name])
@@ -232,7 +243,7 @@ def main(argv=None):
     args = _arguments(argv)
     start = time.perf_counter()
     settings, initial = safeopt_settings(args.task)
-    _, theta0 = load_safe_region(TASKS[args.task]['region'])
+    _, theta0 = load_safe_region(task_entry(args.task)['region'])
     records, baseline = _run_all(args, settings, theta0)
     window = report.window(args.task, initial['block'])
     best, rows = report.summarise(records, args.methods, baseline, window)

@@ -45,6 +45,23 @@ TASKS = {
                   'eval_episodes': 10, 'out': 'bench_peer_two_joint'},
 }
 SWARM_TASKS = ('arm', 'panda')     # SafeOptSwarm (no grid: 24 and 14 gains)
+FILE_METHODS = ('pnac', 'pnac-ps', 'nac', 'random-search', 'initial')
+
+
+def task_entry(task):
+    """
+    Return the TASKS entry of `task`: a name of TASKS, or a joint task file (its path).
+
+    A task file (--task-file: a robot of the user's) runs with config/joint.yaml and the
+    region its `task.safe_region` names, 4 seeds x 150 episodes, 10 held out, no SafeOpt.
+    """
+    if task in TASKS:
+        return TASKS[task]
+    from pathlib import Path
+    from pnac_ros.config.tasks import task_spec
+    spec = task_spec(trials.params(task))
+    return {'methods': FILE_METHODS, 'region': spec.safe_region_file, 'seeds': 4,
+            'episodes': 150, 'eval_episodes': 10, 'out': f'bench_peer_{Path(task).stem}'}
 
 
 def region_box(region):
@@ -95,7 +112,7 @@ def safeopt_settings(task):
 
     A task without a SafeOpt variant (two_joint) gets no settings, only the measurement.
     """
-    region, _ = load_safe_region(TASKS[task]['region'])
+    region, _ = load_safe_region(task_entry(task)['region'])
     block = block_size(task)
     returns, blocks, mean, std = measure(task, block)
     variance = 1.0 if task == 'ubot' else statistics.variance(returns)

@@ -94,7 +94,14 @@ class LearnerClock:
 
 
 def params(task, algorithm='nac'):
-    """Return the validated parameters of `task` (its default parameter file), `algorithm`."""
+    """
+    Return the validated parameters of `task` (its default parameter file), `algorithm`.
+
+    `task` is a task name or the path of a joint task file (bench_peer.py --task-file).
+    """
+    if task.endswith(('.yaml', '.yml')):
+        return load_parameters(default_params(None, task), overrides={
+            'algorithm': algorithm, 'task': 'file', 'task_file': task})
     return load_parameters(default_params(task), overrides={'algorithm': algorithm,
                                                             'task': task})
 

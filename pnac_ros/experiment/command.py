@@ -38,7 +38,8 @@ def add_arguments(parser):
                         help='a joint task file (your robot): replaces the task; parameters '
                              'default to config/joint.yaml')
     parser.add_argument('--algorithms', type=_algorithms, default=['pnac', 'nac'],
-                        help='comma-separated: pnac, nac, pnac-e (default pnac,nac)')
+                        help='comma-separated: pnac, nac, pnac-e, pnac-ps (parameter-space '
+                             'exploration; default pnac,nac)')
     parser.add_argument('--trials', type=positive_int, default=1, metavar='N')
     parser.add_argument('--episodes', type=positive_int, default=None, metavar='M',
                         help="episodes per trial (default: the parameter file's episodes)")

@@ -17,20 +17,26 @@ from pnac_ros.config.tasks import task_spec
 from pnac_ros.sims import make_env
 
 __all__ = ['check_in_process', 'evaluate_gains', 'evaluation_rng', 'evaluation_seed',
-           'improvement', 'in_process_env', 'run_episode']
+           'improvement', 'in_process_env', 'run_counted', 'run_episode']
 
 
 def run_episode(env, spec, policy, theta, reset_seed, rng):
     """Run one episode of fixed gains theta (mean action when rng is None); (return, fell)."""
+    return run_counted(env, spec, policy, theta, reset_seed, rng)[:2]
+
+
+def run_counted(env, spec, policy, theta, reset_seed, rng):
+    """Run one episode as run_episode does; return (return, fell, steps)."""
     obs, _ = env.reset(seed=reset_seed)
-    total = 0.0
+    total, steps = 0.0, 0
     while True:
         e = spec.features(obs)
         a = policy.sample(theta, e, rng) if rng is not None else policy.mean(theta, e)
         obs, r, terminated, truncated, info = env.step(a)
         total += r
+        steps += 1
         if terminated or truncated:
-            return total, bool(terminated and info.get('fell', False))
+            return total, bool(terminated and info.get('fell', False)), steps
 
 
 def in_process_env(spec):

@@ -12,10 +12,11 @@ the same number of plant episodes.
 
 import time
 
+import numpy as np
 from pnac_ros.config.seeding import action_rng, episode_seed
 from pnac_ros.core.param_space import ParameterSpacePNAC, region_sigma
 from pnac_ros.experiment.certify import Certifier
-from pnac_ros.experiment.evaluate import run_episode
+from pnac_ros.experiment.evaluate import run_counted
 from pnac_ros.experiment.trial import evaluate_record, finish_record, Trial
 
 __all__ = ['make_learner', 'run_param_trial']
@@ -39,29 +40,32 @@ def run_param_trial(params, trial, episodes, progress=None, evaluate=None):
     record = {'algorithm': params['algorithm'], 'critic': 'pairs', 'trial': trial,
               'seed': params['seed'], 'returns': [], 'fell': [], 'outside': [], 'gains': [],
               'iterates': []}
-    pending, statuses, used, start = None, [], 0, time.perf_counter()
+    pending, statuses, used, steps, start = None, [], 0, 0, time.perf_counter()
     try:
         for slot in cert.plan:
             if slot == 'test':
+                mean = learner.theta
                 if cert.test(run, used, len(record['returns'])) is not None:
                     used += 2 * cert.pairs
-                    pending = None          # a verdict may move the mean: a fresh pair
+                    if not np.array_equal(learner.theta, mean):
+                        pending = None      # the verdict moved the mean: a fresh pair
                     if progress is not None:
                         progress(2 * cert.pairs)
                 continue
             k = len(record['returns'])
+            record['iterates'].append(learner.theta.tolist())   # the mean, after k episodes
             if pending is None:
                 theta, other = learner.ask(rng)
             else:
                 theta, other = pending
-            ret, fell = run_episode(run.env, run.spec, run.policy, theta,
-                                    episode_seed(params['seed'], trial, k), None)
+            ret, fell, n = run_counted(run.env, run.spec, run.policy, theta,
+                                       episode_seed(params['seed'], trial, k), None)
             used += 1
+            steps += n
             record['returns'].append(float(ret))
             record['fell'].append(bool(fell))
             record['outside'].append(not run.region.contains(theta))
             record['gains'].append(theta.tolist())
-            record['iterates'].append(learner.theta.tolist())
             if pending is None:
                 pending = (other, float(ret))
             else:
@@ -74,7 +78,7 @@ def run_param_trial(params, trial, episodes, progress=None, evaluate=None):
         seconds = time.perf_counter() - start
     finally:
         run.close()
-    finish_record(record, run.region, learner.theta, cert, used, 0, seconds, statuses)
+    finish_record(record, run.region, learner.theta, cert, used, steps, seconds, statuses)
     record['search_sigma'] = learner.sigma.tolist()
     if evaluate:
         record['evaluation'] = evaluate_record(params, record, evaluate)
