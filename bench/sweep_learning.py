@@ -4,7 +4,8 @@ The sweep that chose the learners' shipped defaults: settings x training trials 
 Every setting of a grid (a JSON file: {"base": {...}, "grid": [{name: [values, ...]}, ...]},
 each grid entry a cartesian product over its lists, applied on top of "base" and the task's
 parameter file) trains --trials trials of --episodes episodes with algorithm pnac on the
-*training* seed --seed (default 100; the README's figures use the parameter file's seed, 0),
+*training* seed --seed (default 100; the README's figures use the parameter file's seed, 0)
+(a setting may name another "algorithm", e.g. pnac-ps: bench/sweeps/joint_search.json),
 then evaluates the gains after each --at episode count and at the end on --eval-episodes
 held-out episodes (pnac_ros.experiment.evaluate, with the exploration noise and without).
 The same settings serve pnac, pnac-e and nac: they differ only in the projection.
@@ -46,7 +47,7 @@ from pnac_ros.config.params import load_parameters  # noqa: E402
 from pnac_ros.config.regions import load_reference, load_safe_region  # noqa: E402
 from pnac_ros.config.tasks import default_params, get_task  # noqa: E402
 from pnac_ros.experiment.assessment import baseline, summarise_evaluation  # noqa: E402
-from pnac_ros.experiment.trial import run_trial  # noqa: E402
+from pnac_ros.experiment.run import runner  # noqa: E402
 
 
 def settings(spec):
@@ -61,16 +62,16 @@ def settings(spec):
 
 def _params(task, overrides, seed, params_file=None):
     name = params_file or default_params(task)
-    return load_parameters(name, overrides=dict(overrides, seed=seed, task=task,
-                                                algorithm='pnac'))
+    return load_parameters(name, overrides=dict({'algorithm': 'pnac', **overrides},
+                                                seed=seed, task=task))
 
 
 def _trial(args):
     task, overrides, seed, trial, episodes, evaluate, params_file = args
-    record = run_trial(_params(task, overrides, seed, params_file), trial, episodes,
-                       evaluate=evaluate)
-    for key in ('gains', 'returns', 'statuses'):
-        record.pop(key)
+    p = _params(task, overrides, seed, params_file)
+    record = runner(p)(p, trial, episodes, evaluate=evaluate)
+    for key in ('gains', 'returns', 'statuses', 'iterates'):
+        record.pop(key, None)
     record['falls'], record['outside'] = sum(record.pop('fell')), sum(record.pop('outside'))
     return record
 

@@ -112,6 +112,10 @@ def test_theta0_on_a_face_starts_the_search_inside_and_state_round_trips():
     assert np.array_equal(copy.theta, learner.theta) and len(copy.batch) == 1
     with pytest.raises(ValueError, match='region'):
         learner.set_theta([2.0, 0.0])
+    learner.set_theta([0.0, 0.5])               # a restart onto the face: moved inside
+    assert learner.theta[0] >= 0.1 - 1e-9 and learner.batch == []
+    plus, minus = learner.ask(rng)
+    assert pair_scale(A, b, learner.theta, plus - learner.theta) > 0.0
 
 
 def test_an_empty_margin_band_halves_kappa_and_bad_input_is_refused():

@@ -251,7 +251,10 @@ def plot(records, methods, path, task='ubot', window=1):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    spec = PLOTS[task]
+    spec = PLOTS.get(task, {'ylim': None, 'unit': 'episode', 'ylabel': 'return per episode',
+                            'right': ('fell', 'episodes ended at a joint limit so far, '
+                                      'all trials', 'joint-limit ends'),
+                            'title': f'{task}: return per episode'})   # a --task-file
     key, right_label, right_title = spec['right']
     window = window if task == 'arm' else 1
     fig, (ax, count) = plt.subplots(1, 2, figsize=(11, 4))

@@ -191,11 +191,16 @@ class ParameterSpacePNAC:
         return self.step_scale
 
     def set_theta(self, theta: ArrayLike) -> None:
-        """Move the mean to theta (inside the region); the batch is dropped."""
+        """
+        Move the mean to theta's Sigma^-1-projection into Theta_kappa; the batch is dropped.
+
+        theta must be a point of the region; inside Theta_kappa it is kept as it is. A
+        restart from deployed gains on a face needs room for its pairs, as the start does.
+        """
         theta = np.asarray(theta, dtype=float)
         if theta.shape != self._mu.shape or not np.all(self.A @ theta <= self.b):
             raise ValueError('theta must be a point of the region A theta <= b')
-        self._mu, self.batch, self._pending = theta.copy(), [], None
+        self._mu, self.batch, self._pending = self.projector(theta, self.G), [], None
 
     def state_dict(self) -> State:
         """Return what a restart needs: the mean, the step scale and the batch."""
@@ -204,7 +209,9 @@ class ParameterSpacePNAC:
 
     def load_state_dict(self, state: StateIn) -> None:
         """Restore state_dict()'s output."""
-        self.set_theta(state['mu'])
+        mu = np.asarray(state['mu'], dtype=float)
+        self.set_theta(mu)
+        self._mu = mu.copy()                # exactly as saved (a point of Theta_kappa)
         self.step_scale = float(state['step_scale'])
         self.batch = [(np.asarray(e, dtype=float), float(s), float(d))
                       for e, s, d in state['batch']]
