@@ -115,6 +115,10 @@ def test_quick_derivation_reproduces_the_region_and_checks_it(quick):
     shipped_reference, shipped_note = load_reference(SHIPPED)
     assert reference is not None and np.array_equal(reference, shipped_reference)
     assert note == shipped_note and 'bench/reference_optimum.py' in note
+    free, free_note = load_reference(path, noise_free=True)     # and the noise-free one
+    shipped_free, shipped_free_note = load_reference(SHIPPED, noise_free=True)
+    assert free is not None and np.array_equal(free, shipped_free)
+    assert free_note == shipped_free_note and '--noise-free' in free_note
 
 
 def _catches(status, signum):

@@ -221,12 +221,13 @@ def _figures(d):
 
 
 def yaml_text(d, command='pnac safe-region ubot --write config/ubot_safe_region.yaml',
-              reference=None):
+              reference=None, reference_noise_free=None):
     """
     Return the region as safe-region YAML, its figures in a header comment.
 
-    ``reference`` (gains, note): the reference optimum to carry (bench/reference_optimum.py
-    finds it; the derivation does not), written only if the polygon contains it.
+    ``reference``, ``reference_noise_free`` (gains, note): the reference optima to carry,
+    with and without the exploration noise (bench/reference_optimum.py finds them; the
+    derivation does not), each written only if the polygon contains it.
     """
     head = ['uBot balancing: safe PD gains on body pitch (kp N m/rad, kd N m s/rad).',
             f'Produced by `{command}`',
@@ -242,11 +243,12 @@ def yaml_text(d, command='pnac safe-region ubot --write config/ubot_safe_region.
         out.append(f"    - {{row: {{{terms}}}, upper: {c:g}, label: '{row['label']}'}}")
     kp0, kd0 = d['initial_gains']
     out.append(f'  initial_gains: {{kp: {kp0:g}, kd: {kd0:g}}}')
-    if reference is not None and reference[0] is not None and all(
-            float(np.dot(row['a'], reference[0])) <= row['b'] for row in d['rows']):
-        (kp, kd), note = reference
-        out += ['  reference:', f'    gains: {{kp: {kp:g}, kd: {kd:g}}}', '    note: >-']
-        out += [f'      {line}' for line in textwrap.wrap(note, 84)]
+    for key, ref in (('reference', reference), ('reference_noise_free', reference_noise_free)):
+        if ref is not None and ref[0] is not None and all(
+                float(np.dot(row['a'], ref[0])) <= row['b'] for row in d['rows']):
+            (kp, kd), note = ref
+            out += [f'  {key}:', f'    gains: {{kp: {kp:g}, kd: {kd:g}}}', '    note: >-']
+            out += [f'      {line}' for line in textwrap.wrap(note, 84)]
     return '\n'.join(out) + '\n'
 
 
@@ -284,7 +286,9 @@ def run(args):
         print('\n'.join(_figures(d)))
     if args.write:
         from pnac_ros.config.regions import load_reference
-        Path(args.write).write_text(yaml_text(d, reference=load_reference(SHIPPED)))
+        Path(args.write).write_text(yaml_text(
+            d, reference=load_reference(SHIPPED),
+            reference_noise_free=load_reference(SHIPPED, noise_free=True)))
         print(f'wrote {args.write}')
     return 0 if d['certificate']['certified'] and d['inside']['falls'] == 0 else 1
 
