@@ -9,6 +9,7 @@ import numpy as np
 from pnac_ros.config.regions import load_safe_region
 from pnac_ros.core import NACAgent
 from pnac_ros.core.deployment import paired_bounds
+from pnac_ros.core.param_space import ParameterSpacePNAC
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,11 +68,16 @@ def test_the_split_of_the_budget():
 
 
 def test_the_learner_clock_times_the_agent_and_restores_it():
-    saved = {name: NACAgent.__dict__[name] for name in trials.LearnerClock.NAMES}
-    rec = trials.run_ours('ubot', 'pnac', 0, 2)
-    assert {name: NACAgent.__dict__[name] for name in saved} == saved
-    assert len(rec['learner_seconds']) == len(rec['returns']) == 2
-    assert all(s > 0 for s in rec['learner_seconds'])
+    def methods():
+        return {(cls, name): cls.__dict__[name]
+                for cls, names in trials.LearnerClock.NAMES for name in names}
+    saved = methods()
+    assert {cls for cls, _ in saved} == {NACAgent, ParameterSpacePNAC}
+    for algorithm in ('pnac', 'pnac-ps'):
+        rec = trials.run_ours('ubot', algorithm, 0, 2)
+        assert methods() == saved
+        assert len(rec['learner_seconds']) == len(rec['returns']) == 2
+        assert all(s > 0 for s in rec['learner_seconds'])
 
 
 def _rec(method, final, deployments=None, plant=10):
@@ -135,6 +141,21 @@ def test_bench_peer_two_joint_random_search_and_the_table(tmp_path):
     assert rows['random-search']['certified_trials'] == sum(
         r['deployments'][0]['deployed'] for r in search)
     assert rows['initial']['improvement_median'] == 0.0
+
+
+def test_bench_peer_a_task_file_with_pnac_ps_beside_the_random_search(tmp_path):
+    task = ROOT / 'config' / 'two_joint_task.yaml'          # a task file given by path
+    data = _bench_peer(tmp_path, '--task-file', str(task), '--seeds', '1', '--episodes', '9',
+                       '--rs-pairs', '3', '--eval-episodes', '2', '--methods',
+                       'pnac-ps,random-search')
+    assert data['task'] == str(task)
+    region, theta0 = load_safe_region('two_joint_safe_region.yaml')
+    recs = {r['method']: r for r in data['records']}
+    ps = recs['pnac-ps']
+    assert ps['plant_episodes'] <= 9 and ps['final_gains_safe']
+    assert all(region.contains(g) for g in ps['gains'])         # the perturbed gains too
+    assert len(ps['search_sigma']) == len(theta0) and len(ps['iterates']) == len(ps['gains'])
+    _check_search('two_joint', recs['random-search'], 9, 3)    # the task file's region
 
 
 def test_bench_peer_panda_safeopt_swarm_on_its_14_gains(tmp_path):

@@ -40,7 +40,7 @@ def test_pnac_ps_tunes_the_two_joint_robot_beside_pnac_at_the_same_plant_episode
             for k in range(0, 8, 2):
                 mid = [(a + b) / 2 for a, b in zip(record['gains'][k], record['gains'][k + 1])]
                 assert mid == pytest.approx(record['iterates'][k], rel=1e-9, abs=1e-12)
-    # measured: pnac-ps +40.2 %, pnac +18.0 % (noise-free, 10 held-out episodes)
+    # measured: pnac-ps +40.7 %, pnac +18.0 % (noise-free, 10 held-out episodes)
     assert got['pnac-ps'] >= 0.30 and got['pnac'] >= 0.12, got
     assert got['pnac-ps'] >= got['pnac'] + 0.10, got
 

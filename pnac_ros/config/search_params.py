@@ -13,10 +13,10 @@ SEARCH_PARAMETERS = {
     'search_fraction': Parameter(0.1, 'pnac-ps: standard deviation of each gain in the search '
                                  "distribution, as a fraction of the region's chord through "
                                  'the initial gains along that gain', 1e-6, 1.0),
-    'search_kl': Parameter(2.0, 'pnac-ps: KL between successive search distributions per '
-                           'step (a step of Sigma^-1-length sqrt(2 kl): 2 moves the mean '
-                           'about two standard deviations)', 1e-6, 1e3),
-    'search_pairs': Parameter(1, 'pnac-ps: symmetric pairs (2 plant episodes each) per step '
+    'search_kl': Parameter(4.0, 'pnac-ps: KL between successive search distributions per '
+                           'step (a step of Sigma^-1-length sqrt(2 kl): 4 moves the mean '
+                           'about three standard deviations)', 1e-6, 1e3),
+    'search_pairs': Parameter(2, 'pnac-ps: symmetric pairs (2 plant episodes each) per step '
                               'of the mean', 1, 10000),
     'search_kappa': Parameter(1.0, 'pnac-ps: standard deviations of the search distribution '
                               'the mean keeps from every face of the region', 0.0, 10.0),
