@@ -36,6 +36,10 @@ def test_pnac_ps_tunes_the_two_joint_robot_beside_pnac_at_the_same_plant_episode
         if algorithm == 'pnac-ps':
             assert record['algorithm'] == 'pnac-ps' and record['statuses']
             assert len(record['iterates']) == len(record['gains'])
+            # the initial gains lie on a face: the search starts inside the kappa band,
+            # but the first test is against the initial gains themselves
+            assert record['iterates'][0] != list(theta0)
+            assert record['deployments'][0]['incumbent'] == list(theta0)
             # pairs: episodes 2k and 2k + 1 run mu +- s eps about the same mean
             for k in range(0, 8, 2):
                 mid = [(a + b) / 2 for a, b in zip(record['gains'][k], record['gains'][k + 1])]
@@ -46,6 +50,15 @@ def test_pnac_ps_tunes_the_two_joint_robot_beside_pnac_at_the_same_plant_episode
 
 
 @pytest.mark.timeout(120)
+def test_pnac_ps_deploys_the_initial_gains_themselves_until_a_test_passes():
+    _, theta0 = load_safe_region('two_joint_safe_region.yaml')
+    for pairs in (0, 8):                # no tests; tests that come too late to run
+        params = _params('pnac-ps', certify_pairs=pairs)
+        record = runner(params)(params, 0, 16)
+        assert record['deployed_gains'] == list(theta0)
+        assert record['final_gains'] != list(theta0)     # the search itself moved
+
+
 def test_pnac_ps_runs_in_the_experiment_runner_and_is_refused_where_it_cannot_run():
     records = run_experiment(_params('pnac'), ['pnac-ps'], 1, 12, progress=False)
     assert records[0]['algorithm'] == 'pnac-ps' and records[0]['plant_episodes'] <= 12

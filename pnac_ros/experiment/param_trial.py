@@ -35,7 +35,9 @@ def run_param_trial(params, trial, episodes, progress=None, evaluate=None):
     run = Trial(params, trial, agent=False)
     learner = make_learner(params, run.region, run.theta0)
     run.agent = learner             # what the deployment tests read and adjust
-    cert = Certifier(params, trial, learner.theta, episodes)
+    # the deployed gains start as the initial gains, not the search's start (which the
+    # kappa band may have moved off a face): no gains are deployed untested
+    cert = Certifier(params, trial, run.theta0, episodes)
     rng = action_rng(params['seed'], trial)
     record = {'algorithm': params['algorithm'], 'critic': 'pairs', 'trial': trial,
               'seed': params['seed'], 'returns': [], 'fell': [], 'outside': [], 'gains': [],
