@@ -38,6 +38,7 @@ the sign-flip test on the pairs' contributions u_i = Sigma^-1 eps_i Delta_i / s_
 """
 
 import math
+from typing import Any
 
 import numpy as np
 from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
@@ -118,24 +119,28 @@ class ParameterSpacePNAC:
         self._mu = mu.copy()
         self.G = np.diag(self.sigma ** -2.0)        # the Fisher of the mean: Sigma^-1
         c = np.sqrt((self.A ** 2) @ self.sigma ** 2)     # ||Sigma^(1/2) a_j||
-        self.kappa, self.projector = float(kappa), None
-        while self.projector is None:
-            try:
-                projector = Projector(self.A, self.b - self.kappa * c)
-                projector.interior          # raises when Theta_kappa is empty
-                self.projector = projector
-            except InfeasibleRegionError:
-                if self.kappa < 1e-3:
-                    raise
-                self.kappa *= 0.5
+        self.kappa = float(kappa)
+        self.projector = self._band(c)
         # the search starts kappa deviations inside: theta0 may lie on a face (a region
         # shrunk toward the initial gains does), where no pair has room along its normal
         self._mu = self.projector(mu, self.G)
         self.step_scale = 1.0
         self.batch: list[tuple[FloatArray, float, float]] = []   # (eps, s, Delta)
         self._pending: tuple[FloatArray, float] | None = None
-        self.history: dict[str, list] = {'theta': [], 'status': [], 'pvalue': []}
+        self.history: dict[str, list[Any]] = {'theta': [], 'status': [], 'pvalue': []}
         self.last_w: FloatArray | None = None
+
+    def _band(self, c: FloatArray) -> Projector:
+        """Return the projector onto Theta_kappa, halving kappa until it is not empty."""
+        while True:
+            try:
+                projector = Projector(self.A, self.b - self.kappa * c)
+                projector.interior          # raises when Theta_kappa is empty
+                return projector
+            except InfeasibleRegionError:
+                if self.kappa < 1e-3:
+                    raise
+                self.kappa *= 0.5
 
     @property
     def theta(self) -> FloatArray:
