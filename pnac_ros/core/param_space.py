@@ -45,7 +45,7 @@ from pnac_ros.core.array_types import ArrayLike, FloatArray, State, StateIn
 from pnac_ros.core.hit_and_run import chord
 from pnac_ros.core.interior import InfeasibleRegionError
 from pnac_ros.core.projection import Projector
-from pnac_ros.core.step_size import sign_flip_pvalue, significance_scale
+from pnac_ros.core.step_size import sign_flip_pvalue, significance_scale, trust_length
 
 __all__ = ['pair_estimate', 'pair_scale', 'ParameterSpacePNAC', 'region_sigma']
 
@@ -116,7 +116,6 @@ class ParameterSpacePNAC:
         if not (kl > 0.0 and int(pairs) >= 1 and kappa >= 0.0 and significance >= 0.0):
             raise ValueError('kl > 0, pairs >= 1, kappa >= 0 and significance >= 0 needed')
         self.kl, self.pairs, self.significance = float(kl), int(pairs), float(significance)
-        self._mu = mu.copy()
         self.G = np.diag(self.sigma ** -2.0)        # the Fisher of the mean: Sigma^-1
         c = np.sqrt((self.A ** 2) @ self.sigma ** 2)     # ||Sigma^(1/2) a_j||
         self.kappa = float(kappa)
@@ -177,9 +176,9 @@ class ParameterSpacePNAC:
         if scale <= 0.0 or length <= 0.0:
             status = 'not_significant'
         else:
-            y = self._mu + scale * math.sqrt(2.0 * self.kl) / length * w
+            y = self._mu + scale * trust_length(self.kl, 1.0) / length * w
             mu = self.projector(y, self.G)
-            status = 'projected' if not np.allclose(mu, y, rtol=0, atol=0) else 'inside'
+            status = 'inside' if np.array_equal(mu, y) else 'projected'
             self._mu = mu
         for key, value in (('theta', self._mu.tolist()), ('status', status), ('pvalue', p)):
             self.history[key].append(value)
@@ -202,10 +201,17 @@ class ParameterSpacePNAC:
         theta must be a point of the region; inside Theta_kappa it is kept as it is. A
         restart from deployed gains on a face needs room for its pairs, as the start does.
         """
+        self._restart(self.projector(self._member(theta), self.G))
+
+    def _member(self, theta: ArrayLike) -> FloatArray:
+        """Return theta as an array if it is a point of the region, else ValueError."""
         theta = np.asarray(theta, dtype=float)
         if theta.shape != self._mu.shape or not np.all(self.A @ theta <= self.b):
             raise ValueError('theta must be a point of the region A theta <= b')
-        self._mu, self.batch, self._pending = self.projector(theta, self.G), [], None
+        return theta
+
+    def _restart(self, mu: FloatArray) -> None:
+        self._mu, self.batch, self._pending = mu.copy(), [], None
 
     def state_dict(self) -> State:
         """Return what a restart needs: the mean, the step scale and the batch."""
@@ -214,9 +220,7 @@ class ParameterSpacePNAC:
 
     def load_state_dict(self, state: StateIn) -> None:
         """Restore state_dict()'s output."""
-        mu = np.asarray(state['mu'], dtype=float)
-        self.set_theta(mu)
-        self._mu = mu.copy()                # exactly as saved (a point of Theta_kappa)
+        self._restart(self._member(state['mu']))     # exactly as saved
         self.step_scale = float(state['step_scale'])
         self.batch = [(np.asarray(e, dtype=float), float(s), float(d))
                       for e, s, d in state['batch']]
