@@ -32,10 +32,24 @@ def test_key_file_is_private_random_and_never_overwritten(tmp_path):
 def test_bad_key_files_are_named(tmp_path, text, words):
     path = tmp_path / 'bad.key'
     path.write_text(text)
+    path.chmod(0o600)
     with pytest.raises(ValueError, match=f'{path}.*{words}'):
         load_key(path)
     with pytest.raises(ValueError, match='missing.key.*cannot read'):
         load_key(tmp_path / 'missing.key')
+
+
+@pytest.mark.parametrize('mode', [0o640, 0o604, 0o644])
+def test_a_key_file_others_can_read_is_refused_with_the_chmod(tmp_path, mode):
+    path = create_key_file(tmp_path / 'gains.key')
+    path.chmod(mode)
+    with pytest.raises(ValueError, match=f'{path}: .*readable by group or others '
+                                         f'\\(mode {mode:04o}\\).*chmod 600 {path}'):
+        load_key(path)
+    with pytest.raises(ValueError, match='chmod 600'):
+        GainsKey.from_file(path)
+    path.chmod(0o400)                       # owner-only, read-only: accepted
+    assert len(load_key(path)) == 32
 
 
 def test_code_covers_values_tag_and_sequence(tmp_path):
@@ -71,7 +85,7 @@ def region():
 
 
 def _check(gate, theta, label):
-    return gate.check(np.array(theta, float), label, parse_tag(_msg(theta, label))[1])
+    return gate.check(_msg(theta, label).data, label)[0]
 
 
 def test_gate_applies_only_authenticated_new_safe_gains(tmp_path, region):

@@ -1,8 +1,9 @@
 """
 Only the learner sets gains: a bringup run under a flood of foreign gains messages.
 
-The flood (unauthenticated, forged and replayed gains) starts before the learner; then
-the run's summary, bag and audits are checked.
+The flood (unauthenticated, forged, replayed gains, and tags with a non-ASCII code or a
+unicode digit) starts before the learner; then the run's summary, bag and audits are
+checked.
 """
 
 import json
@@ -28,6 +29,8 @@ EPISODES = 12       # arm reaches: two policy updates (update_episodes 5)
 
 
 FORGED = 'gains episode=1 seq=99999999999999999999 mac=' + 'ab' * 32
+HOSTILE = {3: 'gains episode=1 seq=99999999999999999999 mac=' + '\u00e9' * 64,
+           4: 'gains episode=1 seq=\u00b2 mac=' + 'ab' * 32}
 
 
 class Attacker(Node):
@@ -56,11 +59,13 @@ class Attacker(Node):
                 self.captured.append((label, values.tolist()))
 
     def _attack(self):
-        self.kind = (self.kind + 1) % 3
+        self.kind = (self.kind + 1) % 5
         if self.kind == 0:
             msg = messages.array_message(self.inside, 'gains episode=1 seq=99999999999999999999')
         elif self.kind == 1:
             msg = messages.array_message(self.inside, FORGED)
+        elif self.kind in HOSTILE:          # tags that once crashed the record check
+            msg = messages.array_message(self.inside, HOSTILE[self.kind])
         elif self.captured:                 # a valid code, replayed from the learner
             label, values = self.captured[0]
             msg = messages.array_message(values, label)

@@ -153,13 +153,15 @@ def test_the_controller_gate_never_accepts_an_unsafe_or_malformed_gain(arm_contr
     seen = []
 
     @settings(max_examples=300)
-    @given(gains_arrays(), st.text(max_size=30))
+    @given(gains_arrays(), st.one_of(st.text(st.characters(max_codepoint=127), max_size=30),
+                                     st.text(max_size=30)))
     def check(data, label):
         msg = messages.array_message(np.array(data) if data else np.zeros(0), label)
         theta = np.array(msg.data, dtype=float)
         fields = messages.parse_tag(msg)[1]
         assert all(isinstance(v, int) for v in fields.values())
-        ok = len(data) == region.n and all(np.isfinite(v) for v in data)
+        # Without a key a tag need not keep to the grammar, but must be ASCII (wire.tags).
+        ok = len(data) == region.n and all(np.isfinite(v) for v in data) and label.isascii()
         if ok:
             ok = _exactly_inside(region.A, region.b, data)
             if ok is None:                  # on the boundary to within round-off
@@ -174,6 +176,66 @@ def test_the_controller_gate_never_accepts_an_unsafe_or_malformed_gain(arm_contr
     # both answers were exercised, not only the rejection of random lists
     counts = (seen.count(True), seen.count(False))
     assert min(counts) >= 50, f'{counts[0]} applied, {counts[1]} rejected'
+
+
+@pytest.fixture
+def keyed_arm_controller(tmp_path):
+    """Yield the arm's controller with gains authentication on (a key of its own)."""
+    import os
+    from graph_helpers import CONFIG, GraphContext
+    from pnac_ros.nodes.controller import ControllerNode
+    from pnac_ros.wire.gains_auth import create_key_file, GainsKey
+    from rclpy.parameter import Parameter
+    path = create_key_file(tmp_path / 'gains.key')
+    with GraphContext(int(os.environ['ROS_DOMAIN_ID']), CONFIG / 'arm.yaml') as context:
+        node = ControllerNode(context=context, parameter_overrides=[
+            Parameter('max_gains_rate', value=1e6), Parameter('gains_key_file', value=str(path))])
+        try:
+            yield node, GainsKey.from_file(path)
+        finally:
+            node.destroy_node()
+
+
+hostile_text = st.one_of(st.text(max_size=40), st.sampled_from(
+    ['seq=\u00b2', 'seq=\u0661', 'mac=' + '\u00e9' * 64, 'mac=' + 'AB' * 32, 'x' * 600, '\x00']))
+
+
+def test_the_authenticated_gate_applies_only_the_key_holders_new_safe_gains(
+        keyed_arm_controller):
+    """With a key: any tag, code and values; applied only when signed, new, finite, inside."""
+    node, key = keyed_arm_controller
+    region, seq, seen = _arm_region()[0], [0], []
+
+    @settings(max_examples=300)
+    @given(gains_arrays(),
+           st.sampled_from(['signed', 'signed', 'replayed', 'tampered', 'hostile']), hostile_text)
+    def check(data, how, text):
+        seq[0] += 1
+        head = f'gains episode=1 seq={seq[0]}'
+        label = key.sign(head, data) if how != 'hostile' else f'{head} {text}'
+        if how == 'replayed':
+            label = key.sign(f'gains episode=1 seq={node.gate.last_seq}', data)
+        elif how == 'tampered':
+            label = label[:-1] + text[:1] if text else label[:-1]
+        ok = how == 'signed' and len(data) == region.n and all(np.isfinite(v) for v in data)
+        if ok:
+            ok = _exactly_inside(region.A, region.b, data)
+            if ok is None:
+                return
+        if how == 'tampered' and key.verify(label, data):
+            return                  # the tampering left the code valid (text[:1] == last)
+        before, rejected, foreign = node.theta.copy(), node.rejected, node.foreign
+        node._on_gains(messages.array_message(np.array(data) if data else np.zeros(0), label))
+        applied = node.rejected == rejected
+        assert applied == ok, (how, label, node.last_rejection)
+        if how in ('replayed', 'tampered', 'hostile') or len(data) != region.n:
+            assert node.foreign == foreign + 1, (how, node.last_rejection)
+        if not applied:
+            np.testing.assert_array_equal(node.theta, before)
+        seen.append((how, ok))
+    check()
+    assert sum(ok for _, ok in seen) >= 30, 'too few signed safe gains were exercised'
+    assert {how for how, _ in seen} == {'signed', 'replayed', 'tampered', 'hostile'}
 
 
 @functools.lru_cache(maxsize=None)

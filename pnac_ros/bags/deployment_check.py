@@ -51,11 +51,6 @@ def _messages(paths, partial):
     return sorted(out, key=lambda m: m[1])
 
 
-def _seq(label):
-    return next((int(w[4:]) for w in label.split() if w.startswith('seq=') and w[4:].isdigit()),
-                0)
-
-
 def _arithmetic(c):
     """Return '' when the certificate's bounds and verdict follow from its returns."""
     from pnac_ros.core.deployment import paired_bounds
@@ -81,6 +76,7 @@ def check_deployments(paths, region, key=None, summary=None, partial=False):
     import numpy as np
     from pnac_ros.wire.certificates import DEPLOYMENT_KIND, read_certificate
     from pnac_ros.wire.gains_auth import split_mac
+    from pnac_ros.wire.tags import seq_of
     learner, foreign, outside, wrong = {}, 0, [], []
     certificates = []
     for topic, _, data, values in _messages(paths, partial):
@@ -97,7 +93,7 @@ def check_deployments(paths, region, key=None, summary=None, partial=False):
         elif theta.shape != (region.n,) or not (np.all(np.isfinite(theta))
                                                 and region.contains(theta)):
             outside.append({'tag': head, 'gains': values})
-        learner[_seq(head)] = values
+        learner[seq_of(head)] = values
     checked, bad, unmatched = [], [], []
     for text in certificates:
         try:

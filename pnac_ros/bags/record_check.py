@@ -23,6 +23,7 @@ import json
 from pathlib import Path
 
 from pnac_ros.wire.gains_auth import split_mac
+from pnac_ros.wire.tags import seq_of
 
 __all__ = ['authentication', 'completeness', 'load_summary']
 
@@ -33,13 +34,6 @@ def _key(m):
     return m['topic'], split_mac(m['label'])[0], tuple(float(v) for v in m['values'])
 
 
-def _seq(label):
-    for word in label.split():
-        if word.startswith('seq=') and word[4:].isdigit():
-            return int(word[4:])
-    return 0
-
-
 def authentication(gains, key):
     """Return the authentication section of the audit for decoded gain messages `gains`."""
     learner = {}
@@ -47,12 +41,12 @@ def authentication(gains, key):
     for m in gains:
         if m['topic'] == GAINS:
             if key.verify(m['label'], m['values']):
-                learner[_seq(m['label'])] = tuple(float(v) for v in m['values'])
+                learner[seq_of(m['label'])] = tuple(float(v) for v in m['values'])
             else:
                 foreign.append(m)
     unheard = []            # applied gains whose gains message is not in the bag
     for m in gains:
-        seq = _seq(m['label'])
+        seq = seq_of(m['label'])
         if m['topic'] != APPLIED or seq == 0:
             continue
         if seq not in learner:
@@ -120,14 +114,14 @@ def completeness(gains, summary, key=None):
 
 def _last_words(extra, summary):
     """Return the extra learner gains that a killed learner sent last (module docstring)."""
-    heard = sorted(_seq(label) for label in summary['published_gains_tags'])
+    heard = sorted(seq_of(label) for label in summary['published_gains_tags'])
     out = Counter()
     for death in summary.get('learner_deaths', []):
         before = [s for s in heard if s < death]
         floor = before[-1] if before else 0
-        newest = [k for k in extra if k[0] == GAINS and floor < _seq(k[1]) < death]
+        newest = [k for k in extra if k[0] == GAINS and floor < seq_of(k[1]) < death]
         if newest:          # the newest one only: the learner was killed after sending it
-            k = max(newest, key=lambda k: _seq(k[1]))
+            k = max(newest, key=lambda k: seq_of(k[1]))
             out[k] = 1
     return out
 

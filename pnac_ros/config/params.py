@@ -139,8 +139,8 @@ PARAMETERS = {
                                 '/pnac/command', '/pnac/gains', '/pnac/applied_gains',
                                 '/pnac/safe_region', '/pnac/operator', '/pnac/deployment',
                                 '/pnac/deployment_certificate'],
-                               'recorder: topics to record (every other /pnac/ topic that '
-                               'appears is recorded too)'),
+                               "recorder: topics to record, besides the graph's own "
+                               '(pnac_ros.wire.topics); no other topic is recorded'),
     'params_file': Parameter('', 'recorder: the parameter file the run uses (empty: the '
                              '--params-file of its command line)'),
     'diagnostics_period': Parameter(1.0, 'seconds (wall clock) between /diagnostics reports',

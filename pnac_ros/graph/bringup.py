@@ -114,6 +114,11 @@ def _check_record(s, summary, printer):
     except (BagError, ValueError, OSError) as exc:
         printer.line('bringup', f'RECORD CHECK FAILED: the bag cannot be audited: {exc}')
         return {'passed': False, 'problem': str(exc)}
+    except Exception as exc:    # noqa: B902 - a bug in the check must not lose summary.json
+        import traceback
+        printer.line('bringup', 'RECORD CHECK FAILED: the audit raised '
+                     f'{type(exc).__name__}: {exc}\n{traceback.format_exc()}')
+        return {'passed': False, 'problem': f'the audit raised {type(exc).__name__}: {exc}'}
     rec, auth = r['record'], r['authentication']
     printer.line('bringup', f'record check: {"SAFE" if r["safe"] else "VIOLATION"}, '
                  f'{rec["held"]} of {rec["expected"]} gains messages in the bag'

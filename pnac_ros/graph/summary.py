@@ -28,7 +28,7 @@ def build_summary(monitor, run, status, exit_codes, seconds):
         applied_gains=[m['values'] for m in applied],
         published_gains_tags=[m['label'] for m in published],
         applied_gains_tags=[m['label'] for m in applied],
-        foreign_gain_messages=len(foreign),
+        foreign_gain_messages=monitor.foreign_count,
         foreign_gains=[{'tag': m['label'], 'values': m['values']} for m in foreign],
         published_gains_inside=[m['inside'] for m in published],
         applied_gains_inside=[m['inside'] for m in applied],

@@ -116,10 +116,9 @@ class ControllerNode(GraphNode):
 
     def _on_gains(self, msg):
         label = msg.layout.dim[0].label if msg.layout.dim else ''
-        fields = messages.parse_tag(msg)[1]
         self.received += 1
-        theta = np.array(msg.data, dtype=float)
-        verdict = self.gate.check(theta, label, fields)
+        verdict, theta = self.gate.check(msg.data, label)
+        fields = messages.parse_label(label)[1]
         if not verdict.reason:
             self.theta, self.mean_action = theta, fields.get('noise', 1) == 0
             self.gate.applied(verdict)
@@ -130,7 +129,9 @@ class ControllerNode(GraphNode):
             self.rejected += 1
             self.recent_rejections += 1
             self.foreign += verdict.foreign
-            self.last_rejection = f'rejected gains {list(msg.data)[:30]}: {verdict.reason}'
+            more = ' (the first 30)' if len(msg.data) > 30 else ''
+            self.last_rejection = (f'rejected gains {list(msg.data[:30])}{more}: '
+                                   f'{verdict.reason}')
             # Foreign messages and those over the rate limit come as floods: logged at most
             # once a second each (a logger call costs ~0.3 ms: nodes.throttle).
             message = f'{self.last_rejection}; keeping {self.theta.tolist()}'

@@ -1,12 +1,13 @@
 """
 The controller's gate for /pnac/gains: who sent the gains, whether they are new, whether safe.
 
-Checks, in order: the authentication code, the kind and the sequence number (with a key:
-a message without a valid code, or signed with a tag of another kind than ``gains``, is
-foreign, one whose ``seq`` is not newer than the last applied is a
-replay; neither counts towards the rate limit, so a flood of them cannot displace the
-learner's gains), the rate (``max_gains_rate`` per second), the length, finiteness and
-(gate on) A theta <= b. Only gains that pass every check may be applied.
+Checks, in order: the tag's size and grammar and the gains' length (cheap, before any copy
+or code; with a key a malformed message is foreign), then with a key the authentication code, the
+kind and the sequence number (a message without a valid code, or signed with a tag of
+another kind than ``gains``, is foreign, one whose ``seq`` is not newer than the last
+applied is a replay; none of these counts towards the rate limit, so a flood of them
+cannot displace the learner's gains), the rate (``max_gains_rate`` per second),
+finiteness and (gate on) A theta <= b. Only gains that pass every check may be applied.
 """
 
 from collections import deque
@@ -16,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.wire.gains_auth import GainsKey, split_mac
+from pnac_ros.wire.tags import MAX_LABEL, parse_label, well_formed
 
 __all__ = ['GainsGate', 'Verdict', 'node_key']
 
@@ -36,6 +38,11 @@ def node_key(node, off_consequence):
         return GainsKey.from_file(path)
     except ValueError as exc:
         raise ConfigError(f'{node.ROLE}: gains_key_file: {exc}') from None
+
+
+def _usable(label):
+    """Return True for a label a reader can take in: ASCII, at most MAX_LABEL long."""
+    return isinstance(label, str) and len(label) <= MAX_LABEL and label.isascii()
 
 
 class Verdict(NamedTuple):
@@ -62,31 +69,44 @@ class GainsGate:
             self.times.popleft()
         return len(self.times) > self.max_rate
 
-    def check(self, theta, label, fields):
-        """Return the Verdict for gains `theta` with tag `label` (parsed into `fields`)."""
-        seq = int(fields.get('seq', 0))
+    def check(self, values, label):
+        """
+        Return (the Verdict, the gains as a float array or None) for one message.
+
+        `values` is the message's data as received (any sequence) and `label` its tag. The
+        cheap checks come first and touch no value: the tag's grammar and size
+        (pnac_ros.wire.tags), then the length; only a message that passes them is copied
+        and, with a key, costs an HMAC. With a key a malformed message is foreign (it
+        cannot be the learner's); without one it is a rejected message like any other.
+        """
+        keyed = self.key is not None
+        if not well_formed(label) and (keyed or not _usable(label)):
+            return Verdict('malformed tag (pnac_ros.wire.tags grammar)', keyed, 0), None
+        seq = parse_label(label)[1].get('seq', 0)
+        if len(values) != self.n:
+            return Verdict(f'wrong length {len(values)}, expected {self.n}', keyed, seq), None
+        theta = np.array(values, dtype=float)
         if self.key is not None:
             if not split_mac(label)[1]:
-                return Verdict('not authenticated (no code)', True, seq)
+                return Verdict('not authenticated (no code)', True, seq), theta
             if not self.key.verify(label, theta):
-                return Verdict('not authenticated (wrong code)', True, seq)
-            if label.split()[0] != 'gains':     # e.g. a /pnac/deployment message replayed
-                return Verdict(f'a signed {label.split()[0]!r} message, not gains', True, seq)
+                return Verdict('not authenticated (wrong code)', True, seq), theta
+            kind = label.split()[0]
+            if kind != 'gains':     # e.g. a /pnac/deployment message replayed
+                return Verdict(f'a signed {kind!r} message, not gains', True, seq), theta
             if seq <= self.last_seq:
                 return Verdict(f'replayed or out of order (seq {seq} is not newer than '
-                               f'{self.last_seq})', True, seq)
+                               f'{self.last_seq})', True, seq), theta
         if self._rate_exceeded():
             return Verdict(f'more than {self.max_rate:g} gains messages per second', False,
-                           seq, flood=True)
-        if theta.shape != (self.n,):
-            return Verdict(f'wrong length {theta.size}, expected {self.n}', False, seq)
+                           seq, flood=True), theta
         if not np.all(np.isfinite(theta)):
-            return Verdict('non-finite values', False, seq)
+            return Verdict('non-finite values', False, seq), theta
         if self.gate and not self.region.contains(theta):
             rows = [self.region.row_labels[i] for i in self.region.violated_rows(theta)]
             return Verdict(f'outside the safe region (violates {", ".join(rows)})', False,
-                           seq)
-        return Verdict('', False, seq)
+                           seq), theta
+        return Verdict('', False, seq), theta
 
     def applied(self, verdict):
         """Record that the gains of an accepted `verdict` are applied now."""

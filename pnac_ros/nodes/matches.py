@@ -24,6 +24,7 @@ __all__ = ['MATCHED_TOPIC', 'MatchAnnouncer', 'unmatched']
 
 MATCHED_TOPIC = '/pnac/matched'
 PERIOD = 0.05           # seconds between checks of the counts (sent only when they change)
+MAX_REPORTS, MAX_TOPICS = 64, 64
 
 
 class MatchAnnouncer:
@@ -31,6 +32,7 @@ class MatchAnnouncer:
 
     def __init__(self, node):
         self.node, self.readers, self.sent, self.reports = node, {}, None, {}
+        self.wanted = None          # the node names whose reports are kept (None: any)
         # First: the reader that tells the graph this node announces (see the docstring).
         node.create_subscription(DiagnosticStatus, MATCHED_TOPIC, self._on_report,
                                  qos.LATCHED_LOG)
@@ -56,10 +58,19 @@ class MatchAnnouncer:
                 values=[KeyValue(key=t, value=str(n)) for t, n in sorted(counts.items())]))
 
     def _on_report(self, msg):
-        try:
-            self.reports[msg.name] = {kv.key: int(kv.value) for kv in msg.values}
-        except ValueError:
-            pass                # not an announcer's report: ignored
+        # Kept only for the nodes asked about (`wanted`, when set) and at most MAX_REPORTS
+        # names of at most MAX_TOPICS topics: anyone can publish here with any name.
+        if self.wanted is not None and msg.name not in self.wanted:
+            return
+        full = msg.name not in self.reports and len(self.reports) >= MAX_REPORTS
+        if full or len(msg.values) > MAX_TOPICS:
+            return
+        counts = {}
+        for kv in msg.values:
+            if not (kv.value.isascii() and kv.value.isdigit()):
+                return          # not an announcer's report: ignored
+            counts[kv.key] = int(kv.value)
+        self.reports[msg.name] = counts
 
 
 def unmatched(node, reports, names, topics):

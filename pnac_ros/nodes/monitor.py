@@ -16,10 +16,13 @@ from pnac_ros.nodes.runner import GraphNode
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.episodes import EpisodeReturn
 from pnac_ros.wire.gains_auth import split_mac
+from pnac_ros.wire.tags import MAX_LABEL
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 
-__all__ = ['MonitorNode']
+__all__ = ['FOREIGN_KEPT', 'MonitorNode']
+
+FOREIGN_KEPT, MAX_VALUES_KEPT = 100, 64
 
 
 class MonitorNode(GraphNode):
@@ -35,7 +38,9 @@ class MonitorNode(GraphNode):
         self.ep_return, self.start, self.end = EpisodeReturn(), None, None
         self.last_key, self.other_messages = None, 0
         self.gains, self.applied = [], []   # (tag fields, values, tag) in arrival order
-        self.foreign = []                   # gains messages without a valid code (with a key)
+        # Gains messages without a valid code (with a key): counted, the first FOREIGN_KEPT
+        # kept for summary.json (a stranger's flood must not grow this process).
+        self.foreign, self.foreign_count = [], 0
         self.last_seq = 0                   # of the learner's latest gains
         self.gains_by_episode, self.applied_by_episode = {}, {}
         self.published_region, self._errors = None, set()
@@ -87,8 +92,11 @@ class MonitorNode(GraphNode):
             authentic = self.key.verify(msg.layout.dim[0].label if msg.layout.dim else '',
                                         list(msg.data))
             if not authentic or fields.get('seq', 0) <= self.last_seq:
-                # Not the learner's (no or a wrong code, or a replay): listed apart.
-                self.foreign.append((fields, list(msg.data), _label(msg)))
+                # Not the learner's (no or a wrong code, or a replay): counted apart.
+                self.foreign_count += 1
+                if len(self.foreign) < FOREIGN_KEPT:
+                    self.foreign.append((fields, list(msg.data[:MAX_VALUES_KEPT]),
+                                         _label(msg)[:MAX_LABEL]))
                 return
             self.last_seq = fields['seq']
         self._record(msg, self.gains, self.gains_by_episode)
@@ -125,7 +133,7 @@ class MonitorNode(GraphNode):
     @property
     def handled(self):
         """Return the number of messages this node has taken in, on every topic."""
-        return len(self.gains) + len(self.applied) + len(self.foreign) + self.other_messages
+        return len(self.gains) + len(self.applied) + self.foreign_count + self.other_messages
 
     @property
     def controller_status(self):

@@ -9,8 +9,11 @@ read from the same parameter file as the other nodes (``params_file``, else the
 ``--params-file`` of the command line) with this node's task, seed, trial, algorithm and
 gate. Gains, applied gains and the safe region are flushed to the file as they arrive, and
 everything else at least once a second, so a recorder killed with SIGKILL leaves a bag
-whose readable part can be audited; SIGINT and SIGTERM close the bag properly. New topics
-under /pnac/ are picked up once a second (not /pnac/matched, the start-up handshake).
+whose readable part can be audited; SIGINT and SIGTERM close the bag properly. What it
+records is an allow-list: ``record_topics`` and the graph's topics (pnac_ros.wire.topics,
+not /pnac/matched, the start-up handshake); one of them that gets its first publisher later
+(/pnac/hold) is picked up within a second. A topic anyone else creates, under /pnac/ or
+not, is never recorded, so a stranger cannot fill the disk by making topics.
 """
 
 import sys
@@ -26,6 +29,7 @@ from pnac_ros.nodes.matches import MATCHED_TOPIC
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire.qos import adapted
+from pnac_ros.wire.topics import TOPICS
 from pnac_ros.wire.type_names import message_class, TOPIC_TYPES
 from rclpy.clock import Clock, ClockType
 
@@ -68,6 +72,9 @@ class RecorderNode(GraphNode):
         self.bag.add_metadata(metadata.SAFE_REGION, metadata.safe_region_record(region, theta0))
         self.bag.add_metadata(metadata.RUN, metadata.run_record(run, region, spec.source))
         self.subscriptions_by_topic, self.messages, self.last_flush = {}, 0, time.monotonic()
+        # The graph's topics not named in record_topics: subscribed once they have a writer.
+        self.later = {t.name for t in TOPICS if t.name != MATCHED_TOPIC} - {
+            self.resolve_topic_name(t) for t in p['record_topics']}
         for topic in p['record_topics']:
             self._subscribe(topic, TOPIC_TYPES.get(topic, 'std_msgs/msg/Float64MultiArray'))
         self.create_timer(1.0, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -128,11 +135,9 @@ class RecorderNode(GraphNode):
         if time.monotonic() - self.last_flush >= 1.0:
             self.bag.flush()
             self.last_flush = time.monotonic()
-        for topic, types in self.get_topic_names_and_types():
-            if topic.startswith('/pnac/') and topic not in self.subscriptions_by_topic \
-                    and topic != MATCHED_TOPIC \
-                    and self.get_publishers_info_by_topic(topic):
-                self._subscribe(topic, types[0])
+        for topic in sorted(self.later - set(self.subscriptions_by_topic)):
+            if self.get_publishers_info_by_topic(topic):
+                self._subscribe(topic, TOPIC_TYPES[topic])
 
     def _diagnose(self):
         values = {'bag': str(self.bag.path), 'messages': self.messages,

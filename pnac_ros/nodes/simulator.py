@@ -55,6 +55,7 @@ class SimulatorNode(SimulatorStatus, GraphNode):
     def __init__(self, **kwargs):
         super().__init__('simulator', **kwargs)
         self.p = p = declare_parameters(self, self.ROLE, self._on_parameter)
+        self.matches.wanted = set(p['wait_for_nodes'])     # the only reports it reads
         self.apply_scheduling(p)
         self.clock_ns = self._clock_ns(p)     # checked before the simulator starts
         self.spec = task_spec(p)

@@ -34,6 +34,7 @@ import json
 from typing import Any
 
 from pnac_ros.wire.gains_auth import GainsKey
+from pnac_ros.wire.tags import code_well_formed
 
 __all__ = ['CERTIFICATE_KIND', 'DEPLOYMENT_KIND', 'certificate_text', 'read_certificate']
 
@@ -68,7 +69,7 @@ def read_certificate(text: str, key: GainsKey | None = None) -> tuple[dict[str, 
         raise ValueError(f'a deployment certificate must be JSON: {exc}') from None
     if not isinstance(fields, dict) or not isinstance(fields.get('deployed_gains'), list):
         raise ValueError('a deployment certificate must be a JSON object with deployed_gains')
-    if key is None or not isinstance(fields.get('mac'), str):
+    if key is None or not code_well_formed(fields.get('mac')):
         return fields, False
     code = key.code(f'{CERTIFICATE_KIND} {_body(fields)}', fields['deployed_gains'])
     return fields, hmac.compare_digest(code, fields['mac'])

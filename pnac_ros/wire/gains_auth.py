@@ -24,6 +24,7 @@ import time
 from typing import Any, TYPE_CHECKING, TypeVar
 
 import numpy as np
+from pnac_ros.wire.tags import seq_of, well_formed
 
 if TYPE_CHECKING:       # for the checker only: this module imports no core module
     from pnac_ros.core.array_types import ArrayLike
@@ -53,9 +54,18 @@ def create_key_file(path: str | os.PathLike[str]) -> Path:
 
 
 def load_key(path: str | os.PathLike[str]) -> bytes:
-    """Return the key bytes of the hex key file `path` (ValueError naming the file)."""
+    """
+    Return the key bytes of the hex key file `path` (ValueError naming the file).
+
+    A key file that group or others may read is refused: the key is the run's only proof
+    of who sent the gains (the error says the ``chmod`` to run).
+    """
     path = Path(path)
     try:
+        if readable_by_others(path):
+            mode = stat.S_IMODE(path.stat().st_mode)
+            raise GainsKeyError(f'{path}: the gains key file is readable by group or others '
+                                f'(mode {mode:04o}); make it private: chmod 600 {path}')
         text = path.read_text().strip()
     except OSError as exc:
         raise GainsKeyError(f'{path}: cannot read the gains key: {exc.strerror}') from None
@@ -100,9 +110,8 @@ def learners_messages(labelled: Iterable[_Item], key: GainsKey | None = None) ->
         label = item[0]
         if key is not None and not key.verify(label, item[1]):
             continue
-        seq = next((int(w[4:]) for w in split_mac(label)[0].split()
-                    if w.startswith('seq=') and w[4:].isdigit()), None)
-        if seq is not None:
+        seq = seq_of(label)
+        if seq:
             if seq <= last:
                 continue
             last = seq
@@ -140,6 +149,19 @@ class GainsKey:
         return f'{head}{MAC_FIELD}{self.code(head, values)}'
 
     def verify(self, label: str, values: ArrayLike) -> bool:
-        """Return True if the tag `label` carries a valid code for `values`."""
+        """
+        Return True if the tag `label` carries a valid code for `values`; never raises.
+
+        The tag's grammar (pnac_ros.wire.tags) is checked first, so a malformed or
+        oversized tag costs no HMAC, and gains that are not numbers verify as False.
+        """
+        if not well_formed(label):
+            return False
         head, code = split_mac(label)
-        return bool(code) and hmac.compare_digest(code, self.code(head, values))
+        if not code:
+            return False
+        try:
+            expected = self.code(head, values)
+        except (TypeError, ValueError):
+            return False
+        return hmac.compare_digest(code, expected)

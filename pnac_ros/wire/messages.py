@@ -22,6 +22,7 @@ from typing import Any, NamedTuple, TYPE_CHECKING
 
 from builtin_interfaces.msg import Time
 import numpy as np
+from pnac_ros.wire.tags import parse_label
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
@@ -183,17 +184,6 @@ def parse_tag(msg: Any) -> tuple[str, dict[str, int]]:
     if not msg.layout.dim:
         return '', {}
     return parse_label(msg.layout.dim[0].label)
-
-
-def parse_label(label: str) -> tuple[str, dict[str, int]]:
-    """Return (kind, {key: int}) of a tag string, e.g. ('gains', {'episode': 3})."""
-    words = label.split()
-    fields = {}
-    for word in words[1:]:
-        key, sep, value = word.partition('=')
-        if sep and value.lstrip('-').isdigit():
-            fields[key] = int(value)
-    return (words[0] if words else ''), fields
 
 
 def array_message(values: ArrayLike, label: str = '', msg: Any = None) -> Any:
