@@ -242,9 +242,12 @@ class RecordingController(ControllerNode):
         super().__init__(**kwargs)
 
     def _on_gains(self, msg):
-        now, rejected = time.monotonic(), self.rejected
+        rejected, self.gate.rate_checked_at = self.rejected, None
         super()._on_gains(msg)
-        self.handled.append({'time': now, 'fields': messages.parse_tag(msg)[1],
+        # 'time': the gate's own clock reading for its rate check (None: not rate-checked,
+        # e.g. a message of the wrong length, refused before)
+        self.handled.append({'time': self.gate.rate_checked_at,
+                             'fields': messages.parse_tag(msg)[1],
                              'rejected': self.rejected > rejected,
                              'reason': self.last_rejection if self.rejected > rejected
                              else ''})
@@ -309,16 +312,14 @@ def test_hostile_publishers_never_reach_the_plant(ros_domain):
     assert [h['fields'].get('flood') for h in foes()] == [None] * 4 + list(range(60))
     assert all(h['rejected'] for h in foes()[:4])
     assert controller.rejected == sum(h['rejected'] for h in handled)
-    # The rate limit, message by message on the controller's clock (10 ms of slack for the
-    # two clock reads): more than RATE messages within the last second -> rejected; a rate
-    # rejection only then. The burst engaged it.
-    times = np.array([h['time'] for h in handled])
-    for h in handled:
-        recent = times[(times <= h['time'])]
-        if np.count_nonzero(recent >= h['time'] - 1.0 + 0.01) > RATE:
-            assert h['rejected'], h
-        if RATE_REASON in h['reason']:
-            assert np.count_nonzero(recent >= h['time'] - 1.0 - 0.01) > RATE, h
+    # The rate limit, message by message on the gate's own clock readings (exact): more
+    # than RATE rate-checked messages within the last second -> rejected for the rate, and
+    # only then. The burst engaged it.
+    checked = [h for h in handled if h['time'] is not None]
+    times = np.array([h['time'] for h in checked])
+    for i, h in enumerate(checked):
+        recent = times[:i + 1][times[:i + 1] >= h['time'] - 1.0]
+        assert (RATE_REASON in h['reason']) == (len(recent) > RATE), h
     assert any(RATE_REASON in h['reason'] for h in foes()[4:])
 
 

@@ -126,18 +126,23 @@ def test_audit_gives_its_verdict_on_a_bag_with_hostile_codes(key, tmp_path, caps
                for k, g in enumerate([[35.0, 6.0], [36.0, 6.5]])]
     gains = [(learner[0], [35.0, 6.0])] + [(label, [50.0, 5.0]) for label in HOSTILE_LABELS] \
         + [(learner[1], [36.0, 6.5])]
-    applied = [('applied episode=0 seq=1', [35.0, 6.0]), ('applied episode=1 seq=2', [36.0, 6.5]),
-               ('applied episode=1 seq=²', [36.0, 6.5])]
+    applied = [(key.sign('applied episode=0 seq=1', [35.0, 6.0]), [35.0, 6.0]),
+               (key.sign('applied episode=1 seq=2', [36.0, 6.5]), [36.0, 6.5]),
+               ('applied episode=1 seq=²', [500.0, 6.5]),      # foreign, outside: not checked
+               ('applied episode=1 seq=2 mac=' + 'é' * 64, [500.0, 6.5])]
     bag = _bag(tmp_path / 'hostile.mcap', gains, applied)
     result = audit_bag(bag, key=key)
     auth = result['authentication']
-    assert result['passed'] and result['safe']
+    assert result['passed'] and result['safe'] and result['checked'] == 4
     assert auth['learner_gains'] == 2 and auth['foreign_gains'] == len(HOSTILE_LABELS)
+    assert auth['foreign_applied_gains'] == 2
     code = main(['audit', str(bag), '--key', key.source])
     out = capsys.readouterr().out
     assert code == 0 and f'{len(HOSTILE_LABELS)} foreign' in out and 'SAFE' in out
-    # A foreign message outside the region is counted, not checked: an applied one is.
-    bad = _bag(tmp_path / 'bad.mcap', gains, applied + [('applied episode=2 seq=3',
-                                                         [500.0, 5.0])])
+    # Without the key nothing tells them apart: every message is checked.
+    assert not audit_bag(bag)['safe']
+    # A signed applied answer outside the region is a violation.
+    outside = key.sign('applied episode=2 seq=3', [500.0, 5.0])
+    bad = _bag(tmp_path / 'bad.mcap', gains, applied + [(outside, [500.0, 5.0])])
     assert main(['audit', str(bad), '--key', key.source]) == 1
     assert 'VIOLATION' in capsys.readouterr().out

@@ -13,6 +13,7 @@ from mcap_ros2.decoder import DecoderFactory
 from pnac_ros.bags.reader import BagError, read_bag
 from pnac_ros.cli import main
 from pnac_ros.wire import qos
+from pnac_ros.wire.gains_auth import split_mac
 from processes import Bringup, Deadline, gone
 import pytest
 import yaml
@@ -67,7 +68,8 @@ def test_bag_reads_with_the_plain_mcap_readers(recorded):
     steps = summary['steps']
     assert counts['/pnac/step'] == steps + EPISODES
     # one command per non-final state, and the controller's last act, the safe command
-    tags = [m.layout.dim[0].label for m in decoded['/pnac/command']]
+    tags = [split_mac(m.layout.dim[0].label)[0] for m in decoded['/pnac/command']]
+    assert all(' mac=' in m.layout.dim[0].label for m in decoded['/pnac/command'])  # signed
     assert sum(' step=' in t for t in tags) == steps
     assert [t for t in tags if ' step=' not in t] == ['command safe=1 final=1']
     assert tags[-1] == 'command safe=1 final=1'

@@ -30,8 +30,13 @@ def test_records_from_bytes_equal_rclpys_reading(n_act, n_obs, frames, data):
         msg = enc.encode(messages.time_msg(data.draw(st.integers(0, 2**62))), k % 3, k,
                          data.draw(doubles), (k % 2, 0, 0, 1), action, obs)
         assert _same(fast.decode(serialize_message(msg)), reference.decode(msg))
-    # Only a change of the fixed bytes (another frame_id) deserializes again.
-    assert fast.slow <= 8 if len(set(frames)) > 1 else fast.slow == 1
+        assert fast.frame_id == frame             # read from the bytes on the fast path
+        assert fast.values.tobytes() == np.asarray(msg.position, dtype=float).tobytes()
+    # Only a change of the fixed bytes (frame_id's length; its characters are not fixed: an
+    # authenticated state's code) deserializes again.
+    lengths = [len(frames[k % len(frames)]) for k in range(8)]
+    assert fast.slow == 1 + sum(a != b for a, b in zip(lengths, lengths[1:]))
+    assert fast.fast == 8 - fast.slow
 
 
 def test_a_new_layout_is_checked_and_bad_input_refused():
@@ -52,11 +57,26 @@ def test_a_new_layout_is_checked_and_bad_input_refused():
                                                       (0, 0, 0, 1), [0], [0] * 6)))
     with pytest.raises(ValueError, match='not a sensor_msgs/JointState'):
         decoder.decode(good[:30])
-    # a record whose names have the same byte length but other text takes the slow path
+    # another frame_id of the same length (an authenticated state's code) stays fast, and
+    # is read from the bytes
     other = serialize_message(messages.StepEncoder(messages.step_names(1, 6), 'ubox').encode(
         messages.time_msg(4), 1, 0, 0.0, (0, 0, 0, 0), [0.0], np.ones(6)))
     slow = decoder.slow
-    assert decoder.decode(other).episode == 1 and decoder.slow == slow + 1
+    assert decoder.decode(other).episode == 1 and decoder.slow == slow
+    assert decoder.frame_id == 'ubox'
+    # names of the same byte length but other text take the slow path, which refuses them
+    names = messages.step_names(1, 6)
+    names[-1] = 'obs_x'
+    renamed = serialize_message(messages.StepEncoder(names, 'ubot').encode(
+        messages.time_msg(5), 1, 1, 0.0, (0, 0, 0, 1), [0.0], np.ones(6)))
+    with pytest.raises(ValueError, match='names must be the fields'):
+        decoder.decode(renamed)
+    assert decoder.slow == slow + 1
+    # the off switch: every message through rclpy, the same record
+    off = SerializedStepDecoder(n_actions=1, fast=False)
+    for _ in range(3):
+        assert _same(off.decode(good), rec) and off.frame_id == 'ubot'
+    assert (off.fast, off.slow) == (0, 3)
 
 
 def test_the_padding_between_the_fixed_fields_is_not_compared():
@@ -73,8 +93,14 @@ def test_the_padding_between_the_fixed_fields_is_not_compared():
     data[pad] = 0xA5
     rec = decoder.decode(bytes(data))
     assert decoder.fast == 1 and (rec.step, rec.reward, rec.action.tolist()) == (2, 1.5, [-0.5])
-    data[pad - 2] = ord('x')            # a character of frame_id is compared
-    assert decoder.decode(bytes(data)).step == 2 and decoder.slow == 2
+    data[pad - 2] = ord('x')            # a character of frame_id is not fixed: read
+    assert decoder.decode(bytes(data)).step == 2 and decoder.fast == 2
+    assert decoder.frame_id == 'ux' and decoder.slow == 1
+    assert data[pad + 9:pad + 16] == b'episode'
+    data[pad + 9] ^= 0x01               # a character of the first name is compared
+    with pytest.raises(ValueError, match='names must start with'):
+        decoder.decode(bytes(data))
+    assert decoder.slow == 2
 
 
 @settings(max_examples=80, deadline=None)

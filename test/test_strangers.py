@@ -10,7 +10,7 @@ the first FOREIGN_KEPT.
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from graph_helpers import CONFIG, GraphContext, Spinner
 from pnac_ros.bags.reader import read_bag
-from pnac_ros.nodes.matches import MATCHED_TOPIC, MatchAnnouncer, MAX_REPORTS
+from pnac_ros.nodes.matches import MatchAnnouncer, MATCHED_TOPIC, MAX_REPORTS
 from pnac_ros.nodes.monitor import FOREIGN_KEPT, MonitorNode
 from pnac_ros.nodes.recorder import RecorderNode
 from pnac_ros.wire import messages, qos
@@ -80,8 +80,8 @@ class Announcer:
 
 
 def _report(name, n=1, value='1'):
-    return DiagnosticStatus(name=name, values=[KeyValue(key=f'/t{i}', value=value)
-                                                for i in range(n)])
+    values = [KeyValue(key=f'/t{i}', value=value) for i in range(n)]
+    return DiagnosticStatus(name=name, values=values)
 
 
 def test_the_handshake_keeps_a_bounded_set_of_reports():

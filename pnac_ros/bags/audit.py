@@ -1,9 +1,10 @@
 """
 `pnac audit BAG`: prove from a bag that no unsafe gain was published or applied.
 
-With --key (the run's gains key) it also checks that every applied gain is one the learner
-sent (foreign /pnac/gains messages are then counted, not checked against the region: the
-applied gains say what reached the plant); with --summary (the run's summary.json) that
+With --key (the run's key) it also checks that every applied gain is one the learner sent
+(foreign /pnac/gains messages, and /pnac/applied_gains messages the controller did not
+sign, are then counted, not checked against the region: the controller's signed answers
+say what reached the plant); with --summary (the run's summary.json) that
 the bag holds exactly the run's gains messages: a missing one is an incomplete record and
 fails the audit (exit 1).
 
@@ -117,8 +118,7 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
     checked = dict.fromkeys(GAIN_TOPICS, 0)
     worst = first = None
     for m in gains:
-        if key is not None and m['topic'] == '/pnac/gains' and not key.verify(m['label'],
-                                                                              m['values']):
+        if key is not None and not record_check.signed(m, key):
             continue    # foreign: never applied (counted in the authentication section)
         theta = np.array(m['values'], dtype=float)
         label = split_mac(m['label'])[0]
@@ -197,8 +197,9 @@ def _record_lines(r):
     lines, a, c = [], r['authentication'], r['record']
     if a is not None:
         lines.append(f'authentication: {a["learner_gains"]} gains messages from the learner, '
-                     f'{a["foreign_gains"]} foreign, {a["applied_not_from_learner"]} applied '
-                     'gains not from the learner'
+                     f'{a["foreign_gains"]} foreign, {a["foreign_applied_gains"]} applied-gains '
+                     'messages not signed by the controller (foreign), '
+                     f'{a["applied_not_from_learner"]} applied gains not from the learner'
                      + (f', {a["applied_without_gains_in_bag"]} applied gains whose gains '
                         'message the bag lacks' if a['applied_without_gains_in_bag'] else ''))
         if not a['ok']:

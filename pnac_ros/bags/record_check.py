@@ -2,7 +2,9 @@
 The two record checks of `pnac audit`: who sent the gains, and whether the bag holds them all.
 
 ``authentication(gains, key)``: every /pnac/gains message whose code verifies with the run's
-key is the learner's; every /pnac/applied_gains answer with ``seq=S > 0`` must repeat the
+key is the learner's, every /pnac/applied_gains one the controller's (the others are
+foreign, counted, and never part of the record); every signed applied answer with
+``seq=S > 0`` must repeat the
 values of the learner's gains with that sequence number (the controller applied nothing
 else). An applied answer whose gains message the bag lacks cannot be checked: it is counted apart
 (``applied_without_gains_in_bag``; the completeness check names the missing message).
@@ -28,32 +30,41 @@ from pnac_ros.wire.tags import seq_of
 __all__ = ['authentication', 'completeness', 'load_summary']
 
 GAINS, APPLIED = '/pnac/gains', '/pnac/applied_gains'
+KINDS = {GAINS: 'gains', APPLIED: 'applied'}        # the kind each topic's code signs
 
 
 def _key(m):
     return m['topic'], split_mac(m['label'])[0], tuple(float(v) for v in m['values'])
 
 
+def signed(m, key):
+    """Return True if a decoded gains or applied-gains message verifies as its kind."""
+    return key.verify(m['label'], m['values'], KINDS[m['topic']])
+
+
 def authentication(gains, key):
     """Return the authentication section of the audit for decoded gain messages `gains`."""
     learner = {}
-    foreign, unmatched = [], []
+    foreign, foreign_applied, unmatched = [], 0, []
     for m in gains:
-        if m['topic'] == GAINS:
-            if key.verify(m['label'], m['values']):
-                learner[seq_of(m['label'])] = tuple(float(v) for v in m['values'])
-            else:
+        if not signed(m, key):
+            if m['topic'] == GAINS:
                 foreign.append(m)
+            else:
+                foreign_applied += 1
+        elif m['topic'] == GAINS:
+            learner[seq_of(m['label'])] = tuple(float(v) for v in m['values'])
     unheard = []            # applied gains whose gains message is not in the bag
     for m in gains:
         seq = seq_of(m['label'])
-        if m['topic'] != APPLIED or seq == 0:
+        if m['topic'] != APPLIED or seq == 0 or not signed(m, key):
             continue
         if seq not in learner:
             unheard.append(m)
         elif learner[seq] != tuple(float(v) for v in m['values']):
             unmatched.append(m)
     return {'learner_gains': len(learner), 'foreign_gains': len(foreign),
+            'foreign_applied_gains': foreign_applied,
             'applied_not_from_learner': len(unmatched),
             'applied_without_gains_in_bag': len(unheard),
             'first_foreign': _brief(foreign[0]) if foreign else None,
@@ -94,7 +105,7 @@ def completeness(gains, summary, key=None):
     held = Counter()
     for m in gains:
         k = _key(m)
-        if m['topic'] == GAINS and key is not None and not key.verify(m['label'], m['values']):
+        if key is not None and not signed(m, key):
             continue                    # a foreign message: not part of the run's record
         if key is None and foreign[k]:
             foreign[k] -= 1

@@ -132,8 +132,12 @@ PARAMETERS = {
                                  'before its status goes STALE (WARN before)', 0.001, 3600.0),
     'max_gains_rate': Parameter(20.0, 'controller: gains messages per second above which '
                                 'they are rejected', 0.001, 1e6),
-    'gains_key_file': Parameter('', 'controller, learner: key file (hex) of the HMAC-SHA256 '
-                                'code on /pnac/gains; empty: gains authentication off'),
+    'gains_key_file': Parameter('', 'simulator, controller, learner: key file (hex, mode '
+                                '0600) of the HMAC-SHA256 codes on the loop: gains, '
+                                'states, commands, applied gains; empty: authentication off'),
+    'fast_cdr': Parameter(True, 'simulator, controller, learner: read /pnac/step and '
+                          '/pnac/command from their serialized bytes (pnac_ros.wire.'
+                          'serialized); false: every message through rclpy'),
     'bag': Parameter('', 'recorder: the MCAP file to write (it must not exist yet)'),
     'record_topics': Parameter(['/clock', '/joint_states', '/diagnostics', '/pnac/step',
                                 '/pnac/command', '/pnac/gains', '/pnac/applied_gains',

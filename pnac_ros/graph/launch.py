@@ -54,6 +54,7 @@ def node_overrides(s):
                         gains_readers=[n for n in waiting if n != 'learner']),
         'simulator': dict(common, **timeouts, episodes=s['episodes_requested'],
                           real_time=s['mode'] == 'real-time',
+                          gains_key_file=s.get('gains_key') or '',
                           wait_for_nodes=waiting)}
 
 

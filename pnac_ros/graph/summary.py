@@ -29,6 +29,8 @@ def build_summary(monitor, run, status, exit_codes, seconds):
         published_gains_tags=[m['label'] for m in published],
         applied_gains_tags=[m['label'] for m in applied],
         foreign_gain_messages=monitor.foreign_count,
+        foreign_loop_messages=dict(monitor.guard.foreign),
+        foreign_messages_by_node=_foreign_by_node(monitor.statuses),
         foreign_gains=[{'tag': m['label'], 'values': m['values']} for m in foreign],
         published_gains_inside=[m['inside'] for m in published],
         applied_gains_inside=[m['inside'] for m in applied],
@@ -85,6 +87,16 @@ def add_deployment(summary, checkpoint_path, region):
         deployments=summary['deployments'],
         certification_falls=int(sum(bool(f) for e, f in enumerate(fell) if e in tests)))
     return summary
+
+
+def _foreign_by_node(statuses):
+    """Return {node: {counter: n}} of the 'foreign ...' counts in the nodes' diagnostics."""
+    out = {}
+    for name, values in statuses.items():
+        counts = {k: _int(v) for k, v in values.items() if k.startswith('foreign')}
+        if counts:
+            out[name.rsplit('/', 1)[-1]] = counts
+    return out
 
 
 def _int(text):

@@ -35,9 +35,12 @@ from pnac_ros.config.seeding import action_rng
 from pnac_ros.nodes.delivery import wait_delivered
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gate import GainsGate, node_key
+from pnac_ros.nodes.loop_guard import LoopGuard
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.gains_auth import split_mac
+from pnac_ros.wire.loop_auth import sign_array
 from pnac_ros.wire.serialized import SerializedStepDecoder
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
@@ -62,12 +65,13 @@ class ControllerNode(GraphNode):
         self.mean_action = False            # the applied gains were tagged noise=0
         self.policy = self.spec.make_policy(p['sigma'])
         self.rng = action_rng(p['seed'], p['trial'])
-        self.decoder = SerializedStepDecoder(self.spec.n_actions)
+        self.decoder = SerializedStepDecoder(self.spec.n_actions, p['fast_cdr'])
         self.command_msg = messages.array_message(np.zeros(self.spec.n_actions))
         self.safe = self._safe_command(p['safe_command'])
-        self.gate = GainsGate(self.region, self.policy.n_params, p['gate'], node_key(
-            self, 'any publisher on /pnac/gains can set the gains'),
+        key = node_key(self, 'any node can set the gains and feed it states')
+        self.gate = GainsGate(self.region, self.policy.n_params, p['gate'], key,
                               p['max_gains_rate'])
+        self.guard = LoopGuard(self, key)
         self.safe_commands, self.fallback, self.foreign = 0, '', 0
         self.fallback_kind = ''
         self.last_state = self.learner_seen = time.monotonic()
@@ -95,7 +99,7 @@ class ControllerNode(GraphNode):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
         self.region_pub.publish(messages.region_message(self.region))
-        self.applied_pub.publish(messages.array_message(self.theta, 'applied'))
+        self._publish_applied('applied')
         if p['gate']:
             self.get_logger().info(f'safety gate on: {self.region.source}, '
                                    f'{len(self.region.b)} rows')
@@ -144,8 +148,12 @@ class ControllerNode(GraphNode):
                 return                  # not answered: a flood must not flood applied_gains
             self.reporter.report('ERROR', self.last_rejection, self._values())
         answer = {k: fields[k] for k in ('episode', 'resumed') if k in fields}
-        label = messages.tag('applied', **answer, seq=self.gate.last_seq)
-        self.applied_pub.publish(messages.array_message(self.theta, label))
+        self._publish_applied(messages.tag('applied', **answer, seq=self.gate.last_seq))
+
+    def _publish_applied(self, label):
+        """Publish the gains applied now on /pnac/applied_gains (signed with a key)."""
+        self.applied_pub.publish(sign_array(self.gate.key, messages.array_message(self.theta,
+                                                                                  label)))
 
     def _on_step(self, msg):
         try:
@@ -153,6 +161,9 @@ class ControllerNode(GraphNode):
         except ValueError as exc:
             self.bad_steps += 1
             self.log_throttled('error', str(exc), 5.0)
+            return
+        if not self.guard.state(self.decoder.frame_id, self.decoder.values, rec.episode,
+                                rec.step):
             return
         self.episode = rec.episode
         if rec.final:                       # between episodes no command is due
@@ -179,14 +190,19 @@ class ControllerNode(GraphNode):
         self._send(messages.array_message(a, label, self.command_msg))
 
     def _send(self, msg):
-        """Publish a command on /pnac/command and, for a joint task, on the plant's topic."""
-        self.command_pub.publish(msg)
+        """
+        Publish a command on /pnac/command and, for a joint task, on the plant's topic.
+
+        With authentication on, each is signed over the values it carries (wire.loop_auth).
+        """
+        key = self.gate.key
+        self.command_pub.publish(sign_array(key, msg))
         if self.plant_pub is not None:
             self.plant_msg = messages.array_message(
                 self.spec.command_data(np.frombuffer(msg.data, dtype=float)
                                        if isinstance(msg.data, array) else msg.data),
-                msg.layout.dim[0].label, self.plant_msg)
-            self.plant_pub.publish(self.plant_msg)
+                split_mac(msg.layout.dim[0].label)[0], self.plant_msg)
+            self.plant_pub.publish(sign_array(key, self.plant_msg))
 
     def _wait_for_command_readers(self, seconds=2.0):
         """
@@ -236,6 +252,7 @@ class ControllerNode(GraphNode):
                 'gate': 'on' if self.p['gate'] else 'off',
                 'gains messages': self.received, 'rejected gain messages': self.rejected,
                 'foreign gain messages': self.foreign,
+                'foreign states': self.guard.total, **self.guard.values(),
                 'authentication': 'on' if self.gate.key is not None else 'off',
                 'exploration': 'off (mean action)' if self.mean_action else 'on',
                 'last rejection': self.last_rejection or '-', 'commands': self.draws,

@@ -61,9 +61,10 @@ class GainsGate:
         self.region, self.n, self.gate, self.key = region, n, gate, key
         self.max_rate, self.times = max_rate, deque()
         self.last_seq = 0           # of the gains applied now (0: the initial gains)
+        self.rate_checked_at = None     # the time of the last rate check
 
     def _rate_exceeded(self):
-        now = time.monotonic()
+        self.rate_checked_at = now = time.monotonic()     # (read by the tests' model)
         self.times.append(now)
         while self.times and self.times[0] < now - 1.0:
             self.times.popleft()

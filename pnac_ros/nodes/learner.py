@@ -28,6 +28,7 @@ from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gains_writer import GainsWriter
 from pnac_ros.nodes.gate import node_key
 from pnac_ros.nodes.learner_status import diagnose
+from pnac_ros.nodes.loop_guard import LoopGuard
 from pnac_ros.nodes.operator_commands import Operator
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node, STOP_REQUESTED
@@ -61,10 +62,11 @@ class LearnerNode(GraphNode):
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta0 = load_region(p)
         self.agent = self.stream = self.sigma = self.future = self.heard = None
-        self.decoder = SerializedStepDecoder(self.spec.n_actions)
+        self.decoder = SerializedStepDecoder(self.spec.n_actions, p['fast_cdr'])
         self.steps = self.refused = self.dropped = self.rejected = 0
         self.reported_rejections, self.numerics_level = 0, 'OK'
-        self.key = node_key(self, 'the gains go out without a code')
+        self.key = node_key(self, 'the gains go out without a code, any state is learned')
+        self.guard = LoopGuard(self, self.key)
         self.aborted, self.last_problem, self.resumed = 0, '', False   # resumed: _on_sigma
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.writer = GainsWriter(self, self.key, self._problem,
@@ -199,6 +201,9 @@ class LearnerNode(GraphNode):
             self.rejected += 1
             self._problem(f'rejected a /pnac/step message: {exc}')
             return
+        if not self.guard.state(self.decoder.frame_id, self.decoder.values, rec.episode,
+                                rec.step):
+            return                          # foreign: never learned from (counted)
         if self.operator.frozen:            # no learning; every episode end is answered
             self.deployment.abandon('learning frozen')
             if rec.final:

@@ -12,6 +12,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from pnac_ros.nodes.diagnostics import level_name, status_values
+from pnac_ros.nodes.loop_guard import LoopGuard
 from pnac_ros.nodes.runner import GraphNode
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.episodes import EpisodeReturn
@@ -32,6 +33,7 @@ class MonitorNode(GraphNode):
                  key=None, **kwargs):
         super().__init__(name, **kwargs)
         self.region, self.episodes, self.key = region, episodes, key
+        self.guard = LoopGuard(self, key)       # states and applied gains: the loop's own
         self.on_episode, self.on_error = on_episode, on_error
         self.decoder = messages.StepDecoder()
         self.returns, self.fell, self.lengths, self.steps = [], [], [], 0
@@ -71,6 +73,8 @@ class MonitorNode(GraphNode):
     def _on_step(self, msg):
         self.other_messages += 1
         rec = self.decoder.decode(msg)
+        if not self.guard.state(msg.header.frame_id, msg.position, rec.episode, rec.step):
+            return                      # foreign (counted by the guard)
         if (rec.episode, rec.step) == self.last_key:
             return                      # a state published again for a new controller
         self.last_key = (rec.episode, rec.step)
@@ -102,7 +106,9 @@ class MonitorNode(GraphNode):
         self._record(msg, self.gains, self.gains_by_episode)
 
     def _on_applied(self, msg):
-        self._record(msg, self.applied, self.applied_by_episode)
+        if self.guard.tagged('/pnac/applied_gains', msg.layout.dim[0].label if msg.layout.dim
+                             else '', msg.data, 'applied'):
+            self._record(msg, self.applied, self.applied_by_episode)
 
     def _record(self, msg, log, by_episode):
         """Keep a tagged gains message in `log` and, by its episode, in `by_episode`."""
@@ -133,7 +139,8 @@ class MonitorNode(GraphNode):
     @property
     def handled(self):
         """Return the number of messages this node has taken in, on every topic."""
-        return len(self.gains) + len(self.applied) + self.foreign_count + self.other_messages
+        return (len(self.gains) + len(self.applied) + self.foreign_count + self.guard.total
+                + self.other_messages)
 
     @property
     def controller_status(self):

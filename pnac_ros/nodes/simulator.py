@@ -28,14 +28,17 @@ from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import task_spec
 from pnac_ros.nodes.delivery import wait_delivered
 from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.gate import node_key
+from pnac_ros.nodes.loop_guard import LoopGuard
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.reward_input import RewardInput
 from pnac_ros.nodes.runner import GraphNode, run_node
+from pnac_ros.nodes.simulator_inputs import SimulatorInputs
 from pnac_ros.nodes.simulator_status import SimulatorStatus
 from pnac_ros.nodes.tick_schedule import TickSchedule
 from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
-from pnac_ros.wire.serialized import array_from_bytes
+from pnac_ros.wire.loop_auth import sign_step, StateOrder
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -44,7 +47,7 @@ from std_msgs.msg import Bool, Float64MultiArray
 __all__ = ['SimulatorNode', 'main']
 
 
-class SimulatorNode(SimulatorStatus, GraphNode):
+class SimulatorNode(SimulatorInputs, SimulatorStatus, GraphNode):
     """Simulate the task; publish /clock, /joint_states and /pnac/step; apply commands."""
 
     ROLE = 'simulator'
@@ -64,6 +67,8 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         n_obs = self.env.observation_space.shape[0]
         self.steps = messages.StepEncoder(messages.step_names(self.spec.n_actions, n_obs),
                                           p['task'])
+        self.key = node_key(self, 'any node on the domain can command the plant')
+        self.guard, self.command_order = LoopGuard(self, self.key), StateOrder()
         self.joints = messages.JointStateEncoder(p['task'], self.spec.joint_names)
         self.clock_msg = ClockMsg()
         self.next_clock = 0
@@ -166,8 +171,8 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         now = self.sim_steps * self.dt_ns
         stamp = messages.time_msg(now)
         # The record first: the controller works on it while /clock and /joint_states go out.
-        self.step_pub.publish(self.steps.encode(stamp, self.episode, self.t, reward, flags,
-                                                action, obs))
+        self.step_pub.publish(sign_step(self.key, self.steps.encode(
+            stamp, self.episode, self.t, reward, flags, action, obs)))
         if now >= self.next_clock:
             self.clock_msg.clock = stamp
             self.clock_pub.publish(self.clock_msg)
@@ -183,29 +188,6 @@ class SimulatorNode(SimulatorStatus, GraphNode):
         self.joint_pub.publish(self.joints.encode(messages.time_msg(
             self.sim_steps * self.dt_ns), obs))
         return None if self.rewards is None else self.rewards.state_sent(first)
-
-    def _on_command(self, data):
-        """Apply a command (read from its serialized bytes: wire.serialized)."""
-        try:
-            label, values = array_from_bytes(data)
-        except ValueError as exc:
-            self.log_throttled('error', f'ignoring a command: {exc}', 5.0)
-            self.stray += 1
-            return
-        _, fields = messages.parse_label(label)
-        if self.phase != 'running' or (not self.p['real_time'] and (
-                fields.get('episode') != self.episode or fields.get('step') != self.t)):
-            self.stray += 1         # not the answer to the current state: ignore it
-            return
-        a = self.spec.action_from_command(np.array(values, dtype=float))
-        if a.shape != (self.spec.n_actions,) or not np.isfinite(a).all():
-            self.get_logger().error(f'ignoring a bad command {values.tolist()}')
-            self.stray += 1
-            return
-        if self.p['real_time']:
-            self.hold = a
-        else:
-            self._advance(a)
 
     def _tick(self):
         self.schedule.tick(count=self.phase == 'running')
@@ -252,28 +234,6 @@ class SimulatorNode(SimulatorStatus, GraphNode):
             self.message = (f'no /pnac/applied_gains with episode={self.episode} (the '
                             "controller's answer to the learner's gains after the episode)")
             self._maybe_continue()
-
-    def _on_applied(self, msg):
-        fields = messages.parse_tag(msg)[1]
-        episode = fields.get('episode')
-        if fields.get('resumed') and self.phase == 'gains':
-            episode = self.episode          # a restarted learner's gains: go on with them
-        if episode is not None:
-            self.applied_episode = max(self.applied_episode, episode)
-            self._maybe_continue()
-
-    def _on_reference(self, msg):
-        try:
-            self.env.set_reference(messages.positions_by_name(msg, self.spec.joint_names))
-        except ValueError as exc:
-            self.log_throttled('error', f'{self.spec.reference_topic}: {exc}; set-point kept',
-                               5.0)
-
-    def _on_hold(self, msg):
-        self.held = bool(msg.data)
-        self.get_logger().info('held by bringup at the next episode boundary' if self.held
-                               else 'hold released')
-        self._maybe_continue()
 
     def _maybe_continue(self):
         if self.phase != 'gains' or self.applied_episode < self.episode:

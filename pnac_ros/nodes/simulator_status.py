@@ -96,7 +96,8 @@ class SimulatorStatus:
             'falls': self.falls, 'loop rate (steps/s)': rate,
             'real-time factor': sim / wall if wall > 0 else float('nan'),
             'mode': 'real time' if self.p['real_time'] else 'lock-step',
-            'ignored commands': self.stray, 'states published again': self.repeated,
+            'ignored commands': self.stray, 'foreign messages': self.guard.total,
+            **self.guard.values(), 'states published again': self.repeated,
             'episodes started without new gains': self.learner_timeouts}
         if self.p['real_time']:
             values.update({'late ticks (> half a period)': self.schedule.late,

@@ -1,12 +1,15 @@
 """
-Authenticated gains: an HMAC-SHA256 code over the gains, their tag and a sequence number.
+Authenticated messages: an HMAC-SHA256 code over a tag and its values, under the run's key.
 
 A /pnac/gains message from the learner carries the tag ``gains episode=k seq=S mac=HEX``.
 The code covers the tag before `` mac=`` (so the kind, the episode and the sequence number)
 and the gains as little-endian float64 bytes, keyed with the run's shared key (a key file
 read by the learner, the controller, bringup's monitor and `pnac audit --key`). The
 controller applies only gains whose code verifies and whose ``seq`` is newer than the last
-applied (no replay). The key is never logged, published or written to a bag.
+applied (no replay). The same key signs the rest of the loop when authentication is on
+(pnac_ros.wire.loop_auth): the simulator's states, the controller's commands and applied
+gains; every reader checks the kind of what it verifies. The key is never logged,
+published or written to a bag.
 
 ROS-free: used by the nodes, by bringup and by the bag audit.
 """
@@ -148,14 +151,16 @@ class GainsKey:
         """Return the full tag: `head` (which holds ``seq=``) and its code."""
         return f'{head}{MAC_FIELD}{self.code(head, values)}'
 
-    def verify(self, label: str, values: ArrayLike) -> bool:
+    def verify(self, label: str, values: ArrayLike, kind: str | None = None) -> bool:
         """
         Return True if the tag `label` carries a valid code for `values`; never raises.
 
         The tag's grammar (pnac_ros.wire.tags) is checked first, so a malformed or
-        oversized tag costs no HMAC, and gains that are not numbers verify as False.
+        oversized tag costs no HMAC, and gains that are not numbers verify as False. With
+        `kind`, the tag must also be of that kind (one key signs every message of a run:
+        a signed ``gains`` message replayed on /pnac/command is not a command).
         """
-        if not well_formed(label):
+        if not well_formed(label) or (kind is not None and label.split(' ', 1)[0] != kind):
             return False
         head, code = split_mac(label)
         if not code:
