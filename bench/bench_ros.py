@@ -150,18 +150,20 @@ def ping_pong(n, processes, priority=0):
         rclpy.try_shutdown(context=ctx)
 
 
-def graph(task, episodes, processes, clock_period=None, priority=0):
+def graph(task, episodes, processes, clock_period=None, priority=0, parameters=None):
     """
     Return (steps/s, sim seconds / wall seconds) of the lock-step graph.
 
     `clock_period` None leaves the simulator's parameter at its default. `priority` > 0:
     the simulator (this process) and the controller on SCHED_FIFO, the learner not.
+    `parameters`: values for every node (e.g. ``fast_cdr``, ``gains_key_file``).
     """
     from pnac_ros.graph.processes import ros_arguments
     from pnac_ros.nodes.simulator import SimulatorNode
     params = CONFIG / f'{task}.yaml'
+    parameters = dict(parameters or {})
     ctx = Context()
-    rclpy.init(args=ros_arguments(params, {}), context=ctx)
+    rclpy.init(args=ros_arguments(params, parameters), context=ctx)
     executor, nodes, children = make_executor(ctx), [], []
     common = {'task': task, 'use_sim_time': True}
     if processes == 1:
@@ -172,7 +174,7 @@ def graph(task, episodes, processes, clock_period=None, priority=0):
         for role in ('controller', 'learner'):
             extra = {'thread_priority': priority} if role == 'controller' else {}
             cmd = [sys.executable, '-m', f'pnac_ros.nodes.{role}'] + ros_arguments(
-                params, dict(common, **extra))
+                params, dict(common, **extra, **parameters))
             children.append(subprocess.Popen(cmd, env=_env(),
                                              stdout=subprocess.DEVNULL))
     overrides = [Parameter('episodes', value=episodes), Parameter('task', value=task)]

@@ -8,6 +8,8 @@ left of the wall time is the executor and the middleware (waiting, taking, deser
 dispatching). Printed per control step, in microseconds, with the calls per step, beside
 the raw rclpy ping-pong of bench_ros (one process) measured in the same run.
 Usage: python bench/profile_lockstep.py [--episodes N] [--clock-period SEC] [--json]
+       [--compare cdr|auth]  (on against off, alternating runs: the reader from bytes, or
+       the whole loop authenticated)
 """
 
 import argparse
@@ -63,12 +65,13 @@ def install(timings):
     return undo
 
 
-def profile(episodes, clock_period):
+def profile(episodes, clock_period, parameters=None):
     """Return {'steps', 'wall_us', 'rows': [(key, us per step, calls per step)]}."""
     timings = Timings()
     undo = install(timings)
     try:
-        steps_per_s, _ = bench_ros.graph('ubot', episodes, 1, clock_period)
+        steps_per_s, _ = bench_ros.graph('ubot', episodes, 1, clock_period,
+                                         parameters=parameters)
     finally:
         undo()
     # bench_ros.graph times from the first state to the last episode end: wall per step.
@@ -85,6 +88,32 @@ def control_steps(timings):
                and 'command' in k)
 
 
+def compare(episodes, what, repeats=3):
+    """
+    Return the wall time per step with `what` ('cdr' or 'auth') off and on, side by side.
+
+    'cdr': the reader from serialized bytes (``fast_cdr``) against rclpy's deserialization;
+    'auth': the whole loop signed and verified (``gains_key_file``) against no key. The
+    runs alternate (on, off, off, on, ...) so that a drift of the machine hits both.
+    """
+    import statistics
+    import tempfile
+    from pnac_ros.wire.gains_auth import create_key_file
+    with tempfile.TemporaryDirectory() as tmp:
+        modes = {'cdr': ({'fast_cdr': True}, {'fast_cdr': False}),
+                 'auth': ({'gains_key_file': str(create_key_file(Path(tmp) / 'k'))},
+                          {'gains_key_file': ''})}[what]
+        runs = {'on': [], 'off': []}
+        for i in range(2 * repeats):
+            name = ('on', 'off')[(i + i // 2) % 2]
+            sps, _ = bench_ros.graph('ubot', episodes, 1, None,
+                                     parameters=modes[name == 'off'])
+            runs[name].append(1e6 / sps)
+    on, off = statistics.median(runs['on']), statistics.median(runs['off'])
+    return {'what': what, 'us_per_step_on': runs['on'], 'us_per_step_off': runs['off'],
+            'median_on': on, 'median_off': off, 'on_over_off': on / off}
+
+
 def main():
     """Profile and print the table (or JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
@@ -92,8 +121,19 @@ def main():
     parser.add_argument('--clock-period', type=float, default=None, metavar='SEC',
                         help="the simulator's clock_period (default: the parameter's)")
     parser.add_argument('--json', action='store_true')
+    parser.add_argument('--compare', choices=('cdr', 'auth'), default=None,
+                        help='instead of the profile: the wall time per step with the '
+                             'reader from bytes (cdr) or authentication (auth) on and off, '
+                             'alternating runs in this one process')
     args = parser.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if args.compare:
+        out = compare(args.episodes, args.compare)
+        print(json.dumps(out) if args.json else
+              f'{args.compare} on: {out["median_on"]:.1f} us/step, off: '
+              f'{out["median_off"]:.1f} us/step (median of {len(out["us_per_step_on"])} '
+              f'each); on / off = {out["on_over_off"]:.3f}')
+        return 0
     ceiling = bench_ros.ping_pong(10000, 1)
     out = profile(args.episodes, args.clock_period)
     out['ping_pong_us'] = 1e6 / ceiling

@@ -55,6 +55,8 @@ COMMANDS = [
             'serve the running graph to Foxglove (WebSocket): gains, returns, margins'),
     Command('monitor', 'pnac_ros.live.command',
             'live view of the running graph: topics and rates, gains, margin, diagnostics'),
+    Command('operator', 'pnac_ros.live.operator_command',
+            'freeze, resume or roll back the running learner (signed with --key)'),
 ]
 
 

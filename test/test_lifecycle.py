@@ -169,7 +169,8 @@ def test_the_learner_holds_its_gains_while_bringup_holds_the_run(ros_domain):
     from graph_helpers import learner_bench
     from pnac_ros.wire import qos
     from pnac_ros.config.tasks import get_task
-    from std_msgs.msg import Bool
+    from pnac_ros.wire import messages
+    from std_msgs.msg import Float64MultiArray
     from test_claims_graph import _fields, _synthetic_episode
     import numpy as np
     spec = get_task('ubot')
@@ -180,17 +181,17 @@ def test_the_learner_holds_its_gains_while_bringup_holds_the_run(ros_domain):
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
         bench = learner_bench(context, spec.n_actions, n_obs)
         learner, probe, player, spinner = bench.learner, bench.probe, bench.player, bench.spinner
-        hold = bench.plant.create_publisher(Bool, 'pnac/hold', qos.LATCHED)
+        hold = bench.plant.create_publisher(Float64MultiArray, 'pnac/hold', qos.LATCHED)
         try:
             spinner.wait_for(lambda: _fields(probe.gains, episode=0), 20, 'the initial gains')
             spinner.wait_for(lambda: player.pub.get_subscription_count() >= 3, 10,
                              'the readers of /pnac/step')
-            hold.publish(Bool(data=True))
+            hold.publish(messages.array_message([1.0], 'hold seq=1'))
             spinner.wait_for(lambda: learner.writer.held, 10, 'the learner to hear the hold')
             player.play(episode)
             spinner.wait_for(lambda: learner.writer.pending is not None, 10, 'gains due')
             assert not _fields(probe.gains, episode=1) and learner.writer.published == 1
-            hold.publish(Bool(data=False))
+            hold.publish(messages.array_message([0.0], 'hold seq=2'))
             spinner.wait_for(lambda: _fields(probe.gains, episode=1), 10, 'the held gains')
         finally:
             spinner.close()

@@ -72,3 +72,66 @@ def test_rollback_freeze_and_resume_through_the_services(ros_domain):
         finally:
             spinner.close()
     assert [e.split(':')[0] for e in events] == ['rollback', 'refused', 'resume', 'rollback']
+
+
+@pytest.mark.timeout(120)
+def test_with_a_key_only_signed_fresh_requests_reach_the_learner(ros_domain, tmp_path):
+    """Services refused, a stranger's request ignored, `pnac operator` works, no replay."""
+    import time
+    from pnac_ros.cli import main
+    from pnac_ros.wire import messages
+    from pnac_ros.wire.gains_auth import create_key_file, GainsKey
+    from pnac_ros.wire.operator_requests import MAX_AGE_NS
+    from std_msgs.msg import Float64MultiArray
+    path = create_key_file(tmp_path / 'gains.key')
+    key, keyed = GainsKey.from_file(path), {'gains_key_file': str(path)}
+    overrides = {'simulator': dict(keyed, episodes=200,
+                                   wait_for_nodes=['controller', 'learner', 'probe']),
+                 'controller': keyed, 'learner': dict(LEARNER, **keyed)}
+    with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
+        probe, controller, learner, sim = graph_nodes(context, overrides)
+        events, requests = [], []
+        probe.create_subscription(String, 'pnac/operator', lambda m: events.append(m.data),
+                                  qos.LATCHED_LOG)
+        probe.create_subscription(Float64MultiArray, 'pnac/operator_request',
+                                  requests.append, qos.REQUESTS)
+        stranger = probe.create_publisher(Float64MultiArray, 'pnac/operator_request',
+                                          qos.REQUESTS)
+        freeze = probe.create_client(Trigger, 'learner/freeze')
+        spinner = Spinner(context, [probe, controller, learner, sim])
+        try:
+            spinner.wait_for(lambda: len(probe.by_episode(probe.gains)) >= 2, 60,
+                             'learned gains')
+            answer = _call(spinner, freeze, 'freeze')
+            assert not answer.success and 'pnac operator freeze --key' in answer.message
+            spinner.wait_for(lambda: stranger.get_subscription_count() >= 2, 10, 'matched')
+            for label in ('operator action=0 seq=1', 'operator action=0 seq=1 mac='
+                          + 'ab' * 32, f'operator action=0 seq={time.time_ns()}'):
+                stranger.publish(messages.array_message([], label))
+            spinner.wait_for(lambda: learner.operator.foreign_requests == 3, 10,
+                             "the stranger's requests")
+            assert not learner.operator.frozen
+            assert main(['operator', 'freeze', '--key', str(path), '--timeout', '20']) == 0
+            assert learner.operator.frozen
+            spinner.wait_for(lambda: len(requests) == 4, 10, 'the signed request')
+            stranger.publish(requests[-1])                  # captured and replayed
+            # a resume stamped beyond the allowed clock difference (newer than the last,
+            # so refused for its time alone: taken, it would block every later request)
+            future = time.time_ns() + MAX_AGE_NS + 10**9
+            label = key.sign(f'operator action=1 seq={future}', [])
+            stranger.publish(messages.array_message([], label))
+            spinner.wait_for(lambda: learner.operator.foreign_requests == 5, 10,
+                             'the replay and the stale request')
+            assert learner.operator.frozen                      # neither resumed it
+            assert main(['operator', 'resume', '--key', str(path), '--timeout', '20']) == 0
+            assert not learner.operator.frozen
+            assert main(['operator', 'resume', '--key', str(path), '--timeout', '20']) == 1
+            spinner.wait_for(lambda: sum('(request seq=' in e for e in events) == 5, 10,
+                             'the five answers on /pnac/operator')
+        finally:
+            spinner.close()
+    answered = [e for e in events if '(request seq=' in e]
+    assert [e.split(':')[0] for e in answered] == ['freeze', 'refused', 'refused', 'resume',
+                                                   'refused']
+    assert 'replayed' in answered[1] and 'stale' in answered[2]
+    assert 'learning is not frozen' in answered[4]

@@ -19,7 +19,7 @@ from pnac_ros.wire.topics import TOPICS
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Float64MultiArray
 
 STRANGE_TOPICS = 1000
 GRAPH_TOPICS = {t.name for t in TOPICS}
@@ -38,7 +38,7 @@ def test_a_recorder_records_none_of_a_thousand_topics_a_stranger_creates(ros_dom
             f'/x{i}' for i in range(STRANGE_TOPICS - STRANGE_TOPICS // 2)]
         pubs = [stranger.create_publisher(Float64MultiArray, t, qos.LATCHED) for t in topics]
         bringup = Node('bringup', context=other)          # a graph topic that comes later
-        hold = bringup.create_publisher(Bool, 'pnac/hold', qos.LATCHED)
+        hold = bringup.create_publisher(Float64MultiArray, 'pnac/hold', qos.LATCHED)
         spinner = Spinner(rec_ctx, [recorder])
         try:
             def seen():
@@ -47,7 +47,7 @@ def test_a_recorder_records_none_of_a_thousand_topics_a_stranger_creates(ros_dom
             spinner.wait_for(seen, 60, "the recorder's graph to list the stranger's topics")
             for pub in pubs:
                 pub.publish(messages.array_message([1.0], 'gains episode=1'))
-            hold.publish(Bool(data=True))
+            hold.publish(messages.array_message([1.0], 'hold seq=1'))
             spinner.wait_for(lambda: '/pnac/hold' in recorder.bag.channels, 30,
                              'the recorder to record /pnac/hold (a graph topic, later)')
             recorded = set(recorder.subscriptions_by_topic)

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.wire.gains_auth import GainsKey, split_mac
-from pnac_ros.wire.tags import MAX_LABEL, parse_label, well_formed
+from pnac_ros.wire.tags import parse_label, usable, well_formed
 
 __all__ = ['GainsGate', 'Verdict', 'node_key']
 
@@ -38,11 +38,6 @@ def node_key(node, off_consequence):
         return GainsKey.from_file(path)
     except ValueError as exc:
         raise ConfigError(f'{node.ROLE}: gains_key_file: {exc}') from None
-
-
-def _usable(label):
-    """Return True for a label a reader can take in: ASCII, at most MAX_LABEL long."""
-    return isinstance(label, str) and len(label) <= MAX_LABEL and label.isascii()
 
 
 class Verdict(NamedTuple):
@@ -81,7 +76,7 @@ class GainsGate:
         cannot be the learner's); without one it is a rejected message like any other.
         """
         keyed = self.key is not None
-        if not well_formed(label) and (keyed or not _usable(label)):
+        if not well_formed(label) and (keyed or not usable(label)):
             return Verdict('malformed tag (pnac_ros.wire.tags grammar)', keyed, 0), None
         seq = parse_label(label)[1].get('seq', 0)
         if len(values) != self.n:

@@ -39,7 +39,7 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
+from std_msgs.msg import Float64MultiArray
 
 __all__ = ['LearnerNode', 'main']
 
@@ -78,7 +78,7 @@ class LearnerNode(GraphNode):
         self.deployment = GraphDeployment(self, self.theta0, budget)
         planned, text = self.deployment.plan_text()
         (self.get_logger().info if planned else self.get_logger().warning)(text)
-        self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
+        self.create_subscription(Float64MultiArray, 'pnac/hold', self._on_hold, qos.LATCHED)
         self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
                                                  qos.STEP, raw=True)    # its bytes: below
         self.sigma_client = self.create_client(GetParameters,
@@ -269,7 +269,9 @@ class LearnerNode(GraphNode):
         self.publish_gains(label, theta)
 
     def _on_hold(self, msg):
-        self.writer.hold(msg.data)
+        held = self.guard.hold(msg)
+        if held is not None:
+            self.writer.hold(held)
 
     def publish_gains(self, label, theta=None):
         theta = self.agent.theta if theta is None else theta

@@ -11,6 +11,7 @@ subscriptions, so the counts stay bounded whatever a stranger sends.
 from collections import Counter
 
 from pnac_ros.wire.loop_auth import StateOrder, step_authentic
+from pnac_ros.wire.tags import parse_label
 
 __all__ = ['LoopGuard', 'MAX_VALUES']
 
@@ -24,6 +25,7 @@ class LoopGuard:
         self.node, self.key = node, key
         self.foreign = Counter()
         self.order = StateOrder()
+        self.hold_seq = 0
 
     @property
     def total(self):
@@ -55,6 +57,27 @@ class LoopGuard:
         if self.key.verify(label, values, kind):
             return True
         return self._refuse(topic, f'not an authenticated {kind!r} message')
+
+    def hold(self, msg):
+        """
+        Return True/False for a /pnac/hold message (held or released), None if refused.
+
+        The tag is ``hold seq=S``; with a key its code must verify and S be newer than the
+        last hold taken (a replayed hold cannot freeze the run).
+        """
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        if len(msg.data) != 1:
+            self._refuse('/pnac/hold', f'{len(msg.data)} values, not 1')
+            return None
+        if not self.tagged('/pnac/hold', label, msg.data, 'hold'):
+            return None
+        seq = parse_label(label)[1].get('seq', 0)
+        if self.key is not None:
+            if seq <= self.hold_seq:
+                self._refuse('/pnac/hold', f'seq {seq} is not newer than {self.hold_seq}')
+                return None
+            self.hold_seq = seq
+        return bool(msg.data[0])
 
     def _refuse(self, topic, why):
         self.foreign[topic] += 1

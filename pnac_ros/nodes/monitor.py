@@ -16,10 +16,11 @@ from pnac_ros.nodes.loop_guard import LoopGuard
 from pnac_ros.nodes.runner import GraphNode
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.episodes import EpisodeReturn
-from pnac_ros.wire.gains_auth import split_mac
+from pnac_ros.wire.gains_auth import next_seq, split_mac
+from pnac_ros.wire.loop_auth import sign_array
 from pnac_ros.wire.tags import MAX_LABEL
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Float64MultiArray
 
 __all__ = ['FOREIGN_KEPT', 'MonitorNode']
 
@@ -56,7 +57,8 @@ class MonitorNode(GraphNode):
                                  qos.LATCHED)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                  qos.DIAGNOSTICS)
-        self.hold_pub = self.create_publisher(Bool, 'pnac/hold', qos.LATCHED)
+        self.hold_pub = self.create_publisher(Float64MultiArray, 'pnac/hold', qos.LATCHED)
+        self.hold_seq = 0
 
     def _ready(self):
         """
@@ -134,7 +136,9 @@ class MonitorNode(GraphNode):
 
     def hold(self, on):
         """Hold the run at the next episode boundary (True) or release it (False)."""
-        self.hold_pub.publish(Bool(data=bool(on)))
+        self.hold_seq = next_seq(self.hold_seq)
+        self.hold_pub.publish(sign_array(self.key, messages.array_message(
+            [1.0 if on else 0.0], messages.tag('hold', seq=self.hold_seq))))
 
     @property
     def handled(self):

@@ -13,13 +13,21 @@ Operator commands on the learner: freeze, resume and roll back (std_srvs/Trigger
   ``rollback=1`` and pass the controller's gate like any other gains.
 
 Every action, and every refusal, goes out on /pnac/operator (std_msgs/String, reliable,
-transient local, the last 100 kept) and is recorded in the bag.
+transient local, the last 100 kept) and is recorded in the bag. With authentication on
+(the learner's ``gains_key_file``) the services refuse every call: an action comes as a
+signed request on /pnac/operator_request (pnac_ros.wire.operator_requests; `pnac operator
+ACTION --key FILE`), taken only if its code verifies, it is newer than the last one and
+fresh; a request that is not signed is counted, logged (at most once a second), not
+answered.
 """
+
+import time
 
 import numpy as np
 from pnac_ros.wire import qos
 from pnac_ros.wire.messages import tag
-from std_msgs.msg import String
+from pnac_ros.wire.operator_requests import ACTIONS, read_request
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 __all__ = ['Operator']
@@ -29,25 +37,55 @@ class Operator:
     """The learner's operator interface: services and the event log."""
 
     def __init__(self, node):
-        self.node, self.frozen = node, False
+        self.node, self.frozen, self.key = node, False, node.key
         self.events = node.create_publisher(String, 'pnac/operator', qos.EVENTS)
-        for name, act in (('freeze', self._freeze), ('resume', self._resume),
-                          ('rollback_initial', self._rollback_initial),
-                          ('rollback_best', self._rollback_best)):
+        self.acts = {'freeze': self._freeze, 'resume': self._resume,
+                     'rollback_initial': self._rollback_initial,
+                     'rollback_best': self._rollback_best}
+        for name in ACTIONS:
             node.create_service(Trigger, f'{node.get_name()}/{name}',
-                                lambda request, response, act=act: self._serve(act, response))
-        self.actions = 0
+                                lambda request, response, name=name:
+                                self._serve(name, response))
+        self.actions = self.last_request = self.foreign_requests = 0
+        if self.key is not None:
+            node.create_subscription(Float64MultiArray, 'pnac/operator_request',
+                                     self._on_request, qos.REQUESTS)
 
-    def _serve(self, act, response):
-        ok, message = act()
-        response.success, response.message = ok, message
-        self.actions += ok
-        self.events.publish(String(data=message if ok else f'refused: {message}'))
-        if ok:              # (rclpy: one severity per logging call site)
-            self.node.get_logger().info(f'operator: {message}')
+    def _serve(self, name, response):
+        if self.key is not None:
+            ok, message = False, (f'{name}: authentication is on, a service call cannot be '
+                                  f'authenticated: `pnac operator {name} --key FILE`')
         else:
-            self.node.get_logger().warning(f'operator: refused: {message}')
+            ok, message = self._act(name)
+        response.success, response.message = ok, message
         return response
+
+    def _on_request(self, msg):
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        name, seq, why = read_request(self.key, label, msg.data, self.last_request,
+                                      time.time_ns())
+        if not name:
+            self.foreign_requests += 1
+            self.node.log_throttled('error', f'operator request refused: {why}', 1.0,
+                                    key='operator request')
+            if 'authenticated' not in why:      # a valid code: the sender hears why
+                self._publish(False, f'request seq={seq}: {why}', f' (request seq={seq})')
+            return
+        self.last_request = seq
+        self._act(name, f' (request seq={seq})')
+
+    def _act(self, name, suffix=''):
+        ok, message = self.acts[name]()
+        self.actions += ok
+        self._publish(ok, message, suffix)
+        return ok, message
+
+    def _publish(self, ok, message, suffix):
+        self.events.publish(String(data=(message if ok else f'refused: {message}') + suffix))
+        if ok:              # (rclpy: one severity per logging call site)
+            self.node.get_logger().info(f'operator: {message}{suffix}')
+        else:
+            self.node.get_logger().warning(f'operator: refused: {message}{suffix}')
 
     def gains_in_effect(self):
         """Return the gains the learner published last (its initial gains before any)."""

@@ -29,7 +29,7 @@ from pnac_ros.nodes.matches import MATCHED_TOPIC
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire.qos import adapted
-from pnac_ros.wire.topics import TOPICS
+from pnac_ros.wire.topics import FLOAT64_MULTI_ARRAY, TOPICS
 from pnac_ros.wire.type_names import message_class, TOPIC_TYPES
 from rclpy.clock import Clock, ClockType
 
@@ -76,7 +76,7 @@ class RecorderNode(GraphNode):
         self.later = {t.name for t in TOPICS if t.name != MATCHED_TOPIC} - {
             self.resolve_topic_name(t) for t in p['record_topics']}
         for topic in p['record_topics']:
-            self._subscribe(topic, TOPIC_TYPES.get(topic, 'std_msgs/msg/Float64MultiArray'))
+            self._subscribe(topic, TOPIC_TYPES.get(topic, FLOAT64_MULTI_ARRAY))
         self.create_timer(1.0, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
         self.get_logger().info(f'recording {len(self.subscriptions_by_topic)} topics to '
@@ -137,7 +137,7 @@ class RecorderNode(GraphNode):
             self.last_flush = time.monotonic()
         for topic in sorted(self.later - set(self.subscriptions_by_topic)):
             if self.get_publishers_info_by_topic(topic):
-                self._subscribe(topic, TOPIC_TYPES[topic])
+                self._subscribe(topic, TOPIC_TYPES.get(topic, FLOAT64_MULTI_ARRAY))
 
     def _diagnose(self):
         values = {'bag': str(self.bag.path), 'messages': self.messages,

@@ -15,7 +15,7 @@ published again (a lost sample; the controller answers it with the same command)
 answer to an episode comes within step_timeout (the learner is down) the next episode
 starts with the gains the controller applies (a warning); gains of a restarted learner
 (tag ``resumed=1``) end the wait at once. While bringup holds the run (``/pnac/hold``,
-std_msgs/Bool, true while a respawned recorder joins) no new episode starts. Real time
+[1] while a respawned recorder joins, tagged ``hold seq=S``) no new episode starts. Real time
 (``real_time: true``): a wall-clock timer at 1 / dt steps with the latest command held.
 """
 
@@ -42,7 +42,7 @@ from pnac_ros.wire.loop_auth import sign_step, StateOrder
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Float64MultiArray
 
 __all__ = ['SimulatorNode', 'main']
 
@@ -94,7 +94,7 @@ class SimulatorNode(SimulatorInputs, SimulatorStatus, GraphNode):
             self.create_subscription(JointState, self.spec.reference_topic,
                                      self._on_reference, qos.LATCHED_LOG)
         self.held = False
-        self.create_subscription(Bool, 'pnac/hold', self._on_hold, qos.LATCHED)
+        self.create_subscription(Float64MultiArray, 'pnac/hold', self._on_hold, qos.LATCHED)
         self.rewards = (RewardInput(self, self.spec.reward_topic) if self.spec.reward_topic
                         else None)      # a joint task's rewards from the user's node
         steady = Clock(clock_type=ClockType.STEADY_TIME)

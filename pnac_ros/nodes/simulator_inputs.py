@@ -72,7 +72,10 @@ class SimulatorInputs:
                                5.0)
 
     def _on_hold(self, msg):
-        self.held = bool(msg.data)
+        held = self.guard.hold(msg)
+        if held is None:
+            return
+        self.held = held
         self.get_logger().info('held by bringup at the next episode boundary' if self.held
                                else 'hold released')
         self._maybe_continue()

@@ -16,6 +16,7 @@ ROS-free: used by the nodes, by bringup and by the bag audit.
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Iterable, Sequence
 import hashlib
 import hmac
@@ -23,11 +24,12 @@ import os
 from pathlib import Path
 import secrets
 import stat
+import sys
 import time
 from typing import Any, TYPE_CHECKING, TypeVar
 
 import numpy as np
-from pnac_ros.wire.tags import seq_of, well_formed
+from pnac_ros.wire.tags import code_well_formed, seq_of, usable
 
 if TYPE_CHECKING:       # for the checker only: this module imports no core module
     from pnac_ros.core.array_types import ArrayLike
@@ -36,6 +38,7 @@ __all__ = ['GainsKey', 'GainsKeyError', 'KEY_BYTES', 'MAC_FIELD', 'create_key_fi
            'learners_messages', 'load_key', 'next_seq', 'split_mac', 'unsigned']
 
 KEY_BYTES = 32
+_LITTLE, _F8 = sys.byteorder == 'little', np.dtype('<f8')
 MIN_KEY_BYTES = 16
 MAC_FIELD = ' mac='
 _DOMAIN = b'pnac_ros gains v1\n'
@@ -122,6 +125,15 @@ def learners_messages(labelled: Iterable[_Item], key: GainsKey | None = None) ->
     return out
 
 
+def _float64_bytes(values: ArrayLike) -> bytes | memoryview:
+    """Return `values` as little-endian float64 bytes (no copy for array('d') or float64)."""
+    if isinstance(values, array) and values.typecode == 'd' and _LITTLE:
+        return memoryview(values).cast('B')
+    if isinstance(values, np.ndarray) and values.dtype == _F8 and values.flags.c_contiguous:
+        return values.data.cast('B')
+    return np.ascontiguousarray(values, dtype='<f8').tobytes()
+
+
 def next_seq(last: int) -> int:
     """Return a sequence number newer than `last`: wall-clock nanoseconds, strictly rising."""
     return max(time.time_ns(), int(last) + 1)
@@ -132,6 +144,7 @@ class GainsKey:
 
     def __init__(self, key: bytes, source: object = '') -> None:
         self._key, self.source = bytes(key), str(source)
+        self._base = hmac.new(self._key, _DOMAIN, hashlib.sha256)   # copied per message
 
     @classmethod
     def from_file(cls, path: str | os.PathLike[str]) -> GainsKey:
@@ -143,9 +156,10 @@ class GainsKey:
 
     def code(self, head: str, values: ArrayLike) -> str:
         """Return the hex HMAC-SHA256 of the signed tag `head` and the gains `values`."""
-        data = np.ascontiguousarray(values, dtype='<f8').tobytes()
-        return hmac.new(self._key, _DOMAIN + head.encode() + b'\n' + data,
-                        hashlib.sha256).hexdigest()
+        h = self._base.copy()
+        h.update(head.encode() + b'\n')
+        h.update(_float64_bytes(values))
+        return h.hexdigest()
 
     def sign(self, head: str, values: ArrayLike) -> str:
         """Return the full tag: `head` (which holds ``seq=``) and its code."""
@@ -155,15 +169,17 @@ class GainsKey:
         """
         Return True if the tag `label` carries a valid code for `values`; never raises.
 
-        The tag's grammar (pnac_ros.wire.tags) is checked first, so a malformed or
-        oversized tag costs no HMAC, and gains that are not numbers verify as False. With
+        The tag's size and characters and the code's form (pnac_ros.wire.tags) are checked
+        first, so a malformed or oversized tag costs no HMAC (a head that verifies was
+        written by the key holder, in the grammar), and gains that are not numbers verify
+        as False. With
         `kind`, the tag must also be of that kind (one key signs every message of a run:
         a signed ``gains`` message replayed on /pnac/command is not a command).
         """
-        if not well_formed(label) or (kind is not None and label.split(' ', 1)[0] != kind):
+        if not usable(label):
             return False
         head, code = split_mac(label)
-        if not code:
+        if not code_well_formed(code) or (kind is not None and head.split(' ', 1)[0] != kind):
             return False
         try:
             expected = self.code(head, values)

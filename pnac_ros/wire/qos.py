@@ -41,6 +41,10 @@ LATCHED_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Operator actions (/pnac/operator): each one kept for a reader that joins later.
 EVENTS = APPLIED
+# Operator requests: reliable, not kept for a reader that joins later (a learner that
+# respawns must not act on an old request).
+REQUESTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE)
 # The controller's gains reader: every message is handled (a burst of foreign ones cannot
 # displace the learner's gains from a one-sample queue), the writer's latest on joining.
 GAINS_IN = LATCHED_LOG

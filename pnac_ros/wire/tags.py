@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import re
 
-__all__ = ['MAX_LABEL', 'code_well_formed', 'parse_label', 'seq_of', 'well_formed']
+__all__ = ['MAX_LABEL', 'code_well_formed', 'parse_label', 'seq_of', 'usable', 'well_formed']
 
 MAX_LABEL = 512
 _KIND = re.compile(r'[a-z][a-z0-9_]{0,31}', re.ASCII)
@@ -24,7 +24,8 @@ _FIELD = re.compile(r'([a-z][a-z0-9_]{0,31})=(-?[0-9]{1,20})', re.ASCII)
 _CODE = re.compile(r'[0-9a-f]{64}', re.ASCII)
 
 
-def _usable(label: object) -> bool:
+def usable(label: object) -> bool:
+    """Return True for a tag a reader may take in at all: a str, ASCII, <= MAX_LABEL."""
     return isinstance(label, str) and len(label) <= MAX_LABEL and label.isascii()
 
 
@@ -35,7 +36,7 @@ def code_well_formed(code: object) -> bool:
 
 def well_formed(label: object) -> bool:
     """Return True if `label` keeps to the tag grammar (module docstring)."""
-    if not _usable(label):
+    if not usable(label):
         return False
     words = str(label).split(' ')
     if words[-1].startswith('mac='):
@@ -54,7 +55,7 @@ def well_formed(label: object) -> bool:
 
 def parse_label(label: str) -> tuple[str, dict[str, int]]:
     """Return (kind, {key: int}) of a tag string, e.g. ('gains', {'episode': 3})."""
-    if not _usable(label):
+    if not usable(label):
         return '', {}
     words = label.split()
     fields = {}

@@ -6,7 +6,8 @@ Every topic the pnac_ros nodes publish or subscribe to by name is a row of ``TOP
 names the writer's profile in ``pnac_ros.wire.qos`` (a reader may use a compatible
 deeper one, e.g. ``GAINS_IN``). Publishers and subscribers are ROS node names: the
 ``simulator``, ``controller``, ``learner`` and ``recorder`` nodes, ``bringup`` (the monitor
-node of ``pnac bringup``) and ``foxglove`` (``pnac foxglove`` / ``--foxglove``). Not listed
+node of ``pnac bringup``), ``foxglove`` (``pnac foxglove`` / ``--foxglove``) and
+``operator`` (``pnac operator``). Not listed
 per row: ``pnac_monitor`` (``pnac monitor``) subscribes to every topic that has a publisher,
 and ``replay`` (``pnac replay``) publishes every topic of a bag. A joint task's own topics
 (the plant's command topic, a reference or a reward topic) are named by its task file.
@@ -77,13 +78,17 @@ TOPICS: Final[tuple[Topic, ...]] = (
     Topic('/pnac/matched', 'diagnostic_msgs/msg/DiagnosticStatus', 'LATCHED', _GRAPH, _GRAPH,
           "the start-up handshake: how many writers each of a node's readers has matched "
           '(not recorded)'),
-    Topic('/pnac/hold', 'std_msgs/msg/Bool', 'LATCHED', ('bringup',),
+    Topic('/pnac/hold', FLOAT64_MULTI_ARRAY, 'LATCHED', ('bringup',),
           ('simulator', 'learner'),
-          'true while a respawned recorder joins: no new episode and no new gains until '
-          'released'),
+          '[1] while a respawned recorder joins: no new episode and no new gains until '
+          'released ([0]); tagged "hold seq=S" (with a key "... mac=HEX")'),
     Topic('/pnac/operator', 'std_msgs/msg/String', 'EVENTS', ('learner',), ('recorder',),
-          "every operator action on the learner's services (freeze, resume, roll-back) and "
-          'every refusal'),
+          'every operator action on the learner (freeze, resume, roll-back) and every '
+          'refusal; an answer to a signed request names its seq'),
+    Topic('/pnac/operator_request', FLOAT64_MULTI_ARRAY, 'REQUESTS', ('operator',),
+          ('learner', 'recorder'),
+          'an operator action for the learner with authentication on (`pnac operator`), '
+          'tagged "operator action=K seq=S mac=HEX", no values'),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'DIAGNOSTICS',
           ('simulator', 'controller', 'learner', 'recorder'),
           ('bringup', 'recorder', 'foxglove'),
