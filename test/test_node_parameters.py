@@ -10,7 +10,9 @@ from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.nodes.parameters import NODE_PARAMETERS, RUNTIME
 from pnac_ros.nodes.simulator import SimulatorNode
+from pnac_ros.wire import qos
 import pytest
+from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -79,6 +81,13 @@ def test_runtime_sets_are_checked_through_the_parameter_service(ros_domain):
     learner = LearnerNode(context=graph.context)
     client_node = Node('operator', context=graph.context)
     client = client_node.create_client(SetParameters, 'learner/set_parameters')
+    changes = []
+
+    def on_event(msg):
+        changes.extend(p.value.double_value for p in msg.changed_parameters
+                       if msg.node == '/learner' and p.name == 'actor_alpha')
+    client_node.create_subscription(ParameterEvent, '/parameter_events', on_event,
+                                    qos.PARAMETER_EVENTS)
     spinner = Spinner(graph.context, [learner, client_node])
     try:
         spinner.wait_for(client.service_is_ready, 20.0, 'the parameter service')
@@ -98,9 +107,21 @@ def test_runtime_sets_are_checked_through_the_parameter_service(ros_domain):
             result = set_one(name, value)
             assert not result.successful and reason in result.reason, (name, result.reason)
         assert learner.get_parameter('actor_alpha').value == before     # unchanged
+        # inside the table's range but far from the start value: refused while running
+        for value in (before * 10.5, before / 101, 1e6):
+            result = set_one('actor_alpha', value)
+            assert not result.successful and 'while running: at most 10x' in result.reason
+        assert learner.get_parameter('actor_alpha').value == before
         assert set_one('actor_alpha', before / 2).successful
         assert learner.p['actor_alpha'] == before / 2 and learner.step_sizes_changed
         assert learner.get_parameter('actor_alpha').type_ == Parameter.Type.DOUBLE
+        # the bound is the start value's, not the last one's: 10x the start is the most
+        assert set_one('actor_alpha', before * 10).successful
+        assert not set_one('actor_alpha', before * 11).successful
+        # every change is on /parameter_events (what the recorder records)
+        spinner.wait_for(lambda: [v for v in changes if v == before * 10], 10.0,
+                         'the change on /parameter_events')
+        assert changes == [before / 2, before * 10]
     finally:
         spinner.close()
         graph.__exit__()

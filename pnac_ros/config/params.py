@@ -142,7 +142,7 @@ PARAMETERS = {
     'record_topics': Parameter(['/clock', '/joint_states', '/diagnostics', '/pnac/step',
                                 '/pnac/command', '/pnac/gains', '/pnac/applied_gains',
                                 '/pnac/safe_region', '/pnac/operator', '/pnac/deployment',
-                                '/pnac/deployment_certificate'],
+                                '/pnac/deployment_certificate', '/parameter_events'],
                                "recorder: topics to record, besides the graph's own "
                                '(pnac_ros.wire.topics); no other topic is recorded'),
     'params_file': Parameter('', 'recorder: the parameter file the run uses (empty: the '

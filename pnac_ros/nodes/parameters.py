@@ -53,6 +53,9 @@ RUNTIME = {
                 'critic_alpha_tau'),
     'recorder': ('diagnostics_period',),
 }
+# Step sizes changed while running stay within RUNTIME_FACTOR (up) and RUNTIME_FACTOR**2
+# (down) of their start values: an operator's tweak, not a jump to the bounds of the table.
+RUNTIME_SCALED, RUNTIME_FACTOR = ('actor_alpha', 'critic_alpha'), 10
 _BUILTIN = ('use_sim_time', 'start_type_description_service')
 _BIG = sys.float_info.max      # an open end: inf itself would pass rclpy's edge test
 
@@ -128,14 +131,20 @@ def declare_parameters(node, role, on_change=None):
             if p.name in names:
                 try:
                     check(where, p.name, p.value)
+                    if p.name in values:            # a change while the node runs
+                        _within_runtime_bounds(where, p.name, started[p.name], p.value)
                 except ConfigError as exc:
+                    node.get_logger().warning(f'parameter change refused: {exc}')
                     return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def changed(params):
         for p in params:
             if p.name in names and p.name in values:
-                values[p.name] = check(where, p.name, p.value)
+                before, values[p.name] = values[p.name], check(where, p.name, p.value)
+                # logged, and recorded from /parameter_events (a recorded topic)
+                node.get_logger().warning(f'parameter {p.name} changed while running: '
+                                          f'{before!r} -> {values[p.name]!r}')
                 if on_change is not None:
                     on_change(p.name, values[p.name])
 
@@ -156,8 +165,18 @@ def declare_parameters(node, role, on_change=None):
             raise ConfigError(reason if name in reason else f'{where}: {name}: {reason}') \
                 from None
         values[name] = check(where, name, node.get_parameter(name).value)
+    started = dict(values)
     node.add_post_set_parameters_callback(changed)
     return values
+
+
+def _within_runtime_bounds(where, name, start, value):
+    """Raise ConfigError unless a runtime step size stays near its start (RUNTIME_FACTOR)."""
+    if name in RUNTIME_SCALED and not start / RUNTIME_FACTOR**2 <= value \
+            <= start * RUNTIME_FACTOR:
+        raise ConfigError(f'{where}: {name}: {value!r} while running: at most '
+                          f'{RUNTIME_FACTOR}x and at least 1/{RUNTIME_FACTOR**2} of the '
+                          f'value it started with ({start!r}); restart to go further')
 
 
 def use_sim_time_by_default(node):

@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, qos_profile_parameter_events, QoSProfile,
+                       ReliabilityPolicy)
 
 if TYPE_CHECKING:       # for the checker only: the imports at run time stay rclpy.qos
     from rclpy.topic_endpoint_info import TopicEndpointInfo
@@ -54,6 +55,9 @@ STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
 # /clock: reliable, so that both reliable and best-effort (rclpy's TimeSource) readers match.
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
                    reliability=ReliabilityPolicy.RELIABLE)
+
+# rclpy's /parameter_events writer (reliable, volatile, depth 1000).
+PARAMETER_EVENTS = qos_profile_parameter_events
 
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)

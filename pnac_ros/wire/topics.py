@@ -89,6 +89,10 @@ TOPICS: Final[tuple[Topic, ...]] = (
           ('learner', 'recorder'),
           'an operator action for the learner with authentication on (`pnac operator`), '
           'tagged "operator action=K seq=S mac=HEX", no values'),
+    Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', 'PARAMETER_EVENTS',
+          ('simulator', 'controller', 'learner', 'recorder'), ('recorder',),
+          "rclpy's record of every parameter declared or changed on a node: a runtime "
+          'change of a step size is in the bag'),
     Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'DIAGNOSTICS',
           ('simulator', 'controller', 'learner', 'recorder'),
           ('bringup', 'recorder', 'foxglove'),
