@@ -8,13 +8,11 @@
 # The paper's NAC-Sarsa setting is config/arm_paper.yaml.
 /**:
   ros__parameters:
+    sigma: 0.1              # exploration std of each stimulation (10 % of [0, 1])
     task: arm
     seed: 0
     safe_region_file: arm_safe_region.yaml
     episodes: 1000
-controller:
-  ros__parameters:
-    sigma: 0.1              # exploration std of each stimulation (10 % of [0, 1])
 learner:
   ros__parameters:
     algorithm: pnac

@@ -6,13 +6,11 @@
 # (pnac, nac, pnac-e) uses these same values: they differ only in the projection.
 /**:
   ros__parameters:
+    sigma: 0.1              # exploration std of each stimulation (10 % of [0, 1])
     task: arm
     seed: 0
     safe_region_file: arm_safe_region.yaml
     episodes: 1000
-controller:
-  ros__parameters:
-    sigma: 0.1              # exploration std of each stimulation (10 % of [0, 1])
 learner:
   ros__parameters:
     algorithm: pnac

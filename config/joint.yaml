@@ -6,12 +6,10 @@
 # joint.yaml; docs/tuning.md, step sizes); copy this file to change them (--params).
 /**:
   ros__parameters:
+    sigma: 1.0              # a factor on the task file's exploration_sigma per joint
     task: file
     seed: 0
     episodes: 200
-controller:
-  ros__parameters:
-    sigma: 1.0              # a factor on the task file's exploration_sigma per joint
 learner:
   ros__parameters:
     algorithm: pnac

@@ -7,13 +7,11 @@
 # docs/tuning.md, step sizes), after panda_npg, panda_explore and panda_enac*.
 /**:
   ros__parameters:
+    sigma: 1.0              # a factor on the task file's exploration_sigma per joint
     task: panda
     seed: 0
     safe_region_file: panda_safe_region.yaml
     episodes: 200
-controller:
-  ros__parameters:
-    sigma: 1.0              # a factor on the task file's exploration_sigma per joint
 learner:
   ros__parameters:
     algorithm: pnac

@@ -8,13 +8,11 @@
 # NAC-Sarsa setting is config/ubot_paper.yaml.
 /**:
   ros__parameters:
+    sigma: 1.0              # exploration std of the wheel torque, N m (5 % of the limit)
     task: ubot
     seed: 0
     safe_region_file: ubot_safe_region.yaml
     episodes: 100
-controller:
-  ros__parameters:
-    sigma: 1.0              # exploration std of the wheel torque, N m (5 % of the limit)
 learner:
   ros__parameters:
     algorithm: pnac

@@ -6,13 +6,11 @@
 # (pnac, nac, pnac-e) uses these same values: they differ only in the projection.
 /**:
   ros__parameters:
+    sigma: 1.0              # exploration std of the wheel torque, N m (5 % of the limit)
     task: ubot
     seed: 0
     safe_region_file: ubot_safe_region.yaml
     episodes: 100
-controller:
-  ros__parameters:
-    sigma: 1.0              # exploration std of the wheel torque, N m (5 % of the limit)
 learner:
   ros__parameters:
     algorithm: pnac

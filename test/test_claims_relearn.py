@@ -25,7 +25,8 @@ def sarsa_bag(tmp_path_factory):
     folder = tmp_path_factory.mktemp('relearn')
     data = yaml.safe_load(config_path('ubot.yaml').read_text())
     data['learner']['ros__parameters'].update(SARSA)
-    data['controller']['ros__parameters']['max_gains_rate'] = 1000.0   # none rejected
+    data.setdefault('controller', {}).setdefault('ros__parameters', {})[
+        'max_gains_rate'] = 1000.0                                      # none rejected
     (folder / 'sarsa.yaml').write_text(yaml.safe_dump(data))
     with domain_id() as domain:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1',

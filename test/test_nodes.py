@@ -127,11 +127,22 @@ def test_real_time_mode_runs_at_the_wall_clock_rate(ros_domain):
     assert all(region.contains(np.array(g)) for _, g in probe.applied)
 
 
+def _sigma_for_the_controller_only(tmp_path):
+    """Return a copy of config/ubot.yaml whose sigma is the controller's, not under /**."""
+    params = tmp_path / 'ubot.yaml'
+    text = (CONFIG / 'ubot.yaml').read_text()
+    line = next(t for t in text.splitlines(keepends=True) if t.strip().startswith('sigma:'))
+    params.write_text(text.replace(line, '') + 'controller:\n  ros__parameters:\n' + line)
+    return params
+
+
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize('cls, waits_for', [(SimulatorNode, 'controller subscribed to'),
                                             (LearnerNode, "parameter service of 'controller'")])
-def test_startup_waits_are_bounded_with_a_clear_error(ros_domain, cls, waits_for):
-    with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
+def test_startup_waits_are_bounded_with_a_clear_error(ros_domain, tmp_path, cls, waits_for):
+    # Without sigma in its parameters the learner asks the controller's parameter service.
+    params = _sigma_for_the_controller_only(tmp_path)
+    with GraphContext(ros_domain, params) as context:
         node = cls(context=context, parameter_overrides=[Parameter('start_timeout',
                                                                    value=0.5)])
         spinner = Spinner(context, [node])
@@ -169,3 +180,22 @@ def test_the_first_gains_wait_until_every_named_reader_is_matched(ros_domain):
                 late.close()
     assert probe.gains[0][0]['episode'] == 0 and 'seq' in probe.gains[0][0] \
         and learner.writer.published == 1
+
+
+def test_with_a_key_the_learner_never_takes_sigma_from_another_nodes_answer(
+        ros_domain, tmp_path):
+    from pnac_ros.config.regions import ConfigError
+    from pnac_ros.wire.gains_auth import create_key_file
+    key = create_key_file(tmp_path / 'gains.key')
+    params = _sigma_for_the_controller_only(tmp_path)
+    with GraphContext(ros_domain, params) as context:
+        refusal = 'sigma: not given; with authentication on it is not taken from another'
+        with pytest.raises(ConfigError, match=f'learner: {refusal}'):
+            LearnerNode(context=context, parameter_overrides=[
+                Parameter('gains_key_file', value=str(key))])
+        node = LearnerNode(context=context, parameter_overrides=[     # given: it starts
+            Parameter('gains_key_file', value=str(key)), Parameter('sigma', value=0.5)])
+        try:
+            assert node.sigma_source.given
+        finally:
+            node.destroy_node()

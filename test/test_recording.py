@@ -46,6 +46,10 @@ def test_bag_reads_with_the_plain_mcap_readers(recorded):
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     assert header.profile == 'ros2'
     types = {c.topic: info.schemas[c.schema_id].name for c in info.channels.values()}
+    # /parameter_events holds what the recorder heard once matched: the nodes' startup
+    # declarations when it matched them in time, else nothing (no channel)
+    assert types.pop('/parameter_events', 'rcl_interfaces/msg/ParameterEvent') == \
+        'rcl_interfaces/msg/ParameterEvent'
     assert types == {'/clock': 'rosgraph_msgs/msg/Clock',
                      '/joint_states': 'sensor_msgs/msg/JointState',
                      '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',

@@ -97,7 +97,7 @@ def _settings(args):
             'mode': 'real-time' if args.real_time else 'lock-step',
             'processes': 'single' if args.single_process else 'multi',
             'params_file': str(params_file), 'start_timeout': args.start_timeout,
-            'foxglove': args.foxglove,
+            'foxglove': args.foxglove, 'sigma': p['sigma'],
             'region': region}
 
 

@@ -47,7 +47,9 @@ def node_overrides(s):
                          bag=str(s.get('bag') or ''), params_file=str(s['params_file'])),
         'controller': dict(common, gate=s['gate'], use_sim_time=True,
                            gains_key_file=s.get('gains_key') or ''),
+        # sigma from the run's configuration (the controller reads the same file)
         'learner': dict(common, **timeouts, algorithm=s['algorithm'], use_sim_time=True,
+                        **({'sigma': s['sigma']} if 'sigma' in s else {}),
                         gains_key_file=s.get('gains_key') or '',
                         checkpoint_file=str(s.get('checkpoint') or ''),
                         episodes=s['episodes_requested'],     # the plant budget (tests)

@@ -6,8 +6,10 @@ calls of pnac_ros.experiment.trial, in the same order; `pnac relearn` repeats th
 bag). The gains go out on /pnac/gains (tag ``episode=k``: after k episodes) at startup and
 after every episode; with pnac and pnac-e only gains inside the safe region are ever
 published (pnac_ros.wire.transitions.publishable). The
-exploration sigma is the controller's own parameter, read from its parameter service at
-startup (``controller_node``), so that both use one value. While bringup holds the run
+exploration sigma is the run's: the ``sigma`` parameter, which the controller reads too
+(the /** section of a parameter file); only when it is not given, and authentication is
+off, is it read from the controller's parameter service at startup (``controller_node``,
+unauthenticated, a warning says so). While bringup holds the run
 (``/pnac/hold``: a respawned recorder is joining) new gains wait and go out on release.
 The deployed gains, their tests and /pnac/deployment: pnac_ros.nodes.deployment (test
 episodes are not fed to the TransitionLearner; the checkpoint keeps theta_D).
@@ -27,6 +29,7 @@ from pnac_ros.nodes.deployment import GraphDeployment
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gains_writer import GainsWriter
 from pnac_ros.nodes.gate import node_key
+from pnac_ros.nodes.learner_sigma import SigmaSource
 from pnac_ros.nodes.learner_status import diagnose
 from pnac_ros.nodes.loop_guard import LoopGuard
 from pnac_ros.nodes.operator_commands import Operator
@@ -35,8 +38,6 @@ from pnac_ros.nodes.runner import GraphNode, run_node, STOP_REQUESTED
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.serialized import SerializedStepDecoder
 from pnac_ros.wire.transitions import publishable, TransitionLearner
-from rcl_interfaces.msg import ParameterType
-from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -61,13 +62,13 @@ class LearnerNode(GraphNode):
                 "in-process loop only when every update falls on an episode's last step)")
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta0 = load_region(p)
-        self.agent = self.stream = self.sigma = self.future = self.heard = None
+        self.agent = self.stream = self.sigma = self.heard = None
         self.decoder = SerializedStepDecoder(self.spec.n_actions, p['fast_cdr'])
         self.steps = self.refused = self.dropped = self.rejected = 0
         self.reported_rejections, self.numerics_level = 0, 'OK'
         self.key = node_key(self, 'the gains go out without a code, any state is learned')
         self.guard = LoopGuard(self, self.key)
-        self.aborted, self.last_problem, self.resumed = 0, '', False   # resumed: _on_sigma
+        self.aborted, self.last_problem, self.resumed = 0, '', False   # resumed: _start
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         self.writer = GainsWriter(self, self.key, self._problem,
                                   stopping=STOP_REQUESTED.is_set)
@@ -81,33 +82,14 @@ class LearnerNode(GraphNode):
         self.create_subscription(Float64MultiArray, 'pnac/hold', self._on_hold, qos.LATCHED)
         self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
                                                  qos.STEP, raw=True)    # its bytes: below
-        self.sigma_client = self.create_client(GetParameters,
-                                               f'{p["controller_node"]}/get_parameters')
         self.deadline = time.monotonic() + p['start_timeout']
-        self.timer = self.create_timer(0.05, self._fetch_sigma,
-                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.sigma_source = SigmaSource(self, self._start, self._fail)
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
 
-    # -- startup: the controller's sigma, then the agent and the initial gains -----------
-    def _fetch_sigma(self):
-        if self.future is not None:
-            return
-        if time.monotonic() > self.deadline:
-            self._fail(f'timed out after {self.p["start_timeout"]:g} s waiting for the '
-                       f'parameter service of {self.p["controller_node"]!r} (for sigma)')
-        elif self.sigma_client.service_is_ready():
-            self.future = self.sigma_client.call_async(GetParameters.Request(names=['sigma']))
-            self.future.add_done_callback(self._on_sigma)
-
-    def _on_sigma(self, future):
-        self.timer.cancel()
-        try:
-            values = future.result().values
-        except Exception as exc:        # the service call itself failed
-            return self._fail(f'cannot read sigma from {self.p["controller_node"]}: {exc}')
-        if len(values) != 1 or values[0].type != ParameterType.PARAMETER_DOUBLE:
-            return self._fail(f'{self.p["controller_node"]} has no double parameter sigma')
-        self.sigma = values[0].double_value
+    # -- startup: the sigma (SigmaSource), then the agent and the initial gains -------
+    def _start(self, sigma, source):
+        """Build the agent for exploration `sigma`, resume or publish the first gains."""
+        self.sigma = sigma
         try:
             policy = self.spec.make_policy(self.sigma)
             self.agent = NACAgent(policy, self.theta0, self.spec.n_baseline,
@@ -117,7 +99,7 @@ class LearnerNode(GraphNode):
             return self._fail(f'cannot build the agent: {exc}')
         self.message = 'learning'
         self.get_logger().info(f'{self.p["algorithm"]} on {self.p["task"]}, sigma '
-                               f'{self.sigma:g} (from {self.p["controller_node"]})')
+                               f'{self.sigma:g} (from {source})')
         path = self.p['checkpoint_file']
         resumed = bool(path and Path(path).is_file())
         if resumed:
