@@ -28,8 +28,11 @@ and locked memory for the graph's simulator and controller, and the same for the
 the echo and the probe, so the ceiling is measured under the same scheduling; the learner
 and bringup stay on the normal scheduler. Where the process may not (no CAP_SYS_NICE),
 every side runs normally and the table says so.
+The graph runs with authentication on (bringup's default: every state, command and answer
+signed and verified); --compare-auth adds a run without it (--no-auth) in the same run.
 Usage: python bench/bench_latency.py [--rates 100,500] [--steps 10000]
-[--thread-priority N] [--json] (about 3 minutes on 2 cores with the defaults).
+[--thread-priority N] [--compare-auth] [--json] (about 3 minutes on 2 cores with the
+defaults).
 """
 
 import argparse
@@ -215,7 +218,7 @@ def measure_echo(rate, steps, env, priority):
     return dict(summarise(states, answers, rate), scheduling=scheduling)
 
 
-def measure_graph(rate, steps, env, work, priority):
+def measure_graph(rate, steps, env, work, priority, auth=True):
     """Run the bringup graph in real time at `rate`; return the probe's statistics."""
     task = yaml.safe_load((ROOT / 'config' / 'two_joint_task.yaml').read_text())
     task['task']['control_period'] = 1.0 / rate
@@ -239,7 +242,8 @@ def measure_graph(rate, steps, env, work, priority):
     scheduling = probe.scheduling.describe()
     cmd = [sys.executable, '-m', 'pnac_ros.cli', 'bringup', '--task-file', str(path),
            '--params', str(params_path), '--real-time', '--episodes', str(episodes),
-           '--no-record', '--out', str(work / f'run_{rate}')]
+           '--no-record', '--out', str(work / f'run_{rate}_{"auth" if auth else "open"}')] \
+        + ([] if auth else ['--no-auth'])
     try:
         done = subprocess.run(cmd, env=env, capture_output=True, text=True,
                               timeout=steps / rate * 3 + 120)
@@ -263,6 +267,9 @@ def main(argv=None):
     parser.add_argument('--thread-priority', type=int, default=50, metavar='N',
                         help='SCHED_FIFO priority of the loop on both sides (0: normal)')
     parser.add_argument('--json', action='store_true')
+    parser.add_argument('--compare-auth', action='store_true',
+                        help='also run the graph without authentication (--no-auth), in '
+                             "this same run (the graph row is with it, bringup's default)")
     parser.add_argument('--role', choices=('ticker', 'echo'), help=argparse.SUPPRESS)
     parser.add_argument('--rate', type=float, help=argparse.SUPPRESS)
     parser.add_argument('--seconds', type=float, help=argparse.SUPPRESS)
@@ -279,17 +286,24 @@ def main(argv=None):
         for rate in (float(r) for r in args.rates.split(',')):
             echo = measure_echo(rate, args.steps, env, args.thread_priority)
             graph = measure_graph(rate, args.steps, env, Path(work), args.thread_priority)
-            results.append({'rate_hz': rate, 'graph': graph, 'echo': echo,
-                            'p99_ratio': graph['p99_ms'] / echo['p99_ms']})
+            row = {'rate_hz': rate, 'graph': graph, 'echo': echo,
+                   'p99_ratio': graph['p99_ms'] / echo['p99_ms']}
+            if args.compare_auth:
+                row['graph_no_auth'] = measure_graph(rate, args.steps, env, Path(work),
+                                                     args.thread_priority, auth=False)
+            results.append(row)
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
     print(f'{"rate":>6} {"what":<6}{"states":>8}{"p50 ms":>9}{"p99 ms":>9}{"max ms":>9}'
           f'{"missed":>8}{"late st":>8}{"slow":>6}{"unanswered":>11}')
     for r in results:
-        for what in ('graph', 'echo'):
+        for what in ('graph', 'graph_no_auth', 'echo'):
+            if what not in r:
+                continue
             s = r[what]
-            print(f'{r["rate_hz"]:>6.0f} {what:<6}{s["states"]:>8}{s["p50_ms"]:>9.3f}'
+            label = {'graph_no_auth': 'noauth'}.get(what, what)
+            print(f'{r["rate_hz"]:>6.0f} {label:<6}{s["states"]:>8}{s["p50_ms"]:>9.3f}'
                   f'{s["p99_ms"]:>9.3f}{s["max_ms"]:>9.3f}{s["missed_periods"]:>8}'
                   f'{s["missed_after_a_late_state"]:>8}'
                   f'{s["answers_slower_than_a_period"]:>6}{s["unanswered"]:>11}')
