@@ -151,10 +151,10 @@ def test_the_controller_gate_never_accepts_an_unsafe_or_malformed_gain(arm_contr
     """The controller's gains callback on any array: applied only when finite and inside."""
     region, _ = _arm_region()
     seen = []
+    ascii_text = st.text(st.characters(max_codepoint=127), max_size=30)
 
     @settings(max_examples=300)
-    @given(gains_arrays(), st.one_of(st.text(st.characters(max_codepoint=127), max_size=30),
-                                     st.text(max_size=30)))
+    @given(gains_arrays(), st.one_of(ascii_text, ascii_text, st.text(max_size=30)))
     def check(data, label):
         msg = messages.array_message(np.array(data) if data else np.zeros(0), label)
         theta = np.array(msg.data, dtype=float)

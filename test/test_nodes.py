@@ -199,3 +199,30 @@ def test_with_a_key_the_learner_never_takes_sigma_from_another_nodes_answer(
             assert node.sigma_source.given
         finally:
             node.destroy_node()
+
+
+def test_a_fault_in_the_command_sends_the_safe_command_and_says_so(ros_domain):
+    from rclpy.serialization import serialize_message
+    from pnac_ros.nodes.controller import ControllerNode
+    from pnac_ros.wire import messages
+    with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
+        node = ControllerNode(context=context)
+        try:
+            node.readers_matched = True
+            sent = []
+            node._send = lambda msg: sent.append((msg.layout.dim[0].label, list(msg.data)))
+
+            def broken(obs):
+                raise FloatingPointError('a fault in the features')
+            node.spec = type(node.spec)(**{**node.spec.__dict__, 'features': broken})
+            enc = messages.StepEncoder(messages.step_names(1, 6), 'ubot')
+            state = serialize_message(enc.encode(messages.time_msg(1), 0, 1, 0.0,
+                                                 (0, 0, 0, 1), [0.0], np.zeros(6)))
+            with pytest.raises(FloatingPointError):
+                node._on_step(state)
+            assert sent == [('command episode=0 step=1', node.safe.tolist())]
+            assert node.safe_commands == 1 and 'a fault in the features' in node.fallback
+            level, message, _ = node._diagnose()
+            assert level == 'ERROR' and message.startswith('safe command: no command for')
+        finally:
+            node.destroy_node()

@@ -32,6 +32,7 @@ import numpy as np
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
 from pnac_ros.config.seeding import action_rng
+from pnac_ros.nodes.controller_status import controller_values, diagnose
 from pnac_ros.nodes.delivery import wait_delivered
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gate import GainsGate, node_key
@@ -180,14 +181,23 @@ class ControllerNode(GraphNode):
                             label)
             return
         self.last_state, self.fallback, self.armed = time.monotonic(), '', True
+        try:
+            a = self._draw(rec)
+        except Exception as exc:    # noqa: B902 - any fault: the plant gets the safe command
+            self._fall_back(f'no command for episode {rec.episode} step {rec.step}: '
+                            f'{type(exc).__name__}: {exc}', label, kind='command failed')
+            raise                   # and the callback guard logs the traceback (runner)
+        self.draws += 1
+        self.answered = (rec.episode, rec.step)
+        self._send(messages.array_message(a, label, self.command_msg))
+
+    def _draw(self, rec):
+        """Return the action for state `rec` at the gains applied now (sampler per gains)."""
         if self.draw_for is not self.theta:     # new gains: a sampler for them (same draws)
             self.draw, self.draw_for = self.policy.sampler(self.theta, self.rng), self.theta
             if self.mean_action:                # noise-free: K e, no draw from the rng
                 self.draw = lambda e, theta=self.theta: self.policy.mean(theta, e)
-        a = self.draw(self.spec.features(rec.obs))
-        self.draws += 1
-        self.answered = (rec.episode, rec.step)
-        self._send(messages.array_message(a, label, self.command_msg))
+        return self.draw(self.spec.features(rec.obs))
 
     def _send(self, msg):
         """
@@ -246,39 +256,10 @@ class ControllerNode(GraphNode):
                             kind='no valid state')
 
     def _values(self):
-        margins = self.region.margins(self.theta)
-        return {'episode': self.episode, 'gains': self.theta.tolist(),
-                'margin': float(np.min(margins)), 'inside region': bool(np.all(margins >= 0)),
-                'gate': 'on' if self.p['gate'] else 'off',
-                'gains messages': self.received, 'rejected gain messages': self.rejected,
-                'foreign gain messages': self.foreign,
-                'foreign states': self.guard.total, **self.guard.values(),
-                'authentication': 'on' if self.gate.key is not None else 'off',
-                'exploration': 'off (mean action)' if self.mean_action else 'on',
-                'last rejection': self.last_rejection or '-', 'commands': self.draws,
-                'loop rate (commands/s)': self.reporter.rate(self.draws),
-                'bad step messages': self.bad_steps, 'safe commands': self.safe_commands,
-                'seconds without a learner': time.monotonic() - self.learner_seen}
+        return controller_values(self)
 
     def _diagnose(self):
-        values = self._values()
-        silent = time.monotonic() - self.learner_seen
-        if self.fallback:
-            level, message = 'ERROR', f'safe command: {self.fallback}'
-        elif self.recent_rejections:
-            level, message = 'ERROR', (f'{self.recent_rejections} gains message(s) rejected '
-                                       f'since the last report: {self.last_rejection}')
-        elif not self.p['gate']:
-            level, message = 'WARN', 'safety gate off'
-        elif not self.gains_sub.get_publisher_count():
-            level = 'STALE' if silent > self.p['learner_timeout'] else 'WARN'
-            message = f'no learner for {silent:.1f} s: applying the last safe gains'
-        elif self.rejected:
-            level, message = 'WARN', f'{self.rejected} gains message(s) rejected so far'
-        else:
-            level, message = 'OK', 'applying safe gains'
-        self.recent_rejections = 0
-        return level, message, values
+        return diagnose(self)
 
     def destroy_node(self):
         """Publish the safe command as the last act (the plant is held), then destroy."""
