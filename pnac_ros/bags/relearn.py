@@ -62,10 +62,11 @@ def relearn_bag(path, tolerance=1e-9, partial=False, key=None):
     import numpy as np
     from pnac_ros.bags.reader import decode, read_bag
     from pnac_ros.wire.gains_auth import learners_messages, unsigned
+    from pnac_ros.wire.messages import label_of
     contents = read_bag(path, topics=('/pnac/step', '/pnac/gains'), partial=partial)
     p, region, spec, agent = _learner(contents)
     recorded = [d for _, _, d in learners_messages(
-        [(d.layout.dim[0].label if d.layout.dim else '', list(d.data), d) for d in (
+        [(label_of(d), list(d.data), d) for d in (
             decode(m) for m in contents.messages if m.topic == '/pnac/gains')], key)]
     if not recorded:
         raise ValueError(f'{path}: no /pnac/gains message to compare with')
@@ -75,7 +76,7 @@ def relearn_bag(path, tolerance=1e-9, partial=False, key=None):
         if i >= len(recorded) or first is not None:
             continue
         msg = recorded[i]
-        rec_label = unsigned(msg.layout.dim[0].label if msg.layout.dim else '')
+        rec_label = unsigned(label_of(msg))
         values = np.array(msg.data, dtype=float)
         diff = float(np.max(np.abs(values - theta))) if values.shape == theta.shape \
             else float('inf')

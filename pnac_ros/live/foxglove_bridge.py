@@ -88,7 +88,7 @@ class FoxgloveBridge(Node):
 
     def _gains(self, topic, msg):
         values = np.array(msg.data, dtype=float)
-        label = split_mac(msg.layout.dim[0].label if msg.layout.dim else '')[0]
+        label = split_mac(messages.label_of(msg))[0]
         fields = messages.parse_tag(msg)[1]
         self._log(topic, {'tag': label, 'episode': fields.get('episode', -1),
                           'values': values.tolist(),

@@ -90,7 +90,7 @@ class GraphView(Node):
         self.applied = self._gains(msg)
 
     def _gains(self, msg):
-        return {'tag': msg.layout.dim[0].label if msg.layout.dim else '',
+        return {'tag': messages.label_of(msg),
                 'values': list(msg.data), 'received': time.time()}
 
     def _on_safe_region(self, msg):

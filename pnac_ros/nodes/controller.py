@@ -120,7 +120,7 @@ class ControllerNode(GraphNode):
         return np.resize(np.array(values, dtype=float), n)
 
     def _on_gains(self, msg):
-        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        label = messages.label_of(msg)
         self.received += 1
         verdict, theta = self.gate.check(msg.data, label)
         fields = messages.parse_label(label)[1]

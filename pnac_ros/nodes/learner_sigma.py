@@ -36,7 +36,6 @@ class SigmaSource:
                                       'can answer; set it under /** in the parameter file)')
             self.client = node.create_client(GetParameters,
                                              f'{p["controller_node"]}/get_parameters')
-        self.deadline = time.monotonic() + p['start_timeout']
         self.timer = node.create_timer(0.05, self._tick,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -47,7 +46,7 @@ class SigmaSource:
         if self.given:
             self.timer.cancel()
             self.on_sigma(self.node.p['sigma'], 'the run configuration')
-        elif time.monotonic() > self.deadline:
+        elif time.monotonic() > self.node.deadline:     # the learner's start budget
             self.timer.cancel()
             self.on_fail(f'timed out after {self.node.p["start_timeout"]:g} s waiting for the '
                          f'parameter service of {name!r} (for sigma)')

@@ -11,6 +11,7 @@ subscriptions, so the counts stay bounded whatever a stranger sends.
 from collections import Counter
 
 from pnac_ros.wire.loop_auth import StateOrder, step_authentic
+from pnac_ros.wire.messages import label_of
 from pnac_ros.wire.tags import parse_label
 
 __all__ = ['LoopGuard', 'MAX_VALUES']
@@ -65,7 +66,7 @@ class LoopGuard:
         The tag is ``hold seq=S``; with a key its code must verify and S be newer than the
         last hold taken (a replayed hold cannot freeze the run).
         """
-        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        label = label_of(msg)
         if len(msg.data) != 1:
             self._refuse('/pnac/hold', f'{len(msg.data)} values, not 1')
             return None

@@ -95,7 +95,7 @@ class MonitorNode(GraphNode):
     def _on_gains(self, msg):
         if self.key is not None:
             fields = messages.parse_tag(msg)[1]
-            authentic = self.key.verify(msg.layout.dim[0].label if msg.layout.dim else '',
+            authentic = self.key.verify(messages.label_of(msg),
                                         list(msg.data))
             if not authentic or fields.get('seq', 0) <= self.last_seq:
                 # Not the learner's (no or a wrong code, or a replay): counted apart.
@@ -108,8 +108,8 @@ class MonitorNode(GraphNode):
         self._record(msg, self.gains, self.gains_by_episode)
 
     def _on_applied(self, msg):
-        if self.guard.tagged('/pnac/applied_gains', msg.layout.dim[0].label if msg.layout.dim
-                             else '', msg.data, 'applied'):
+        if self.guard.tagged('/pnac/applied_gains', messages.label_of(msg), msg.data,
+                             'applied'):
             self._record(msg, self.applied, self.applied_by_episode)
 
     def _record(self, msg, log, by_episode):
@@ -194,4 +194,4 @@ class MonitorNode(GraphNode):
 
 def _label(msg):
     """Return a gains message's tag without its authentication code."""
-    return split_mac(msg.layout.dim[0].label if msg.layout.dim else '')[0]
+    return split_mac(messages.label_of(msg))[0]

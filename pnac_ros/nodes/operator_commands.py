@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 from pnac_ros.wire import qos
-from pnac_ros.wire.messages import tag
+from pnac_ros.wire.messages import label_of, tag
 from pnac_ros.wire.operator_requests import ACTIONS, read_request
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
@@ -61,7 +61,7 @@ class Operator:
         return response
 
     def _on_request(self, msg):
-        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        label = label_of(msg)
         name, seq, why = read_request(self.key, label, msg.data, self.last_request,
                                       time.time_ns())
         if not name:

@@ -53,7 +53,7 @@ class SimulatorInputs:
             self._advance(a)
 
     def _on_applied(self, msg):
-        label = msg.layout.dim[0].label if msg.layout.dim else ''
+        label = messages.label_of(msg)
         if not self.guard.tagged('/pnac/applied_gains', label, msg.data, 'applied'):
             return
         fields = messages.parse_label(label)[1]

@@ -31,8 +31,9 @@ if TYPE_CHECKING:       # for the checker only: the wire contract imports no cor
     from pnac_ros.core.array_types import ArrayLike, FloatArray
 
 __all__ = ['JOINTS', 'JointStateEncoder', 'STEP_FIELDS', 'StepDecoder', 'StepEncoder',
-           'StepRecord', 'array_message', 'parse_label', 'parse_tag', 'positions_by_name',
-           'region_from_message', 'region_message', 'step_names', 'tag', 'time_msg']
+           'StepRecord', 'array_message', 'label_of', 'parse_label', 'parse_tag',
+           'positions_by_name', 'region_from_message', 'region_message', 'step_names', 'tag',
+           'time_msg']
 
 STEP_FIELDS = ('episode', 'step', 'reward', 'terminated', 'truncated', 'fell', 'has_action')
 # /joint_states per task: (joint name, index of its position, index of its velocity in obs).
@@ -179,11 +180,14 @@ def tag(kind: str, **fields: int) -> str:
     return ' '.join([kind] + [f'{k}={int(v)}' for k, v in fields.items()])
 
 
+def label_of(msg: Any) -> str:
+    """Return a Float64MultiArray's tag: its first dimension's label ('' without one)."""
+    return msg.layout.dim[0].label if msg.layout.dim else ''
+
+
 def parse_tag(msg: Any) -> tuple[str, dict[str, int]]:
     """Return (kind, {key: int}) of a Float64MultiArray's tag; ('', {}) without one."""
-    if not msg.layout.dim:
-        return '', {}
-    return parse_label(msg.layout.dim[0].label)
+    return parse_label(label_of(msg))
 
 
 def array_message(values: ArrayLike, label: str = '', msg: Any = None) -> Any:

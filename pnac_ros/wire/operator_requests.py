@@ -43,10 +43,11 @@ def read_request(key: GainsKey, label: str, values: Sequence[float], last: int,
 
     `last` is the seq of the last request taken, `now_ns` the reader's wall clock.
     """
-    seq = parse_label(label)[1].get('seq', 0)
+    fields = parse_label(label)[1]
+    seq = fields.get('seq', 0)
     if len(values) or not key.verify(label, [], REQUEST_KIND):
         return '', seq, 'not an authenticated operator request'
-    index = parse_label(label)[1].get('action', -1)
+    index = fields.get('action', -1)
     if not 0 <= index < len(ACTIONS):
         return '', seq, f'no action {index}'
     if seq <= last:

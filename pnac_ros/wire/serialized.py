@@ -26,7 +26,7 @@ from __future__ import annotations
 from typing import NamedTuple, TYPE_CHECKING
 
 import numpy as np
-from pnac_ros.wire.messages import StepDecoder, StepRecord
+from pnac_ros.wire.messages import label_of, StepDecoder, StepRecord
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -147,7 +147,7 @@ def _deserialized_array(data: bytes) -> tuple[str, FloatArray]:
         msg = deserialize_message(data, Float64MultiArray)
     except RuntimeError as exc:         # rclpy's RMWError: not a Float64MultiArray's bytes
         raise ValueError(f'not a std_msgs/Float64MultiArray: {exc}') from None
-    label = msg.layout.dim[0].label if msg.layout.dim else ''
+    label = label_of(msg)
     return label, np.array(msg.data, dtype=float)
 
 
