@@ -16,7 +16,7 @@ from pnac_ros.config.regions import load_safe_region
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.gains_auth import GainsKey, load_key
 from pnac_ros.wire.serialized import array_from_bytes
-from processes import Bringup, gone
+from processes import Bringup
 import pytest
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -109,9 +109,7 @@ def attacked(tmp_path_factory):
             spinner.close()
             rclpy.try_shutdown(context=context)
             if run is not None:
-                for pid in run.pids().values():
-                    if not gone(pid):
-                        os.kill(pid, 9)
+                run.end()          # bringup and the nodes it started that still run
     out = tmp / 'run'
     return {'code': code, 'lines': run.lines, 'out': out, 'inside': inside, 'sent': sent,
             'captured': attacker.captured,

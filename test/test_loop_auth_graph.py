@@ -13,7 +13,7 @@ import os
 
 from graph_helpers import CONFIG, Spinner
 from pnac_ros.wire import messages, qos
-from processes import Bringup, gone
+from processes import Bringup
 import pytest
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -77,9 +77,7 @@ def _run(tmp, name, attack):
                 spinner.close()
                 rclpy.try_shutdown(context=context)
             if run is not None:
-                for pid in run.pids().values():
-                    if not gone(pid):
-                        os.kill(pid, 9)
+                run.end()          # bringup and the nodes it started that still run
     summary = json.loads((tmp / name / 'summary.json').read_text())
     return code, summary, run.lines, attacker.sent if attacker else None
 
