@@ -18,10 +18,10 @@ region unless the algorithm is nac.
 from collections.abc import Mapping
 import os
 from pathlib import Path
-import tempfile
 from typing import Any
 
 import numpy as np
+from pnac_ros.config.atomic_file import write_atomic
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.core import NACAgent, SafeRegion
 
@@ -44,36 +44,14 @@ def save(path: str | os.PathLike[str], agent: NACAgent, p: Mapping[str, Any],
     """
     Write the agent's state (and the `deployment` entries) for run parameters `p` to `path`.
 
-    Atomically (module docstring).
-    Temporary files of earlier saves that a kill interrupted (PATH.*.tmp, this module's
-    own pattern) are removed once the new checkpoint is in place.
+    Atomically (pnac_ros.config.atomic_file).
     """
     path = Path(path)
     state = dict(agent.state_dict(), **_meta(p, region))
     state['next_episode'] = int(next_episode)
     for key, value in (deployment or {}).items():
         state[_DEPLOYMENT + key] = np.asarray(value)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + '.', suffix='.tmp', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'wb') as f:
-            np.savez(f, **state)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    try:                                    # make the rename itself durable
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:
-        pass
-    for stale in path.parent.iterdir():
-        if stale.name.startswith(path.name + '.') and stale.name.endswith('.tmp'):
-            stale.unlink(missing_ok=True)
+    write_atomic(path, lambda f: np.savez(f, **state))
 
 
 def load(path: str | os.PathLike[str], agent: NACAgent, p: Mapping[str, Any],
