@@ -75,6 +75,13 @@ class Attacker(Node):
         self.sent += 1
 
 
+def _run_key(out):
+    """Return the run's key bound to its run (run.json: config.run_binding), as its nodes."""
+    binding = json.loads((out / 'run.json').read_text())['binding']
+    assert binding.startswith('run=') and 'task=' in binding and 'region=' in binding
+    return GainsKey.from_file(out / 'gains.key').bound(binding)
+
+
 @pytest.fixture(scope='module')
 def attacked(tmp_path_factory):
     import rclpy
@@ -122,7 +129,7 @@ def test_the_run_completes_under_the_flood_and_applies_only_the_learners_gains(a
     assert attacked['sent'] > 1000 and attacked['captured'], 'the attack did not run'
     assert s['status'] == 'completed' and s['episodes'] == EPISODES
     assert s['authentication'] == 'on' and 'gains authentication on' in lines
-    key = GainsKey.from_file(attacked['out'] / 'gains.key')
+    key = _run_key(attacked['out'])
     # summary.json lists as published only the learner's messages, the foreign ones apart.
     assert s['foreign_gain_messages'] > 100
     assert len(s['published_gains']) == 1 + EPISODES
@@ -185,7 +192,7 @@ def _copy_without(src, dst, drop):
 
 def test_audit_fails_a_bag_with_one_gains_message_removed(attacked, capsys, tmp_path):
     out = attacked['out']
-    key, seen = GainsKey.from_file(out / 'gains.key'), []
+    key, seen = _run_key(out), []
     # the learner's gains after 3 episodes, or 4 if the attacker replayed those
     cut = 'gains episode=4 ' if attacked['captured'][0][0].startswith(
         'gains episode=3 ') else 'gains episode=3 '
@@ -227,7 +234,7 @@ def test_with_the_key_foreign_gains_of_any_shape_do_not_spoil_the_audit(attacked
     """A foreign /pnac/gains message of the wrong length: unusable without --key, counted with."""
     from rclpy.serialization import serialize_message
     out = attacked['out']
-    key = GainsKey.from_file(out / 'gains.key')
+    key = _run_key(out)
     changed = []
 
     def shorten(topic, i, data):

@@ -334,3 +334,11 @@ def test_bringup_respawns_a_controller_killed_mid_episode_and_the_run_completes(
     # The simulator repeated the state whose command the killed controller owed.
     assert any('published again' in x for x in run.lines if x.startswith('simulator'))
     assert summary['record_check']['passed']
+    # The respawned controller restored the gains its predecessor applied (state_file) and
+    # took the learner's latched gains again without counting them foreign.
+    restored = [x for x in run.lines if x.startswith('controller') and
+                'restored the gains applied before the restart' in x]
+    assert len(restored) == 1, '\n'.join(run.lines)
+    assert summary['foreign_gain_messages'] == 0
+    saved = json.loads((out / 'controller_state.json').read_text())
+    assert saved['gains'] == summary['applied_gains'][-1]

@@ -191,7 +191,9 @@ def keyed_arm_controller(tmp_path):
         node = ControllerNode(context=context, parameter_overrides=[
             Parameter('max_gains_rate', value=1e6), Parameter('gains_key_file', value=str(path))])
         try:
-            yield node, GainsKey.from_file(path)
+            key = node.gate.key             # bound to the run (config.run_binding)
+            assert key.binding and key.code('x', []) != GainsKey.from_file(path).code('x', [])
+            yield node, key
         finally:
             node.destroy_node()
 
@@ -224,11 +226,15 @@ def test_the_authenticated_gate_applies_only_the_key_holders_new_safe_gains(
                 return
         if how == 'tampered' and key.verify(label, data):
             return                  # the tampering left the code valid (text[:1] == last)
+        # the message applied now, once more: taken as it is (nothing changes, not foreign)
+        again = how == 'replayed' and label.endswith(f'mac={node.gate.last_code}')
         before, rejected, foreign = node.theta.copy(), node.rejected, node.foreign
         node._on_gains(messages.array_message(np.array(data) if data else np.zeros(0), label))
         applied = node.rejected == rejected
-        assert applied == ok, (how, label, node.last_rejection)
-        if how in ('replayed', 'tampered', 'hostile') or len(data) != region.n:
+        assert applied == (ok or again), (how, label, node.last_rejection)
+        if again:
+            np.testing.assert_array_equal(node.theta, before)
+        elif how in ('replayed', 'tampered', 'hostile') or len(data) != region.n:
             assert node.foreign == foreign + 1, (how, node.last_rejection)
         if not applied:
             np.testing.assert_array_equal(node.theta, before)

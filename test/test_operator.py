@@ -77,14 +77,18 @@ def test_rollback_freeze_and_resume_through_the_services(ros_domain):
 @pytest.mark.timeout(120)
 def test_with_a_key_only_signed_fresh_requests_reach_the_learner(ros_domain, tmp_path):
     """Services refused, a stranger's request ignored, `pnac operator` works, no replay."""
+    import argparse
+    import json
     import time
     from pnac_ros.cli import main
+    from pnac_ros.config.command_line import CommandError
+    from pnac_ros.live.operator_command import _run_settings
     from pnac_ros.wire import messages
     from pnac_ros.wire.gains_auth import create_key_file, GainsKey
     from pnac_ros.wire.operator_requests import MAX_AGE_NS
     from std_msgs.msg import Float64MultiArray
     path = create_key_file(tmp_path / 'gains.key')
-    key, keyed = GainsKey.from_file(path), {'gains_key_file': str(path)}
+    keyed = {'gains_key_file': str(path), 'run_id': 'operator-test'}
     overrides = {'simulator': dict(keyed, episodes=200,
                                    wait_for_nodes=['controller', 'learner', 'probe']),
                  'controller': keyed, 'learner': dict(LEARNER, **keyed)}
@@ -103,29 +107,41 @@ def test_with_a_key_only_signed_fresh_requests_reach_the_learner(ros_domain, tmp
             spinner.wait_for(lambda: len(probe.by_episode(probe.gains)) >= 2, 60,
                              'learned gains')
             answer = _call(spinner, freeze, 'freeze')
-            assert not answer.success and 'pnac operator freeze --key' in answer.message
+            assert not answer.success and 'pnac operator freeze --run' in answer.message
+            key = learner.key                   # bound to the run (config.run_binding)
+            assert 'run=operator-test ' in key.binding
+            with pytest.raises(CommandError, match='--key needs the run'):
+                _run_settings(argparse.Namespace(run_dir=None, key=str(path), binding=None))
             spinner.wait_for(lambda: stranger.get_subscription_count() >= 2, 10, 'matched')
+            # the key's holder, but for another run (the binding of another run id)
+            other = GainsKey.from_file(path).bound(key.binding.replace('operator-test', 'x'))
             for label in ('operator action=0 seq=1', 'operator action=0 seq=1 mac='
-                          + 'ab' * 32, f'operator action=0 seq={time.time_ns()}'):
+                          + 'ab' * 32, f'operator action=0 seq={time.time_ns()}',
+                          other.sign(f'operator action=0 seq={time.time_ns()}', [])):
                 stranger.publish(messages.array_message([], label))
-            spinner.wait_for(lambda: learner.operator.foreign_requests == 3, 10,
+            spinner.wait_for(lambda: learner.operator.foreign_requests == 4, 10,
                              "the stranger's requests")
             assert not learner.operator.frozen
-            assert main(['operator', 'freeze', '--key', str(path), '--timeout', '20']) == 0
+            run = tmp_path / 'run'              # as bringup writes it (graph.summary)
+            run.mkdir()
+            (run / 'run.json').write_text(json.dumps(
+                {'run_id': 'operator-test', 'binding': key.binding, 'gains_key': str(path)}))
+            assert main(['operator', 'freeze', '--run', str(run), '--timeout', '20']) == 0
             assert learner.operator.frozen
-            spinner.wait_for(lambda: len(requests) == 4, 10, 'the signed request')
+            spinner.wait_for(lambda: len(requests) == 5, 10, 'the signed request')
             stranger.publish(requests[-1])                  # captured and replayed
             # a resume stamped beyond the allowed clock difference (newer than the last,
             # so refused for its time alone: taken, it would block every later request)
             future = time.time_ns() + MAX_AGE_NS + 10**9
             label = key.sign(f'operator action=1 seq={future}', [])
             stranger.publish(messages.array_message([], label))
-            spinner.wait_for(lambda: learner.operator.foreign_requests == 5, 10,
+            spinner.wait_for(lambda: learner.operator.foreign_requests == 6, 10,
                              'the replay and the stale request')
             assert learner.operator.frozen                      # neither resumed it
-            assert main(['operator', 'resume', '--key', str(path), '--timeout', '20']) == 0
+            by_hand = ['--key', str(path), '--binding', key.binding, '--timeout', '20']
+            assert main(['operator', 'resume'] + by_hand) == 0
             assert not learner.operator.frozen
-            assert main(['operator', 'resume', '--key', str(path), '--timeout', '20']) == 1
+            assert main(['operator', 'resume'] + by_hand) == 1
             spinner.wait_for(lambda: sum('(request seq=' in e for e in events) == 5, 10,
                              'the five answers on /pnac/operator')
         finally:

@@ -110,11 +110,13 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
     import numpy as np
     from pnac_ros.bags import record_check
     from pnac_ros.bags.deployment_check import check_deployments
+    from pnac_ros.bags.metadata import bound_key
     from pnac_ros.wire.gains_auth import split_mac
     paths = [path] if isinstance(path, (str, bytes)) or not hasattr(path, '__iter__') \
         else list(path)
     bags, gains = _read(paths, partial)
     region, source = _region(bags[0], config)
+    key = bound_key(key, bags[0])       # the run's binding (config.run_binding)
     checked = dict.fromkeys(GAIN_TOPICS, 0)
     worst = first = None
     for m in gains:

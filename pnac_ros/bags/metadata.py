@@ -18,7 +18,7 @@ from pnac_ros import __version__
 from pnac_ros.config.params import PARAMETERS
 from pnac_ros.core import SafeRegion, SafeRegionError
 
-__all__ = ['RUN', 'SAFE_REGION', 'parameters_from_metadata', 'region_from_metadata',
+__all__ = ['RUN', 'SAFE_REGION', 'bound_key', 'parameters_from_metadata', 'region_from_metadata',
            'run_record', 'safe_region_record', 'task_from_metadata']
 
 SAFE_REGION = 'pnac_safe_region'
@@ -110,3 +110,18 @@ def task_from_metadata(record, p, where):
     except yaml.YAMLError as exc:
         raise ValueError(f'{where}: metadata {RUN}.task_file_yaml is not YAML: {exc}') \
             from None
+
+
+def bound_key(key, contents):
+    """
+    Return GainsKey `key` bound to the run of a bag's `contents` (its metadata), as its nodes.
+
+    A key that is bound already, no key, and a bag recorded before run ids (its parameters
+    have no ``run_id``: its codes are unbound) are returned as they are.
+    """
+    from pnac_ros.config.run_binding import binding_from_metadata
+    if key is None or key.binding or SAFE_REGION not in contents.metadata:
+        return key
+    region, _ = region_from_metadata(contents.metadata[SAFE_REGION], str(contents.path))
+    binding = binding_from_metadata(contents.metadata, region)
+    return key if binding is None else key.bound(binding)

@@ -60,11 +60,13 @@ def relearn_bag(path, tolerance=1e-9, partial=False, key=None):
     valid code too).
     """
     import numpy as np
+    from pnac_ros.bags.metadata import bound_key
     from pnac_ros.bags.reader import decode, read_bag
     from pnac_ros.wire.gains_auth import learners_messages, unsigned
     from pnac_ros.wire.messages import label_of
     contents = read_bag(path, topics=('/pnac/step', '/pnac/gains'), partial=partial)
     p, region, spec, agent = _learner(contents)
+    key = bound_key(key, contents)
     recorded = [d for _, _, d in learners_messages(
         [(label_of(d), list(d.data), d) for d in (
             decode(m) for m in contents.messages if m.topic == '/pnac/gains')], key)]

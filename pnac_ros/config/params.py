@@ -135,6 +135,15 @@ PARAMETERS = {
     'gains_key_file': Parameter('', 'simulator, controller, learner: key file (hex, mode '
                                 '0600) of the HMAC-SHA256 codes on the loop: gains, '
                                 'states, commands, applied gains; empty: authentication off'),
+    'run_id': Parameter('', 'every node: the run id in every authentication code of the run '
+                        '(pnac_ros.config.run_binding; with the task and region digests): a '
+                        'message of another run does not verify under a reused key; bringup '
+                        'draws one per run; empty: codes bind only the task and region'),
+    'state_file': Parameter('', 'controller: file (JSON, written atomically off the control '
+                            'path) of the sequence number of the last gains applied, read at '
+                            'start: a restarted controller refuses every gains message not '
+                            'newer than the last it applied; empty: none (a restarted one '
+                            'accepts a message captured before the restart, once)'),
     'fast_cdr': Parameter(True, 'simulator, controller, learner: read /pnac/step and '
                           '/pnac/command from their serialized bytes (pnac_ros.wire.'
                           'serialized); false: every message through rclpy'),

@@ -18,7 +18,7 @@ said on the console and in summary.json) unless --gate on is given.
 from pathlib import Path
 import sys
 
-from pnac_ros.graph.summary import ARTEFACTS, BAG, CHECKPOINT, KEY
+from pnac_ros.graph.summary import ARTEFACTS, BAG, CHECKPOINT, KEY, RUN, STATE
 
 __all__ = ['add_arguments', 'main', 'run_command']
 
@@ -76,14 +76,18 @@ def _settings(args):
     from pnac_ros.config.run_config import load_region
     from pnac_ros.config.params import GRAPH_ALGORITHMS, load_parameters
     from pnac_ros.config.regions import config_path, ConfigError
+    from pnac_ros.config.run_binding import binding_of
     from pnac_ros.config.tasks import default_params
+    import secrets
     try:
         task = 'file' if args.task_file else args.task
         params_file = config_path(args.params or default_params(args.task, args.task_file))
         p = load_parameters(params_file, overrides={
             'task': task, 'task_file': args.task_file, 'seed': args.seed,
             'algorithm': args.algorithm, 'episodes': args.episodes, 'trial': args.trial})
-        _, region, _ = load_region(p)
+        spec, region, _ = load_region(p)
+        run_id = secrets.token_hex(8)       # in every code of the run: config.run_binding
+        binding = binding_of(dict(p, run_id=run_id), spec, region)
     except (ConfigError, ValueError) as exc:
         raise CommandError(str(exc)) from None
     if p['algorithm'] not in GRAPH_ALGORITHMS:
@@ -98,7 +102,7 @@ def _settings(args):
             'processes': 'single' if args.single_process else 'multi',
             'params_file': str(params_file), 'start_timeout': args.start_timeout,
             'foxglove': args.foxglove, 'sigma': p['sigma'],
-            'region': region}
+            'run_id': run_id, 'binding': binding, 'region': region}
 
 
 def _check_record(s, summary, printer):
@@ -109,7 +113,7 @@ def _check_record(s, summary, printer):
     if not s['bag']:
         return None
     try:
-        key = GainsKey.from_file(s['gains_key']) if s['gains_key'] else None
+        key = GainsKey.from_file(s['gains_key']) if s['gains_key'] else None   # bound: bag
         r = audit_bag(s.get('bags') or s['bag'], partial=True, key=key, summary=summary)
     except (BagError, ValueError, OSError) as exc:
         printer.line('bringup', f'RECORD CHECK FAILED: the bag cannot be audited: {exc}')
@@ -160,7 +164,8 @@ def run_command(args):
     from pnac_ros.config.command_line import CommandError, open_out_dir
     from pnac_ros.graph.launch import run_graph
     from pnac_ros.graph.processes import Printer
-    from pnac_ros.graph.summary import add_deployment, build_summary, write_outputs
+    from pnac_ros.graph.summary import (add_deployment, build_summary, write_outputs,
+                                        write_run_file)
     from pnac_ros.config.regions import ConfigError
     s = _settings(args)
     if args.record and not args.no_record and Path(args.record).exists():
@@ -169,10 +174,13 @@ def run_command(args):
     s['bag'] = None if args.no_record else str(args.record or out / BAG)
     s['checkpoint'], s['respawn'] = str(out / CHECKPOINT), max(args.respawn, 0)
     s['gains_key'] = _gains_key(args, out)
+    s['state_file'] = str(out / STATE)
+    write_run_file(out, s)
     printer = Printer()
     printer.line('bringup', f'{s["task"]}, {s["algorithm"]}, {s["episodes_requested"]} '
                  f'episodes, seed {s["seed"]}, trial {s["trial"]}, {s["mode"]}, '
-                 f'{s["processes"]}-process, parameters {s["params_file"]}')
+                 f'{s["processes"]}-process, parameters {s["params_file"]}, run id '
+                 f'{s["run_id"]} ({out / RUN})')
     printer.line('bringup', f'recording {s["bag"]}' if s['bag'] else 'not recording')
     printer.line('bringup', f'gains authentication on: key file {s["gains_key"]}'
                  if s['gains_key'] else 'WARNING: gains authentication OFF (--no-auth): any '

@@ -36,7 +36,7 @@ def roles(s):
 def node_overrides(s):
     """Return {role: {parameter: value}} for the run settings `s`."""
     common = {'task': s['task'], 'task_file': s.get('task_file') or '', 'seed': s['seed'],
-              'trial': s['trial']}
+              'trial': s['trial'], 'run_id': s.get('run_id') or ''}
     if s.get('start_timeout'):
         timeouts = {'start_timeout': s['start_timeout']}
     else:
@@ -46,7 +46,8 @@ def node_overrides(s):
         'recorder': dict(common, algorithm=s['algorithm'], gate=s['gate'],
                          bag=str(s.get('bag') or ''), params_file=str(s['params_file'])),
         'controller': dict(common, gate=s['gate'], use_sim_time=True,
-                           gains_key_file=s.get('gains_key') or ''),
+                           gains_key_file=s.get('gains_key') or '',
+                           state_file=s.get('state_file') or ''),
         # sigma from the run's configuration (the controller reads the same file)
         'learner': dict(common, **timeouts, algorithm=s['algorithm'], use_sim_time=True,
                         **({'sigma': s['sigma']} if 'sigma' in s else {}),
@@ -67,7 +68,8 @@ def _monitor(ctx, s, printer):
 
     def error(name, message):
         printer.line('bringup', f'ERROR from {name}: {message}')
-    key = GainsKey.from_file(s['gains_key']) if s.get('gains_key') else None
+    key = GainsKey.from_file(s['gains_key']).bound(s.get('binding') or '') \
+        if s.get('gains_key') else None
     return MonitorNode(s['region'], s['episodes_requested'], episode, error, key=key,
                        context=ctx)
 

@@ -2,12 +2,13 @@
 
 import json
 
-__all__ = ['ARTEFACTS', 'BAG', 'CHECKPOINT', 'KEY', 'add_deployment', 'build_summary',
-           'deployment_summary', 'write_outputs']
+__all__ = ['ARTEFACTS', 'BAG', 'CHECKPOINT', 'KEY', 'RUN', 'STATE', 'add_deployment',
+           'build_summary', 'deployment_summary', 'write_outputs', 'write_run_file']
 
 ARTEFACTS = ('summary.json', 'returns.png', 'gain_trace.png', 'final_returns.png', 'run.mcap',
-             'learner_checkpoint.npz', 'gains.key')
+             'learner_checkpoint.npz', 'gains.key', 'run.json', 'controller_state.json')
 BAG, CHECKPOINT, KEY = 'run.mcap', 'learner_checkpoint.npz', 'gains.key'
+RUN, STATE = 'run.json', 'controller_state.json'
 
 
 def build_summary(monitor, run, status, exit_codes, seconds):
@@ -109,6 +110,17 @@ def _int(text):
 def _plottable(record):
     return (record['returns'] and record['final_gains'] is not None
             and all(g is not None for g in record['gains']))
+
+
+def write_run_file(out, s):
+    """
+    Write run.json at the start: the run id, its binding and key file (for `pnac operator --run`).
+
+    The binding is not secret (a run id and two digests); the key stays in its own file.
+    """
+    from pnac_ros.config.command_line import write_new_file
+    text = json.dumps({k: s[k] for k in ('run_id', 'binding', 'gains_key')}, indent=2) + '\n'
+    write_new_file(out / RUN, lambda f: f.write(text.encode()))
 
 
 def write_outputs(out, summary, region):

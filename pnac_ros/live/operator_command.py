@@ -1,10 +1,12 @@
 """
 `pnac operator ACTION`: freeze, resume or roll back the running learner.
 
-With --key (the run's key file: authentication on) the action goes out as a signed request
-on /pnac/operator_request (pnac_ros.wire.operator_requests), once the learner's reader is
-matched; without it, as a call of the learner's std_srvs/Trigger service. Either way the
-command waits (bounded by --timeout) for the learner's answer and prints it: exit 0 when
+With --run (bringup's run folder: its run.json names the key file and the run's binding)
+or --key with --binding (the learner logs its binding at start), authentication on, the
+action goes out as a signed request on /pnac/operator_request
+(pnac_ros.wire.operator_requests), once the learner's reader is matched; without it, as
+a call of the learner's std_srvs/Trigger service. Either way the command waits (bounded by
+--timeout) for the learner's answer and prints it: exit 0 when
 the action was taken, 1 when the learner refused it, 2 when no answer came.
 """
 
@@ -15,12 +17,38 @@ def add_arguments(parser):
     """Options of `pnac operator`."""
     from pnac_ros.wire.operator_requests import ACTIONS
     parser.add_argument('action', choices=ACTIONS, help='what the learner is to do')
+    parser.add_argument('--run', dest='run_dir', default=None, metavar='DIR',
+                        help="bringup's run folder: the key file and binding of its run.json")
     parser.add_argument('--key', default=None, metavar='FILE',
                         help="the run's key file (gains.key in the run folder) when "
-                             'authentication is on')
+                             'authentication is on (with --run: instead of its key file)')
+    parser.add_argument('--binding', default=None, metavar='TEXT',
+                        help="the run's binding, as the learner logs it (with --key and no "
+                             '--run)')
     parser.add_argument('--node', default='learner', help="the learner's node name")
     parser.add_argument('--timeout', type=float, default=15.0, metavar='SEC',
                         help='seconds to wait for the learner (default 15)')
+
+
+def _run_settings(args):
+    """Return (the key file or None, the binding) of --run, --key and --binding."""
+    import json
+    from pathlib import Path
+    from pnac_ros.config.command_line import CommandError
+    if args.run_dir is None:
+        if args.key and args.binding is None:
+            raise CommandError('--key needs the run: give --run DIR (the run folder of '
+                               'bringup) or --binding TEXT (the learner logs it at start)')
+        return args.key, args.binding or ''
+    path = Path(args.run_dir) / 'run.json'
+    try:
+        run = json.loads(path.read_text(encoding='utf-8'))
+        key_file, binding = run['gains_key'], run['binding']
+    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError) as exc:
+        raise CommandError(f'--run: {path}: not a run file of bringup ({exc})') from None
+    if not isinstance(key_file, str) or not isinstance(binding, str):
+        raise CommandError(f'--run: {path}: gains_key and binding must be text')
+    return args.key or key_file or None, binding
 
 
 def _wait(executor, condition, deadline):
@@ -78,8 +106,9 @@ def run_command(args):
     from rclpy.executors import SingleThreadedExecutor
     from pnac_ros.config.command_line import CommandError
     from pnac_ros.wire.gains_auth import GainsKey
+    key_file, binding = _run_settings(args)
     try:
-        key = GainsKey.from_file(args.key) if args.key else None
+        key = GainsKey.from_file(key_file).bound(binding) if key_file else None
     except ValueError as exc:
         raise CommandError(f'--key: {exc}') from None
     context = Context()

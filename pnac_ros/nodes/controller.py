@@ -32,6 +32,8 @@ import numpy as np
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
 from pnac_ros.config.seeding import action_rng
+from pnac_ros.nodes.applied_record import open_record
+from pnac_ros.nodes.at_stop import at_stop
 from pnac_ros.nodes.controller_status import controller_values, diagnose
 from pnac_ros.nodes.delivery import wait_delivered
 from pnac_ros.nodes.diagnostics import Reporter
@@ -73,6 +75,7 @@ class ControllerNode(GraphNode):
         self.gate = GainsGate(self.region, self.policy.n_params, p['gate'], key,
                               p['max_gains_rate'])
         self.guard = LoopGuard(self, key)
+        self.record = open_record(self, key)    # the state_file: nodes.applied_record
         self.safe_commands, self.fallback, self.foreign = 0, '', 0
         self.fallback_kind = ''
         self.last_state = self.learner_seen = time.monotonic()
@@ -124,9 +127,13 @@ class ControllerNode(GraphNode):
         self.received += 1
         verdict, theta = self.gate.check(msg.data, label)
         fields = messages.parse_label(label)[1]
-        if not verdict.reason:
+        if verdict.again:
+            pass                        # the gains applied now: answered, nothing changes
+        elif not verdict.reason:
             self.theta, self.mean_action = theta, fields.get('noise', 1) == 0
-            self.gate.applied(verdict)
+            self.gate.applied(verdict, label)
+            if self.record is not None:
+                self.record.update(label, theta)
             if not self.p['gate'] and not self.region.contains(theta):
                 self.get_logger().warning(f'gate off: applying gains outside the safe '
                                           f'region {theta.tolist()}')
@@ -263,7 +270,7 @@ class ControllerNode(GraphNode):
 
     def destroy_node(self):
         """Publish the safe command as the last act (the plant is held), then destroy."""
-        try:
+        def final_command():
             self._send(messages.array_message(self.safe, messages.tag('command', safe=1,
                                                                       final=1)))
             self.get_logger().info(f'stopping: safe command {self.safe.tolist()} sent')
@@ -271,8 +278,10 @@ class ControllerNode(GraphNode):
             # for seconds, and a stress run's probe never got it within the former 1 s).
             wait_delivered((self.command_pub, self.plant_pub, self.applied_pub),
                            self.FINAL_ACK_SECONDS)
-        except Exception:               # noqa: B902 - the context may be gone already
-            pass
+        at_stop(self, 'the final safe command', final_command)
+        if self.record is not None and not self.record.close():
+            self.get_logger().error(f'state_file {self.p["state_file"]}: not written within '
+                                    '5 s at the stop')
         super().destroy_node()
 
 

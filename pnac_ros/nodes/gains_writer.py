@@ -1,9 +1,12 @@
 """
 The learner's /pnac/gains writer: sequence numbers, the authentication code, acknowledgements.
 
-Each message's tag gets a rising ``seq=`` (gains_auth.next_seq) and, with a key, the HMAC
-code. The writer keeps one sample, so a reader that has not acknowledged the previous gains
-yet (a recorder still matching a respawned learner, a busy one: a recorder taking a flood of
+Each message's tag gets a rising ``seq=`` and, with a key, the HMAC code. Given the
+learner's start ``epoch`` (counted in its checkpoint) the sequence numbers are
+``gains_auth.epoch_seq(epoch, 1, 2, ...)``, newer than any of an earlier start whatever the
+wall clock does; without one, wall-clock nanoseconds (gains_auth.next_seq). The writer
+keeps one sample, so a reader that has not acknowledged the previous gains yet (a recorder
+still matching a respawned learner, a busy one: a recorder taking a flood of
 foreign gains on a loaded machine fell tens of seconds behind) would lose them to the next:
 before publishing, it waits for that, reporting through ``on_problem`` after every
 ``report_every`` seconds of waiting, up to ``ack_timeout`` in all (a reader that never
@@ -15,7 +18,7 @@ release.
 """
 
 from pnac_ros.wire import messages, qos
-from pnac_ros.wire.gains_auth import next_seq
+from pnac_ros.wire.gains_auth import epoch_seq, next_seq
 from rclpy.duration import Duration
 from std_msgs.msg import Float64MultiArray
 
@@ -26,11 +29,12 @@ class GainsWriter:
     """Publish gains on /pnac/gains, signed and numbered; hold them while told to."""
 
     def __init__(self, node, key, on_problem, ack_timeout=120.0, report_every=2.0,
-                 stopping=lambda: False, poll=0.25):
+                 stopping=lambda: False, poll=0.25, epoch=None):
         self.pub = node.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
         self.key, self.on_problem = key, on_problem
         self.ack_timeout, self.report_every = float(ack_timeout), float(report_every)
         self.stopping, self.poll = stopping, float(poll)
+        self.epoch = epoch
         self.seq = self.published = self.unacknowledged = 0
         self.held, self.pending = False, None
         self.last = None                # the gains of the latest message
@@ -49,7 +53,8 @@ class GainsWriter:
             return
         if self.published:
             self._wait_for_acknowledgements()
-        self.seq = next_seq(self.seq)
+        self.seq = (next_seq(self.seq) if self.epoch is None
+                    else epoch_seq(self.epoch, self.published + 1))
         label = f'{label} seq={self.seq}'
         if self.key is not None:
             label = self.key.sign(label, theta)

@@ -5,8 +5,10 @@ Checks, in order: the tag's size and grammar and the gains' length (cheap, befor
 or code; with a key a malformed message is foreign), then with a key the authentication code, the
 kind and the sequence number (a message without a valid code, or signed with a tag of
 another kind than ``gains``, is foreign, one whose ``seq`` is not newer than the last
-applied is a replay; none of these counts towards the rate limit, so a flood of them
-cannot displace the learner's gains), the rate (``max_gains_rate`` per second),
+applied is a replay, except the very message applied now, which is ``again``: a restarted
+controller hears the learner's latched gains once more, pnac_ros.nodes.applied_record;
+none of these counts towards the rate limit, so a flood of them cannot displace the
+learner's gains), the rate (``max_gains_rate`` per second),
 finiteness and (gate on) A theta <= b. Only gains that pass every check may be applied.
 """
 
@@ -16,6 +18,8 @@ from typing import NamedTuple
 
 import numpy as np
 from pnac_ros.config.regions import ConfigError
+from pnac_ros.config.run_binding import binding_of
+from pnac_ros.config.run_config import load_region
 from pnac_ros.wire.gains_auth import GainsKey, split_mac
 from pnac_ros.wire.tags import parse_label, usable, well_formed
 
@@ -26,18 +30,29 @@ def node_key(node, off_consequence):
     """
     Return the GainsKey of a node's ``gains_key_file`` parameter, or None when it is empty.
 
-    Without a key the node logs that authentication is off and `off_consequence`; a file
-    that cannot be used is a ConfigError naming the node and the parameter.
+    The key is bound to the run (pnac_ros.config.run_binding: ``run_id``, the task's and
+    the region's digests), and the node logs the binding. Without a key the node logs
+    that authentication is off and `off_consequence`; a file that cannot be used is a
+    ConfigError naming the node and the parameter.
     """
-    path = node.p['gains_key_file']
+    p = node.p
+    path = p['gains_key_file']
     if not path:
         node.get_logger().warning(f'gains authentication OFF (gains_key_file empty): '
                                   f'{off_consequence}')
         return None
     try:
-        return GainsKey.from_file(path)
+        key = GainsKey.from_file(path)
     except ValueError as exc:
         raise ConfigError(f'{node.ROLE}: gains_key_file: {exc}') from None
+    spec, region, _ = load_region(p)
+    binding = binding_of(p, spec, region)
+    if not p['run_id']:
+        node.get_logger().warning('run_id empty: the codes bind the task and the region but '
+                                  'no run, so a message of an earlier run of them verifies '
+                                  'under this key (bringup draws a run id per run)')
+    node.get_logger().info(f'authentication on: {path}, binding {binding!r}')
+    return key.bound(binding)
 
 
 class Verdict(NamedTuple):
@@ -47,6 +62,7 @@ class Verdict(NamedTuple):
     foreign: bool       # not from the key holder (no or wrong code, or replayed)
     seq: int            # the message's sequence number (0 without one)
     flood: bool = False     # rejected for coming too fast (its log line may be held back)
+    again: bool = False     # the very message applied now, once more (nothing to do)
 
 
 class GainsGate:
@@ -56,6 +72,7 @@ class GainsGate:
         self.region, self.n, self.gate, self.key = region, n, gate, key
         self.max_rate, self.times = max_rate, deque()
         self.last_seq = 0           # of the gains applied now (0: the initial gains)
+        self.last_code = ''         # their message's code ('' without a key)
         self.rate_checked_at = None     # the time of the last rate check
 
     def _rate_exceeded(self):
@@ -90,6 +107,8 @@ class GainsGate:
             kind = label.split()[0]
             if kind != 'gains':     # e.g. a /pnac/deployment message replayed
                 return Verdict(f'a signed {kind!r} message, not gains', True, seq), theta
+            if seq == self.last_seq and split_mac(label)[1] == self.last_code:
+                return Verdict('the gains applied now, again', False, seq, again=True), theta
             if seq <= self.last_seq:
                 return Verdict(f'replayed or out of order (seq {seq} is not newer than '
                                f'{self.last_seq})', True, seq), theta
@@ -104,6 +123,7 @@ class GainsGate:
                            seq), theta
         return Verdict('', False, seq), theta
 
-    def applied(self, verdict):
-        """Record that the gains of an accepted `verdict` are applied now."""
-        self.last_seq = max(self.last_seq, verdict.seq)
+    def applied(self, verdict, label=''):
+        """Record that the gains of an accepted `verdict` (tag `label`) are applied now."""
+        if verdict.seq >= self.last_seq:
+            self.last_seq, self.last_code = verdict.seq, split_mac(label)[1]

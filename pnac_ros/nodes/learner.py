@@ -24,7 +24,9 @@ from pnac_ros.config import checkpoint
 from pnac_ros.config.params import agent_config
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
+from pnac_ros.config.start_epoch import next_epoch
 from pnac_ros.core import as_schedule, NACAgent
+from pnac_ros.nodes.at_stop import at_stop
 from pnac_ros.nodes.deployment import GraphDeployment
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gains_writer import GainsWriter
@@ -70,8 +72,9 @@ class LearnerNode(GraphNode):
         self.guard = LoopGuard(self, self.key)
         self.aborted, self.last_problem, self.resumed = 0, '', False   # resumed: _start
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
-        self.writer = GainsWriter(self, self.key, self._problem,
-                                  stopping=STOP_REQUESTED.is_set)
+        epoch = next_epoch(p['checkpoint_file']) if p['checkpoint_file'] else None
+        self.writer = GainsWriter(self, self.key, self._problem,     # epoch: config.start_epoch
+                                  stopping=STOP_REQUESTED.is_set, epoch=epoch)
         self.gains_pub = self.writer.pub
         self.operator = Operator(self)
         budget = p['episodes'] if 'episodes' in (getattr(self, '_parameter_overrides', {})
@@ -276,13 +279,12 @@ class LearnerNode(GraphNode):
 
     def destroy_node(self):
         """Let every reader have the last gains (bounded), then destroy the node."""
-        try:
+        def flush():
             self.deployment.flush(2.0)
             if not self.writer.flush(self.FLUSH_SECONDS):
                 self.get_logger().error('the last gains were not acknowledged by every '
                                         f'reader of /pnac/gains within {self.FLUSH_SECONDS:g} s')
-        except Exception:               # noqa: B902 - the context may be gone already
-            pass
+        at_stop(self, 'flushing the last gains', flush)
         super().destroy_node()
 
 

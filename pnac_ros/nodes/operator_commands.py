@@ -16,7 +16,7 @@ Every action, and every refusal, goes out on /pnac/operator (std_msgs/String, re
 transient local, the last 100 kept) and is recorded in the bag. With authentication on
 (the learner's ``gains_key_file``) the services refuse every call: an action comes as a
 signed request on /pnac/operator_request (pnac_ros.wire.operator_requests; `pnac operator
-ACTION --key FILE`), taken only if its code verifies, it is newer than the last one and
+ACTION --run DIR`), taken only if its code verifies, it is newer than the last one and
 fresh; a request that is not signed is counted, logged (at most once a second), not
 answered.
 """
@@ -54,7 +54,8 @@ class Operator:
     def _serve(self, name, response):
         if self.key is not None:
             ok, message = False, (f'{name}: authentication is on, a service call cannot be '
-                                  f'authenticated: `pnac operator {name} --key FILE`')
+                                  f'authenticated: `pnac operator {name} --run DIR` (or '
+                                  '--key FILE --binding TEXT)')
         else:
             ok, message = self._act(name)
         response.success, response.message = ok, message

@@ -23,7 +23,8 @@ from rclpy.parameter import Parameter as RosParameter
 __all__ = ['NODE_PARAMETERS', 'RUNTIME', 'check', 'declare_parameters', 'describe',
            'use_sim_time_by_default']
 
-_COMMON = ('task', 'task_file', 'seed', 'trial', 'safe_region_file', 'diagnostics_period')
+_COMMON = ('task', 'task_file', 'seed', 'trial', 'safe_region_file', 'diagnostics_period',
+           'run_id')
 _LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha',
              'critic_alpha_tau', 'actor_alpha', 'actor_alpha_tau', 'normalise', 'trust_region',
              'solver', 'update_every', 'update_episodes', 'warmup_episodes', 'window',
@@ -37,7 +38,7 @@ NODE_PARAMETERS = {
                             'thread_priority', 'lock_memory', 'gains_key_file', 'fast_cdr'),
     'controller': _COMMON + ('sigma', 'gate', 'state_timeout', 'safe_command',
                              'learner_timeout', 'max_gains_rate', 'gains_key_file',
-                             'thread_priority', 'lock_memory', 'fast_cdr'),
+                             'state_file', 'thread_priority', 'lock_memory', 'fast_cdr'),
     'learner': _COMMON + _LEARNING + ('sigma', 'controller_node', 'gains_readers',
                                       'start_timeout',
                                       'checkpoint_file', 'gains_key_file', 'fast_cdr',

@@ -86,7 +86,7 @@ class RecorderNode(GraphNode):
         """Return the run nodes' parameters: the shared file plus this node's overrides."""
         given = getattr(self, '_parameter_overrides', {}) or {}
         overrides = {k: self.p[k] for k in ('task', 'task_file', 'seed', 'trial', 'algorithm',
-                                            'gate', 'safe_region_file') if k in given}
+                                            'gate', 'safe_region_file', 'run_id') if k in given}
         path = self.p['params_file'] or params_file_from_argv(sys.argv)
         if not path:
             raise ConfigError('recorder: params_file: required (or --params-file): the '

@@ -26,6 +26,7 @@ import numpy as np
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.seeding import episode_seed
 from pnac_ros.config.tasks import task_spec
+from pnac_ros.nodes.at_stop import at_stop
 from pnac_ros.nodes.delivery import wait_delivered
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gate import node_key
@@ -255,11 +256,9 @@ class SimulatorNode(SimulatorInputs, SimulatorStatus, GraphNode):
 
     def destroy_node(self):
         """Let every reader have the last states (bounded), close the simulator, destroy."""
-        try:            # a recorder that lags behind then takes them from its queue
-            wait_delivered([self.step_pub, self.joint_pub, self.clock_pub],
-                           self.FINAL_ACK_SECONDS, self.get_logger())
-        except Exception:               # noqa: B902 - the context may be gone already
-            pass
+        at_stop(self, 'delivering the last states',    # a lagging recorder: from its queue
+                lambda: wait_delivered([self.step_pub, self.joint_pub, self.clock_pub],
+                                       self.FINAL_ACK_SECONDS, self.get_logger()))
         if getattr(self, 'env', None) is not None:
             self.env.close()
         return super().destroy_node()

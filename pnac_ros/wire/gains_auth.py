@@ -11,6 +11,11 @@ applied (no replay). The same key signs the rest of the loop when authentication
 gains; every reader checks the kind of what it verifies. The key is never logged,
 published or written to a bag.
 
+A key ``bound`` to a run (``GainsKey.bound(binding)``, the binding text of
+pnac_ros.config.run_binding: the run id and the task's and region's digests) puts that
+text in every code, so a message of another run, task or region does not verify under
+the same key file. An unbound key signs as version 1 did (older bags verify).
+
 ROS-free: used by the nodes, by bringup and by the bag audit.
 """
 
@@ -35,13 +40,15 @@ if TYPE_CHECKING:       # for the checker only: this module imports no core modu
     from pnac_ros.core.array_types import ArrayLike
 
 __all__ = ['GainsKey', 'GainsKeyError', 'KEY_BYTES', 'MAC_FIELD', 'create_key_file',
-           'learners_messages', 'load_key', 'next_seq', 'split_mac', 'unsigned']
+           'EPOCH_BITS', 'epoch_seq', 'learners_messages', 'load_key', 'next_seq', 'split_mac',
+           'unsigned']
 
 KEY_BYTES = 32
 _LITTLE, _F8 = sys.byteorder == 'little', np.dtype('<f8')
 MIN_KEY_BYTES = 16
 MAC_FIELD = ' mac='
 _DOMAIN = b'pnac_ros gains v1\n'
+_BOUND_DOMAIN = b'pnac_ros gains v2\n'     # then the binding text and a newline
 # An item of learners_messages: (label, values, ...), e.g. (tag, gains, the message).
 _Item = TypeVar('_Item', bound=Sequence[Any])
 
@@ -139,20 +146,41 @@ def next_seq(last: int) -> int:
     return max(time.time_ns(), int(last) + 1)
 
 
+EPOCH_BITS = 32
+
+
+def epoch_seq(epoch: int, counter: int) -> int:
+    """
+    Return the sequence number of message `counter` of start `epoch`: epoch * 2**32 + counter.
+
+    A learner with a checkpoint counts its starts (the epoch, persisted before its first
+    message): every message of a later start is newer than any of an earlier one, whatever
+    the wall clock does (stepped back, or another host's).
+    """
+    if not 0 <= counter < 1 << EPOCH_BITS:
+        raise ValueError(f'message counter {counter} outside 0..2**{EPOCH_BITS} - 1')
+    return (int(epoch) << EPOCH_BITS) + int(counter)
+
+
 class GainsKey:
     """Sign and verify gains messages with one shared key."""
 
-    def __init__(self, key: bytes, source: object = '') -> None:
-        self._key, self.source = bytes(key), str(source)
-        self._base = hmac.new(self._key, _DOMAIN, hashlib.sha256)   # copied per message
+    def __init__(self, key: bytes, source: object = '', binding: str = '') -> None:
+        self._key, self.source, self.binding = bytes(key), str(source), str(binding)
+        domain = (_BOUND_DOMAIN + self.binding.encode() + b'\n') if self.binding else _DOMAIN
+        self._base = hmac.new(self._key, domain, hashlib.sha256)   # copied per message
 
     @classmethod
     def from_file(cls, path: str | os.PathLike[str]) -> GainsKey:
         """Return the GainsKey of the key file at `path`."""
         return cls(load_key(path), path)
 
+    def bound(self, binding: str) -> GainsKey:
+        """Return this key bound to `binding` (its codes hold it; '' for unbound)."""
+        return GainsKey(self._key, self.source, binding)
+
     def __repr__(self) -> str:              # never shows the key
-        return f'GainsKey({self.source!r})'
+        return f'GainsKey({self.source!r}, binding={self.binding!r})'
 
     def code(self, head: str, values: ArrayLike) -> str:
         """Return the hex HMAC-SHA256 of the signed tag `head` and the gains `values`."""

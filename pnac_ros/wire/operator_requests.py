@@ -4,8 +4,8 @@ Operator actions as signed requests: /pnac/operator_request (std_msgs/Float64Mul
 std_srvs/Trigger carries no payload, so with authentication on the learner's services
 refuse every call and operator actions come as messages on /pnac/operator_request: no
 values, the tag ``operator action=K seq=S mac=HEX`` (K the index of the action in
-``ACTIONS``, S wall-clock nanoseconds), signed with the run's key (`pnac operator ACTION
---key FILE` sends them). The learner takes a request only if its code verifies, its seq is
+``ACTIONS``, S wall-clock nanoseconds), signed with the run's bound key (`pnac operator ACTION
+--run DIR` sends them). The learner takes a request only if its code verifies, its seq is
 newer than the last request it took (no replay) and not more than ``MAX_AGE_NS`` away from
 its own clock (a request captured earlier is stale, also for a learner respawned since);
 its answer goes out on /pnac/operator, naming the request's seq.
