@@ -208,7 +208,7 @@ def test_a_fault_in_the_command_sends_the_safe_command_and_says_so(ros_domain):
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
         node = ControllerNode(context=context)
         try:
-            node.readers_matched = True
+            node.readers.done = True
             sent = []
             node._send = lambda msg: sent.append((msg.layout.dim[0].label, list(msg.data)))
 

@@ -40,6 +40,7 @@ from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.gate import GainsGate, node_key
 from pnac_ros.nodes.loop_guard import LoopGuard
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
+from pnac_ros.nodes.readers_wait import ReadersWait
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.gains_auth import split_mac
@@ -83,9 +84,9 @@ class ControllerNode(GraphNode):
         self.received = self.rejected = self.recent_rejections = self.draws = 0
         self.episode, self.last_rejection, self.bad_steps = 0, '', 0
         self.answered = None        # (episode, step) of the latest policy draw
-        self.readers_matched = False    # every known /pnac/command reader, before the first
         self.command_pub = self.create_publisher(Float64MultiArray, 'pnac/command',
                                                  qos.COMMAND)
+        self.readers = ReadersWait(self, self.command_pub, self._on_step)
         # A joint task's plant takes its efforts on its own topic, in its own joint order.
         self.plant_pub, self.plant_msg = None, None
         if self.spec.command_topic != 'pnac/command':
@@ -180,8 +181,8 @@ class ControllerNode(GraphNode):
         if (rec.episode, rec.step) == self.answered:    # the same state again: same answer
             self._send(self.command_msg)
             return
-        if not self.readers_matched:
-            self._wait_for_command_readers()
+        if not self.readers.ready(msg):     # the first command: every reader matched
+            return
         label = messages.tag('command', episode=rec.episode, step=rec.step)
         if not (np.isfinite(rec.obs).all() and np.isfinite(rec.action).all()):
             self._fall_back(f'non-finite state at episode {rec.episode} step {rec.step}',
@@ -220,21 +221,6 @@ class ControllerNode(GraphNode):
                                        if isinstance(msg.data, array) else msg.data),
                 split_mac(msg.layout.dim[0].label)[0], self.plant_msg)
             self.plant_pub.publish(sign_array(key, self.plant_msg))
-
-    def _wait_for_command_readers(self, seconds=2.0):
-        """
-        Wait (bounded) until every /pnac/command reader the graph knows of is matched.
-
-        Called before the first command, so that a recorder whose reader matches late
-        misses none of the commands.
-        """
-        end = time.monotonic() + seconds
-        topic = self.command_pub.topic_name
-        while (self.command_pub.get_subscription_count()
-               < len(self.get_subscriptions_info_by_topic(topic))
-               and time.monotonic() < end):
-            time.sleep(0.005)
-        self.readers_matched = True
 
     def _fall_back(self, why, label, kind=None):
         """

@@ -4,40 +4,54 @@ The learner's /pnac/gains writer: sequence numbers, the authentication code, ack
 Each message's tag gets a rising ``seq=`` and, with a key, the HMAC code. Given the
 learner's start ``epoch`` (counted in its checkpoint) the sequence numbers are
 ``gains_auth.epoch_seq(epoch, 1, 2, ...)``, newer than any of an earlier start whatever the
-wall clock does; without one, wall-clock nanoseconds (gains_auth.next_seq). The writer
-keeps one sample, so a reader that has not acknowledged the previous gains yet (a recorder
-still matching a respawned learner, a busy one: a recorder taking a flood of
-foreign gains on a loaded machine fell tens of seconds behind) would lose them to the next:
-before publishing, it waits for that, reporting through ``on_problem`` after every
-``report_every`` seconds of waiting, up to ``ack_timeout`` in all (a reader that never
-answers) or until ``stopping()`` is true (the node's process got SIGINT or SIGTERM:
-the wait must not keep it from stopping); only then do the next gains replace them. While
-bringup holds the run
-(``hold(True)``: a respawned recorder is joining) gains wait and the latest goes out on
-release.
+wall clock does; without one, wall-clock nanoseconds (gains_auth.next_seq).
+
+The writer keeps one sample, so a reader that has not acknowledged the previous gains yet
+(a recorder still matching a respawned learner, a busy one: a recorder taking a flood of
+foreign gains on a loaded machine fell tens of seconds behind) would lose them to the
+next. So new gains wait until every reader has the previous ones, and the wait never
+blocks the caller: ``publish`` returns at once and the gains go out from a steady-clock
+timer (``poll`` seconds) when the acknowledgements are in, after ``ack_timeout`` seconds
+in all (a reader that never answers), or as soon as ``stopping()`` is true (the node's
+process got SIGINT or SIGTERM); ``on_problem`` hears of the wait after every
+``report_every`` seconds. Gains that come while others wait queue behind them and go
+out in order, each after the same wait (at most ``MAX_QUEUED``; beyond, the oldest is
+dropped and reported). While bringup holds the run (``hold(True)``: a respawned recorder is joining)
+gains wait and the latest goes out on release.
 """
+
+from collections import deque
+import time
 
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.gains_auth import epoch_seq, next_seq
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from std_msgs.msg import Float64MultiArray
 
 __all__ = ['GainsWriter']
+
+_NOW = Duration(seconds=0)
+MAX_QUEUED = 100
 
 
 class GainsWriter:
     """Publish gains on /pnac/gains, signed and numbered; hold them while told to."""
 
     def __init__(self, node, key, on_problem, ack_timeout=120.0, report_every=2.0,
-                 stopping=lambda: False, poll=0.25, epoch=None):
+                 stopping=lambda: False, poll=0.05, epoch=None, now=time.monotonic):
         self.pub = node.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
         self.key, self.on_problem = key, on_problem
         self.ack_timeout, self.report_every = float(ack_timeout), float(report_every)
-        self.stopping, self.poll = stopping, float(poll)
-        self.epoch = epoch
+        self.stopping, self.now, self.epoch = stopping, now, epoch
         self.seq = self.published = self.unacknowledged = 0
         self.held, self.pending = False, None
+        self.waiting, self.wait_start, self.reported = deque(), 0.0, 0.0
+        self.dropped = 0                # queued gains dropped (more than MAX_QUEUED)
         self.last = None                # the gains of the latest message
+        self.timer = node.create_timer(poll, self.poll,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.timer.cancel()             # runs only while gains wait
 
     def hold(self, held):
         """Hold (True) or release (False); on release the pending gains go out."""
@@ -47,12 +61,53 @@ class GainsWriter:
             self.publish(theta, label)
 
     def publish(self, theta, label):
-        """Publish gains theta with tag `label` (or keep them pending while held)."""
+        """Publish gains theta with tag `label` (or keep them while held or waiting)."""
         if self.held:           # a recorder is joining: these go out once it has the last
             self.pending = (theta, label)       # (later gains replace these)
             return
-        if self.published:
-            self._wait_for_acknowledgements()
+        if self.waiting:
+            if len(self.waiting) >= MAX_QUEUED:
+                self.waiting.popleft()
+                self.dropped += 1
+                self.on_problem(f'more than {MAX_QUEUED} gains wait for acknowledgements: '
+                                'the oldest dropped')
+            self.waiting.append((theta, label))     # behind the waiting ones, in order
+            return
+        if self.published and not self.pub.wait_for_all_acked(_NOW):
+            self.waiting.append((theta, label))
+            self._start_wait()
+            return
+        self._send(theta, label)
+
+    def _start_wait(self):
+        self.wait_start, self.reported = self.now(), 0.0
+        self.timer.reset()
+
+    def poll(self):
+        """Send the waiting gains once acknowledged, timed out or stopping; report the wait."""
+        if not self.waiting:
+            self.timer.cancel()
+            return
+        waited = self.now() - self.wait_start
+        acked = self.pub.wait_for_all_acked(_NOW)
+        if not acked and waited - self.reported >= self.report_every - 1e-9:
+            if not self.reported:
+                self.unacknowledged += 1
+            self.reported = waited
+            self.on_problem(f'the previous gains are not acknowledged by every reader of '
+                            f'/pnac/gains after {waited:.3g} s (waiting up to '
+                            f'{self.ack_timeout:g} s before the next gains replace them)')
+        if acked or waited >= self.ack_timeout or self.stopping():
+            self._send_waiting()
+
+    def _send_waiting(self):
+        self._send(*self.waiting.popleft())
+        if self.waiting:
+            self._start_wait()          # the next waits for these to be acknowledged
+        else:
+            self.timer.cancel()
+
+    def _send(self, theta, label):
         self.seq = (next_seq(self.seq) if self.epoch is None
                     else epoch_seq(self.epoch, self.published + 1))
         label = f'{label} seq={self.seq}'
@@ -62,22 +117,8 @@ class GainsWriter:
         self.published += 1
         self.last = theta.copy()
 
-    def _wait_for_acknowledgements(self):
-        """Wait until every reader has the previous gains, reporting, up to ack_timeout."""
-        waited, reported = 0.0, 0.0
-        while waited < self.ack_timeout and not self.stopping():
-            step = min(self.poll, self.ack_timeout - waited)
-            if self.pub.wait_for_all_acked(Duration(seconds=step)):
-                return
-            waited += step
-            if waited - reported >= self.report_every - 1e-9 or waited >= self.ack_timeout:
-                if not reported:
-                    self.unacknowledged += 1
-                reported = waited
-                self.on_problem(f'the previous gains are not acknowledged by every reader of '
-                                f'/pnac/gains after {waited:g} s (waiting up to '
-                                f'{self.ack_timeout:g} s before the next gains replace them)')
-
     def flush(self, seconds=1.0):
-        """Wait (bounded) until every reader has the last gains; return whether they have."""
+        """Send waiting gains, wait (bounded) until every reader has the last; return whether."""
+        while self.waiting:
+            self._send_waiting()
         return bool(self.pub.wait_for_all_acked(Duration(seconds=seconds)))

@@ -14,6 +14,8 @@ def diagnose(node):
               **node.guard.values(),
               'dropped episodes': node.aborted,
               'gains not acknowledged in time': node.writer.unacknowledged,
+              'gains waiting for acknowledgements': len(node.writer.waiting),
+              'gains dropped while waiting': node.writer.dropped,
               'operator actions': node.operator.actions,
               'learning': 'frozen' if node.operator.frozen else 'on',
               **node.deployment.values(),
