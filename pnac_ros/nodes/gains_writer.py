@@ -16,8 +16,8 @@ in all (a reader that never answers), or as soon as ``stopping()`` is true (the 
 process got SIGINT or SIGTERM); ``on_problem`` hears of the wait after every
 ``report_every`` seconds. Gains that come while others wait queue behind them and go
 out in order, each after the same wait (at most ``MAX_QUEUED``; beyond, the oldest is
-dropped and reported). While bringup holds the run (``hold(True)``: a respawned recorder is joining)
-gains wait and the latest goes out on release.
+dropped and reported). While bringup holds the run (``hold(True)``: a respawned recorder
+is joining) gains wait and the latest goes out on release.
 """
 
 from collections import deque
