@@ -8,8 +8,9 @@ left of the wall time is the executor and the middleware (waiting, taking, deser
 dispatching). Printed per control step, in microseconds, with the calls per step, beside
 the raw rclpy ping-pong of bench_ros (one process) measured in the same run.
 Usage: python bench/profile_lockstep.py [--episodes N] [--clock-period SEC] [--json]
-       [--compare cdr|auth]  (on against off, alternating runs: the reader from bytes, or
-       the whole loop authenticated)
+       [--compare cdr|auth|executor]  (on against off, alternating runs: the reader from
+       bytes, the whole loop authenticated, or the EventsExecutor against the
+       SingleThreadedExecutor)
 """
 
 import argparse
@@ -90,11 +91,13 @@ def control_steps(timings):
 
 def compare(episodes, what, repeats=3):
     """
-    Return the wall time per step with `what` ('cdr' or 'auth') off and on, side by side.
+    Return the wall time per step with `what` ('cdr', 'auth', 'executor') off and on.
 
     'cdr': the reader from serialized bytes (``fast_cdr``) against rclpy's deserialization;
-    'auth': the whole loop signed and verified (``gains_key_file``) against no key. The
-    runs alternate (on, off, off, on, ...) so that a drift of the machine hits both.
+    'auth': the whole loop signed and verified (``gains_key_file``) against no key;
+    'executor': rclpy's EventsExecutor (on) against the SingleThreadedExecutor (off,
+    PNAC_EXECUTOR=single). The runs alternate (on, off, off, on, ...) so that a drift of
+    the machine hits both.
     """
     import statistics
     import tempfile
@@ -102,13 +105,23 @@ def compare(episodes, what, repeats=3):
     with tempfile.TemporaryDirectory() as tmp:
         modes = {'cdr': ({'fast_cdr': True}, {'fast_cdr': False}),
                  'auth': ({'gains_key_file': str(create_key_file(Path(tmp) / 'k'))},
-                          {'gains_key_file': ''})}[what]
+                          {'gains_key_file': ''}),
+                 'executor': ({}, {})}[what]
         runs = {'on': [], 'off': []}
-        for i in range(2 * repeats):
-            name = ('on', 'off')[(i + i // 2) % 2]
-            sps, _ = bench_ros.graph('ubot', episodes, 1, None,
-                                     parameters=modes[name == 'off'])
-            runs[name].append(1e6 / sps)
+        before = os.environ.get('PNAC_EXECUTOR')
+        try:
+            for i in range(2 * repeats):
+                name = ('on', 'off')[(i + i // 2) % 2]
+                if what == 'executor':
+                    os.environ['PNAC_EXECUTOR'] = 'events' if name == 'on' else 'single'
+                sps, _ = bench_ros.graph('ubot', episodes, 1, None,
+                                         parameters=modes[name == 'off'])
+                runs[name].append(1e6 / sps)
+        finally:
+            if before is None:
+                os.environ.pop('PNAC_EXECUTOR', None)
+            else:
+                os.environ['PNAC_EXECUTOR'] = before
     on, off = statistics.median(runs['on']), statistics.median(runs['off'])
     return {'what': what, 'us_per_step_on': runs['on'], 'us_per_step_off': runs['off'],
             'median_on': on, 'median_off': off, 'on_over_off': on / off}
@@ -121,10 +134,11 @@ def main():
     parser.add_argument('--clock-period', type=float, default=None, metavar='SEC',
                         help="the simulator's clock_period (default: the parameter's)")
     parser.add_argument('--json', action='store_true')
-    parser.add_argument('--compare', choices=('cdr', 'auth'), default=None,
+    parser.add_argument('--compare', choices=('cdr', 'auth', 'executor'), default=None,
                         help='instead of the profile: the wall time per step with the '
-                             'reader from bytes (cdr) or authentication (auth) on and off, '
-                             'alternating runs in this one process')
+                             'reader from bytes (cdr), authentication (auth) or the '
+                             'EventsExecutor (executor, against the SingleThreadedExecutor) '
+                             'on and off, alternating runs in this one process')
     args = parser.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if args.compare:

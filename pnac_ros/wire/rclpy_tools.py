@@ -3,7 +3,10 @@ rclpy helpers of every process of the package: the executor, bounded spinning, s
 
 The executor is rclpy's EventsExecutor, driven by ``spin_until_future_complete`` or
 ``spin_once`` with a timeout: its ``spin()`` and the variant without a timeout busy-wait at
-full CPU and ignore Ctrl-C here. PNAC_EXECUTOR=single selects the SingleThreadedExecutor.
+full CPU and ignore Ctrl-C here. PNAC_EXECUTOR=single selects the SingleThreadedExecutor,
+which costs 8.4x the wall time per lock-step step of the one-process uBot graph (1341
+against 159 us, medians of 3 alternating runs each: `python bench/profile_lockstep.py
+--compare executor`).
 Nodes (pnac_ros.nodes.runner), bringup, the bag tools and the live views share these.
 """
 
