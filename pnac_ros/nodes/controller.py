@@ -45,7 +45,7 @@ from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.gains_auth import split_mac
 from pnac_ros.wire.loop_auth import sign_array
-from pnac_ros.wire.serialized import SerializedStepDecoder
+from pnac_ros.wire.serialized import array_from_bytes, SerializedStepDecoder
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -99,7 +99,8 @@ class ControllerNode(GraphNode):
         # raw: the records are read from their bytes (wire.serialized)
         self.create_subscription(JointState, 'pnac/step', self._on_step, qos.STEP, raw=True)
         self.gains_sub = self.create_subscription(Float64MultiArray, 'pnac/gains',
-                                                  self._on_gains, qos.GAINS_IN)
+                                                  self._on_gains_bytes, qos.GAINS_IN,
+                                                  raw=True)
         self.create_timer(self.spec.dt, self._watch_state,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
@@ -123,10 +124,26 @@ class ControllerNode(GraphNode):
                               f'{self.p["task"]} has {n} actions (give 1 or {n})')
         return np.resize(np.array(values, dtype=float), n)
 
+    def _on_gains_bytes(self, data):
+        """Take a /pnac/gains message from its bytes: values viewed, not copied, until checked."""
+        try:
+            label, values = array_from_bytes(data, self.p['fast_cdr'])
+        except ValueError as exc:
+            self.received += 1
+            self.rejected += 1
+            self.foreign += self.gate.key is not None
+            self.log_throttled('error', f'rejected a /pnac/gains message: {exc}', 1.0,
+                               key='foreign')
+            return
+        self._take_gains(label, values)
+
     def _on_gains(self, msg):
-        label = messages.label_of(msg)
+        """Take a /pnac/gains message object (in-process callers and tests)."""
+        self._take_gains(messages.label_of(msg), msg.data)
+
+    def _take_gains(self, label, values):
         self.received += 1
-        verdict, theta = self.gate.check(msg.data, label)
+        verdict, theta = self.gate.check(values, label)
         fields = messages.parse_label(label)[1]
         if verdict.again:
             pass                        # the gains applied now: answered, nothing changes
@@ -142,8 +159,8 @@ class ControllerNode(GraphNode):
             self.rejected += 1
             self.recent_rejections += 1
             self.foreign += verdict.foreign
-            more = ' (the first 30)' if len(msg.data) > 30 else ''
-            self.last_rejection = (f'rejected gains {list(msg.data[:30])}{more}: '
+            more = ' (the first 30)' if len(values) > 30 else ''
+            self.last_rejection = (f'rejected gains {[float(v) for v in values[:30]]}{more}: '
                                    f'{verdict.reason}')
             # Foreign messages and those over the rate limit come as floods: logged at most
             # once a second each (a logger call costs ~0.3 ms: nodes.throttle).
