@@ -110,7 +110,10 @@ class FoxgloveBridge(Node):
 
     def _on_region(self, msg):
         if self.region is None:
-            A, b = messages.region_from_message(msg)
+            try:
+                A, b = messages.region_from_message(msg)
+            except ValueError:
+                return                  # not the controller's region (an unsigned topic)
             self.region = SafeRegion(A, b, gain_names=self._names(A.shape[1]),
                                      source='/pnac/safe_region')
             self._send_region()

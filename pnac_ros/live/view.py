@@ -95,8 +95,11 @@ class GraphView(Node):
 
     def _on_safe_region(self, msg):
         if self.region_source != 'user':
-            self.region, self.region_source = messages.region_from_message(msg), \
-                '/pnac/safe_region'
+            try:
+                self.region = messages.region_from_message(msg)
+            except ValueError:
+                return                  # not the controller's region: the view keeps its own
+            self.region_source = '/pnac/safe_region'
 
     def _on_step(self, msg):
         rec, ep = self.decoder.decode(msg), self.episode

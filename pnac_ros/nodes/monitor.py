@@ -25,6 +25,7 @@ from std_msgs.msg import Float64MultiArray
 __all__ = ['FOREIGN_KEPT', 'MonitorNode']
 
 FOREIGN_KEPT, MAX_VALUES_KEPT = 100, 64
+MAX_STATUSES, MAX_ERRORS = 64, 100     # /diagnostics names kept, new ERRORs reported
 
 
 class MonitorNode(GraphNode):
@@ -46,8 +47,9 @@ class MonitorNode(GraphNode):
         self.foreign, self.foreign_count = [], 0
         self.last_seq = 0                   # of the learner's latest gains
         self.gains_by_episode, self.applied_by_episode = {}, {}
-        self.published_region, self._errors = None, set()
-        self.statuses = {}          # the latest values of every /diagnostics status, by name
+        self.published_region, self._errors, self.bad_regions = None, set(), 0
+        # the latest values of every /diagnostics status, by name (the first MAX_STATUSES)
+        self.statuses, self.statuses_ignored = {}, 0
         self.step_sub = None        # created once the initial gains are in (see _ready)
         self.create_subscription(Float64MultiArray, 'pnac/gains', self._on_gains,
                                  qos.LATCHED_LOG)
@@ -122,17 +124,26 @@ class MonitorNode(GraphNode):
 
     def _on_region(self, msg):
         self.other_messages += 1
-        self.published_region = messages.region_from_message(msg)
+        try:
+            self.published_region = messages.region_from_message(msg)
+        except ValueError:
+            self.bad_regions += 1       # not the controller's (an unsigned topic)
 
     def _on_diagnostics(self, msg):
+        """Keep the latest values per status name and report new ERRORs, both bounded."""
         self.other_messages += 1
         for status in msg.status:
-            self.statuses[status.name] = status_values(status)
+            if status.name in self.statuses or len(self.statuses) < MAX_STATUSES:
+                self.statuses[status.name] = status_values(status)
+            else:
+                self.statuses_ignored += 1      # a stranger's names must not grow this
             if level_name(status.level) == 'ERROR' and self.on_error is not None:
                 key = (status.name, status.message)
-                if key not in self._errors:
+                if key not in self._errors and len(self._errors) < MAX_ERRORS:
                     self._errors.add(key)
-                    self.on_error(status.name, status.message)
+                    self.on_error(status.name, status.message if len(self._errors) <
+                                  MAX_ERRORS else f'{status.message} (and no further new '
+                                  f'ERROR shown: {MAX_ERRORS} distinct so far)')
 
     def hold(self, on):
         """Hold the run at the next episode boundary (True) or release it (False)."""

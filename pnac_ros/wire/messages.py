@@ -219,8 +219,20 @@ def region_message(region: SafeRegion) -> Any:
 
 
 def region_from_message(msg: Any) -> tuple[FloatArray, FloatArray]:
-    """Return (A, b) from a /pnac/safe_region message: A (rows, cols - 1), b (rows,)."""
+    """
+    Return (A, b) from a /pnac/safe_region message: A (rows, cols - 1), b (rows,).
+
+    ValueError for a message that is not one (its dimensions, or values that do not fill
+    them or are not finite): the topic is not signed, and anyone may publish on it.
+    """
     dims = {d.label: d.size for d in msg.layout.dim}
-    rows, cols = dims['rows'], dims['cols']
-    m = np.array(msg.data, dtype=float).reshape(rows, cols)
+    try:
+        rows, cols = int(dims['rows']), int(dims['cols'])
+        m = np.array(msg.data, dtype=float).reshape(rows, cols)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ValueError(f'not a /pnac/safe_region message ({len(msg.data)} values, '
+                         f'dimensions {sorted(dims)[:4]}): {exc!r}') from None
+    if rows < 1 or cols < 2 or not np.all(np.isfinite(m)):
+        raise ValueError(f'not a /pnac/safe_region message ({rows} rows, {cols} columns, '
+                         'finite values needed)')
     return m[:, :-1], m[:, -1]
