@@ -4,13 +4,13 @@ Every subscriber of every node fed hostile messages: no node crashes, stalls or 
 With authentication on (one key for the run), each node's own subscriptions (states,
 commands, gains, applied gains, hold, operator requests, diagnostics, the region) get
 malformed, oversized and non-ASCII messages straight into their callbacks: random bytes
-for those that read bytes, otherwise messages of their type with hostile tags, frame ids, names and values (non-ASCII,
-unicode digits, codes of the wrong form, 600-character tags, 5,000 values, NaN), then
-1,000 distinct names and tags each. Checked:
-no callback raises (or reaches a node's callback guard), none takes longer than a second
-(the old 2 s busy-wait before the first command would fail here), nothing a stranger sends
-is taken (every message is foreign: nothing signed) and every container a node keeps stays
-at most MAX_KEPT long.
+for those that read bytes, otherwise messages of their type with hostile tags, frame ids,
+names and values (non-ASCII, unicode digits, codes of the wrong form, 600-character tags,
+5,000 values, NaN), then 1,000 distinct names and tags each. Checked: no callback raises
+(or reaches a node's callback guard), none takes longer than a second (the old 2 s
+busy-wait before the first command would fail here), nothing a stranger sends is taken
+(every message is foreign: nothing signed) and every container a node keeps stays at most
+MAX_KEPT long.
 """
 
 import time
