@@ -155,6 +155,8 @@ class WatchedController(ControllerNode):
 
     def _on_step(self, msg):
         super()._on_step(msg)
+        if self.readers.deferred is msg:
+            return              # kept until every /pnac/command reader is matched
         self.steps.append({'time': time.monotonic(), 'armed': self.armed,
                            'fallback': self.fallback, 'safe_commands': self.safe_commands,
                            'last_state': self.last_state})
@@ -190,6 +192,13 @@ def test_controller_falls_back_to_the_safe_command_and_recovers(ros_domain):
             first_time, first = safe_commands()[0]
             assert first == [0.0] * 6                    # the arm: zero stimulation
             assert first_time - last_state >= STATE_TIMEOUT, first_time - last_state
+            # and not later than the watch's next tick past state_timeout (its own ticks,
+            # not a wall-clock slack: a loaded machine delays ticks, not this order)
+
+            def due():
+                return [n for t, n in list(controller.ticks) if t >= last_state + STATE_TIMEOUT]
+            spinner.wait_for(lambda: len(due()) >= 2, 10, 'two watch ticks past the timeout')
+            assert due()[1] >= 1, due()[:3]
             spinner.wait_for(lambda: any(
                 lv == 'ERROR' and m.startswith('safe command: no valid state')
                 for lv, m in _statuses(probe, 'pnac_ros/controller')), 10, 'ERROR status')
@@ -241,13 +250,13 @@ class RecordingController(ControllerNode):
         self.handled = []
         super().__init__(**kwargs)
 
-    def _on_gains(self, msg):
+    def _take_gains(self, label, values):
         rejected, self.gate.rate_checked_at = self.rejected, None
-        super()._on_gains(msg)
+        super()._take_gains(label, values)
         # 'time': the gate's own clock reading for its rate check (None: not rate-checked,
         # e.g. a message of the wrong length, refused before)
         self.handled.append({'time': self.gate.rate_checked_at,
-                             'fields': messages.parse_tag(msg)[1],
+                             'fields': messages.parse_label(label)[1],
                              'rejected': self.rejected > rejected,
                              'reason': self.last_rejection if self.rejected > rejected
                              else ''})

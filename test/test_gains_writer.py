@@ -31,9 +31,19 @@ class FakeTimer:
         self.running = True
 
 
+class Endpoint:
+    def __init__(self, gid):
+        self.endpoint_gid = [gid]
+
+
 class FakeNode:
     def __init__(self):
         self.pub, self.timer = FakePublisher(), FakeTimer()
+        self.readers = [Endpoint(1), Endpoint(2)]
+
+    def get_subscriptions_info_by_topic(self, topic):
+        assert topic == '/pnac/gains'
+        return list(self.readers)
 
     def create_publisher(self, *args):
         return self.pub
@@ -100,8 +110,29 @@ def test_an_unacknowledged_message_is_reported_and_replaced_after_ack_timeout():
         clock.t += 0.5
         writer.poll()
     assert _tags(node) == ['gains episode=0', 'gains episode=1']
-    assert [p.split(' after ')[1].split(' s ')[0] for p in problems] == ['2', '4']
+    assert [p.split(' after ')[1].split(' s')[0] for p in problems] == ['2', '4', '5']
+    assert 'gave up waiting' in problems[-1]
     assert writer.unacknowledged == 1 and not node.timer.running
+
+
+def test_a_reader_that_never_acknowledges_delays_the_gains_once_not_every_time():
+    node, clock, problems = FakeNode(), Clock(), []
+    writer = _writer(node, clock, problems=problems, ack_timeout=5.0)
+    writer.publish(np.zeros(2), 'gains episode=0')
+    writer.publish(np.ones(2), 'gains episode=1')
+    clock.t += 5.0
+    writer.poll()                                   # timed out: given up on these readers
+    assert _tags(node) == ['gains episode=0', 'gains episode=1']
+    writer.publish(2 * np.ones(2), 'gains episode=2')   # the same readers: no wait
+    writer.publish(3 * np.ones(2), 'gains episode=3')
+    assert _tags(node)[2:] == ['gains episode=2', 'gains episode=3'] and writer.not_waited == 2
+    assert not node.timer.running
+    node.readers.append(Endpoint(3))                # a reader joins (a respawned recorder)
+    writer.publish(4 * np.ones(2), 'gains episode=4')
+    assert len(node.pub.sent) == 4 and node.timer.running   # it is waited for again
+    node.pub.acked = True
+    writer.poll()
+    assert _tags(node)[-1] == 'gains episode=4' and writer.given_up is None
 
 
 def test_a_stop_sends_the_waiting_gains_at_the_next_poll():

@@ -33,7 +33,7 @@ def test_a_sigkilled_bringup_takes_its_nodes_with_it(ros_env, ros_domain, tmp_pa
             assert set(pids) == {'controller', 'learner', 'simulator'}, run.lines
             assert all(not gone(p) for p in pids.values())
             os.kill(run.process.pid, signal.SIGKILL)
-            run.wait(10)
+            assert run.wait(10) == -signal.SIGKILL
             # Each stops within its bounded waits (controller 5 s, learner 8 s); a zombie has
             # ended (reaping it is for whatever process adopted it). After bringup's death
             # their output went nowhere: their ROS log files tell how far each got.

@@ -53,7 +53,7 @@ def test_monitor_snapshot_of_a_running_graph(ros_env, tmp_path):
             assert live.wait(budget.left()) == 0, '\n'.join(live.lines[-40:])
         screen = '\n'.join(live.lines)
         run.process.send_signal(signal.SIGINT)
-        run.wait(budget.left())
+        assert run.wait(budget.left()) == 130, '\n'.join(run.lines[-40:])   # interrupted
     assert snap.returncode == 0, snap.stderr
     assert _complete(snap), snap.stdout
     s = json.loads(snap.stdout)

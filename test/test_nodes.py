@@ -118,7 +118,7 @@ def test_real_time_mode_runs_at_the_wall_clock_rate(ros_domain):
     wall = sim.wall_seconds()
     assert wall >= 0.95 * 4.0, wall
     # Its own schedule saw every running tick: the 400 steps and the second episode's reset.
-    assert sim.schedule.ticks >= 401 and sim.schedule.worst >= 0.0
+    assert sim.schedule.ticks >= 401 and sim.schedule.worst > 0.0    # a measured lateness
     values = reports_after_the_run(probe)[-1]
     assert int(values['late ticks (> half a period)']) == sim.schedule.late
     assert float(values['latest tick (ms)']) == pytest.approx(sim.schedule.worst * 1e3, 1e-5)

@@ -202,8 +202,15 @@ def test_structured_policy_checks_its_structure_and_state():
     for bad in ([], [0, 0], [-1], [18], [0.5], [[0, 1]]):
         with pytest.raises(ValueError, match='structure'):
             GaussianLinearPolicy(3, 6, 1.0, structure=bad)
-    pol, full, _, _ = _structured()
-    pol.load_state_dict(pol.state_dict())
+    pol, full, structure, _ = _structured()
+    twin = GaussianLinearPolicy(3, 6, pol.sigma.copy(), structure=list(structure))
+    twin.load_state_dict(pol.state_dict())          # an equal policy, built apart: taken
+    moved = GaussianLinearPolicy(3, 6, pol.sigma.copy(), structure=list(structure[::-1]))
+    with pytest.raises(ValueError, match='structure'):     # the same gains, another order
+        moved.load_state_dict(pol.state_dict())
+    other = GaussianLinearPolicy(3, 6, pol.sigma * 1.5, structure=list(structure))
+    with pytest.raises(ValueError, match='sigma'):
+        other.load_state_dict(pol.state_dict())
     with pytest.raises(ValueError, match='structure'):
         pol.load_state_dict(full.state_dict())
     with pytest.raises(ValueError, match='structure'):

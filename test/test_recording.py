@@ -192,7 +192,7 @@ def test_replay_reaches_a_subscriber_with_the_recorded_qos(recorded, ros_context
         assert offered[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
         replay.send_signal(signal.SIGINT)
         out, _ = replay.communicate(timeout=30)
-        assert replay.returncode in (0, 130), out
+        assert replay.returncode == 130 and 'replay: interrupted' in out, out   # --loop
     finally:
         if replay.poll() is None:
             replay.kill()

@@ -51,7 +51,8 @@ def optimum_by_faces():
 def test_optimum_by_hand_and_by_faces():
     assert np.allclose(optimum_by_faces(), X_STAR, atol=1e-14)
     assert np.allclose(grad(X_STAR), -LAMBDA * np.ones(2), atol=1e-15)
-    assert LAMBDA > 0
+    multiplier = -grad(X_STAR)[0]           # KKT: grad f + lambda a = 0, a = (1, 1)
+    assert multiplier > 0 and multiplier == pytest.approx(LAMBDA, abs=1e-15)   # active
     assert f(X_STAR) == pytest.approx(F_STAR, abs=1e-15)
     assert np.allclose(toy.optimum(), X_STAR, atol=1e-15)
     assert toy.objective(X_STAR) == pytest.approx(F_STAR, abs=1e-15)

@@ -16,7 +16,11 @@ in all (a reader that never answers), or as soon as ``stopping()`` is true (the 
 process got SIGINT or SIGTERM); ``on_problem`` hears of the wait after every
 ``report_every`` seconds. Gains that come while others wait queue behind them and go
 out in order, each after the same wait (at most ``MAX_QUEUED``; beyond, the oldest is
-dropped and reported). While bringup holds the run (``hold(True)``: a respawned recorder
+dropped and reported). A wait that times out gives up on those readers: while the same
+readers are matched (their endpoint ids), later gains go out without waiting (counted in
+``not_waited``), so a reader that never acknowledges delays the gains once, by
+``ack_timeout``, not every time; when a reader joins or leaves, the waits resume. While
+bringup holds the run (``hold(True)``: a respawned recorder
 is joining) gains wait and the latest goes out on release.
 """
 
@@ -48,6 +52,7 @@ class GainsWriter:
         self.held, self.pending = False, None
         self.waiting, self.wait_start, self.reported = deque(), 0.0, 0.0
         self.dropped = 0                # queued gains dropped (more than MAX_QUEUED)
+        self.node, self.given_up, self.not_waited = node, None, 0   # readers timed out on
         self.last = None                # the gains of the latest message
         self.timer = node.create_timer(poll, self.poll,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -74,10 +79,20 @@ class GainsWriter:
             self.waiting.append((theta, label))     # behind the waiting ones, in order
             return
         if self.published and not self.pub.wait_for_all_acked(_NOW):
+            if self.given_up is not None and self._readers() == self.given_up:
+                self.not_waited += 1        # the readers a wait timed out on, still there
+                self._send(theta, label)
+                return
+            self.given_up = None
             self.waiting.append((theta, label))
             self._start_wait()
             return
+        self.given_up = None
         self._send(theta, label)
+
+    def _readers(self):
+        return frozenset(bytes(i.endpoint_gid) for i in
+                         self.node.get_subscriptions_info_by_topic(self.pub.topic_name))
 
     def _start_wait(self):
         self.wait_start, self.reported = self.now(), 0.0
@@ -98,6 +113,11 @@ class GainsWriter:
                             f'/pnac/gains after {waited:.3g} s (waiting up to '
                             f'{self.ack_timeout:g} s before the next gains replace them)')
         if acked or waited >= self.ack_timeout or self.stopping():
+            if not acked and waited >= self.ack_timeout:
+                self.given_up = self._readers()
+                self.on_problem(f'gave up waiting after {waited:.3g} s: while the same '
+                                f'{len(self.given_up)} readers of /pnac/gains are matched, '
+                                'the next gains go out without waiting for them')
             self._send_waiting()
 
     def _send_waiting(self):

@@ -16,6 +16,7 @@ def diagnose(node):
               'gains not acknowledged in time': node.writer.unacknowledged,
               'gains waiting for acknowledgements': len(node.writer.waiting),
               'gains dropped while waiting': node.writer.dropped,
+              'gains not waited for': node.writer.not_waited,
               'operator actions': node.operator.actions,
               'learning': 'frozen' if node.operator.frozen else 'on',
               **node.deployment.values(),
