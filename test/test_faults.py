@@ -232,7 +232,7 @@ def test_controller_falls_back_to_the_safe_command_and_recovers(ros_domain):
     reports = _no_learner(probe)
     assert reports
     for level, _, silent in reports:
-        if abs(silent - LEARNER_TIMEOUT) > 0.05:         # the two clock reads may straddle it
+        if abs(silent - LEARNER_TIMEOUT) > 1e-5:    # the report's 6 digits may round over it
             assert level == ('STALE' if silent > LEARNER_TIMEOUT else 'WARN'), reports
 
 

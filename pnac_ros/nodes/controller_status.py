@@ -27,7 +27,7 @@ def controller_values(node):
 def diagnose(node):
     """Return (level, message, values) of the controller node for /diagnostics."""
     values = controller_values(node)
-    silent = time.monotonic() - node.learner_seen
+    silent = values['seconds without a learner']       # the one reading, as reported
     if node.fallback:
         level, message = 'ERROR', f'safe command: {node.fallback}'
     elif node.recent_rejections:
