@@ -72,7 +72,8 @@ class ControllerNode(GraphNode):
         self.decoder = SerializedStepDecoder(self.spec.n_actions, p['fast_cdr'])
         self.command_msg = messages.array_message(np.zeros(self.spec.n_actions))
         self.safe = self._safe_command(p['safe_command'])
-        key = node_key(self, 'any node can set the gains and feed it states')
+        key = node_key(self, 'any node can set the gains and feed it states', self.spec,
+                       self.region)
         self.gate = GainsGate(self.region, self.policy.n_params, p['gate'], key,
                               p['max_gains_rate'])
         self.guard = LoopGuard(self, key)

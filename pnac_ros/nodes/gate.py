@@ -26,12 +26,13 @@ from pnac_ros.wire.tags import parse_label, usable, well_formed
 __all__ = ['GainsGate', 'Verdict', 'node_key']
 
 
-def node_key(node, off_consequence):
+def node_key(node, off_consequence, spec=None, region=None):
     """
     Return the GainsKey of a node's ``gains_key_file`` parameter, or None when it is empty.
 
     The key is bound to the run (pnac_ros.config.run_binding: ``run_id``, the task's and
-    the region's digests), and the node logs the binding. Without a key the node logs
+    the region's digests; `spec` and `region` the node's, loaded here if not given), and
+    the node logs the binding. Without a key the node logs
     that authentication is off and `off_consequence`; a file that cannot be used is a
     ConfigError naming the node and the parameter.
     """
@@ -45,7 +46,8 @@ def node_key(node, off_consequence):
         key = GainsKey.from_file(path)
     except ValueError as exc:
         raise ConfigError(f'{node.ROLE}: gains_key_file: {exc}') from None
-    spec, region, _ = load_region(p)
+    if spec is None or region is None:
+        spec, region, _ = load_region(p)
     binding = binding_of(p, spec, region)
     if not p['run_id']:
         node.get_logger().warning('run_id empty: the codes bind the task and the region but '

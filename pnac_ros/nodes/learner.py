@@ -68,7 +68,8 @@ class LearnerNode(GraphNode):
         self.decoder = SerializedStepDecoder(self.spec.n_actions, p['fast_cdr'])
         self.steps = self.refused = self.dropped = self.rejected = 0
         self.reported_rejections, self.numerics_level = 0, 'OK'
-        self.key = node_key(self, 'the gains go out without a code, any state is learned')
+        self.key = node_key(self, 'the gains go out without a code, any state is learned',
+                            self.spec, self.region)
         self.guard = LoopGuard(self, self.key)
         self.aborted, self.last_problem, self.resumed = 0, '', False   # resumed: _start
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
