@@ -50,6 +50,8 @@ def test_typo_in_a_parameter_file_is_an_error(ros_env, tmp_path):
     (LearnerNode, {'algorithm': 'ppo'}, r'learner: algorithm: must be one of'),
     (LearnerNode, {'gamma': 1.5}, r'gamma.*out of range'),
     (ControllerNode, {'seed': -1}, r'seed.*out of range'),
+    (ControllerNode, {'safe_command': [25.0]},
+     r'safe_command \[25.0\] is outside the task ubot action limits \[-20.0\] .. \[20.0\]'),
     (SimulatorNode, {'wait_for_nodes': ['controller', '']}, r'wait_for_nodes'),
     (SimulatorNode, {'step_timeout': float('nan')}, r'step_timeout'),
 ])

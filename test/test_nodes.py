@@ -83,6 +83,12 @@ def test_arm_lockstep_equals_run_trial_with_updates_every_five_reaches(ros_domai
     assert record['statuses'], 'the reference made no update: the test would prove little'
     assert probe.by_episode(probe.gains) == expected
     assert sim.returns == record['returns']
+    # Every command clamped to the stimulation range [0, 1] by the controller; about half
+    # sit at a limit, and the learner's scores of those (their tails') match in-process.
+    commands = np.array([c[1] for c in probe.commands if 'step' in c[0]])
+    assert len(commands) == record['steps']
+    assert commands.min() == 0.0 and commands.max() <= 1.0
+    assert 0.2 < np.mean((commands == 0.0) | (commands == 1.0)) < 0.8
 
 
 @pytest.mark.timeout(120)

@@ -270,6 +270,8 @@ class JointTask:
             reference_topic=self.reference_topic, reward_topic=self.reward_topic,
             command_order=tuple(int(i) for i in self.command_order),
             joint_names=tuple(self.joints),
+            action_low=tuple(-float(x) for x in self.effort_limits),
+            action_high=tuple(float(x) for x in self.effort_limits),
             notes={'features': 'e = (r - q, -qdot)', 'source': self.source,
                    'exploration_sigma': '; '.join(self.sigma_reasons),
                    'exploration_warnings': '; '.join(self.sigma_warnings)})

@@ -22,6 +22,9 @@ class TaskSpec:
     in the order of gain_names; core.policy); the policy's sigma is the ``sigma`` parameter
     times ``sigma_weights`` (one per action; 1 by default). ``env_id`` names the simulator
     (pnac_ros.sims.make_env builds it with ``env_args``; nothing here imports a simulator).
+    ``action_low`` and ``action_high`` (one per action, None: unbounded) are the limits the
+    plant clips its commands to; the controller clamps every command to them and the policy
+    scores a clamped draw as such (pnac_ros.core.clipped).
     ``command_topic`` and
     ``command_order`` are the plant's command interface (a Float64MultiArray per step).
     Shapes: obs (n_obs,) of the simulator, e(s) (n_features,), phi(s) (n_baseline,), an
@@ -51,6 +54,8 @@ class TaskSpec:
     reference_topic: str = ''      # a joint task's set-points from a JointState topic
     reward_topic: str = ''         # a joint task's rewards from a Float64 topic, not its cost
     env_args: tuple[Any, ...] = ()  # the simulator's positional arguments (a joint task: it)
+    action_low: tuple[float, ...] | None = None     # the plant's limits, action order
+    action_high: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.structure is not None:
@@ -66,7 +71,8 @@ class TaskSpec:
         weights = np.ones(self.n_actions) if self.sigma_weights is None else np.asarray(
             self.sigma_weights, dtype=float)
         return GaussianLinearPolicy(self.n_actions, self.n_features, float(sigma) * weights,
-                                    structure=self.structure)
+                                    structure=self.structure, low=self.action_low,
+                                    high=self.action_high)
 
     def command_data(self, action: ArrayLike) -> FloatArray:
         """Return the plant's command data (the layout of command_order) for an action."""

@@ -9,8 +9,11 @@ feature vector e(s) (e.g. angle errors and velocities) is computed by the caller
 With u = a - K e the score is psi = d/dtheta log pi = vec_row(diag(sigma^-2) u e^T), and since
 E[u u^T | s] = diag(sigma^2) the exact Fisher is
     E[psi psi^T] = kron(diag(sigma^-2), E[e e^T])        (row-major layout).
-The score must be evaluated at the action that was sampled, before any clipping that the
-plant applies.
+Action limits (``low``, ``high``, e.g. a joint's effort limits): the draws are clipped to
+them, and the score of an action at a limit is the score of its tail's probability (Clipped
+Action Policy Gradient, pnac_ros.core.clipped), so the clipped action, the one the plant
+runs and reports, is all the learner needs.  The Fisher stays the unclipped Gaussian's, an
+upper bound of the clipped one (clipping loses information), as the projection's metric.
 
 A gain structure (``structure``: flat indices into K, row-major) keeps only some entries of
 K as parameters (e.g. per-joint kp/kd: joint i's effort sees only its own error and rate):
@@ -24,6 +27,7 @@ import math
 import numpy as np
 from pnac_ros.core.array_types import ArrayLike, FloatArray, IntArray, State, StateIn
 from pnac_ros.core.checks import all_finite, finite_array
+from pnac_ros.core.clipped import log_tail, tail_dlogpi
 
 __all__ = ['GaussianLinearPolicy']
 
@@ -42,15 +46,21 @@ class GaussianLinearPolicy:
     each finite and > 0. ``structure`` (optional): the flat row-major indices of K that are
     parameters, in the order of theta; None means every entry (theta = vec_row(K)).
 
+    ``low`` and ``high`` (optional, scalars or one per action, low < high, infinite allowed):
+    the action limits; every draw is clipped to them and scored as clipped (module doc).
+
     Shapes: theta (n_params,), e (n_features,), a (n_actions,), K (n_actions, n_features);
     sigma a scalar or (n_actions,), structure (n_params,).
     """
 
     sigma: FloatArray
     structure: IntArray | None
+    low: FloatArray
+    high: FloatArray
 
     def __init__(self, n_actions: int, n_features: int, sigma: ArrayLike,
-                 structure: ArrayLike | None = None) -> None:
+                 structure: ArrayLike | None = None, low: ArrayLike | None = None,
+                 high: ArrayLike | None = None) -> None:
         for name, value in (('n_actions', n_actions), ('n_features', n_features)):
             if isinstance(value, bool) or int(value) != value or value < 1:
                 raise ValueError(f'{name} must be a positive integer, got {value!r}')
@@ -68,6 +78,27 @@ class GaussianLinearPolicy:
         self._inv_var = 1.0 / sigma ** 2
         self._log_norm = float(np.sum(np.log(sigma)) + 0.5 * self.n_actions * _LOG_2PI)
         self.structure = None if structure is None else self._structure(structure)
+        self.low = self._limit('low', -math.inf if low is None else low)
+        self.high = self._limit('high', math.inf if high is None else high)
+        if np.any(self.low >= self.high) or np.any(self.low == math.inf) \
+                or np.any(self.high == -math.inf):
+            raise ValueError(f'action limits must have low < high, got low {self.low}, '
+                             f'high {self.high}')
+        self.bounded = bool(np.isfinite(self.low).any() or np.isfinite(self.high).any())
+
+    def _limit(self, name: str, value: ArrayLike) -> FloatArray:
+        x = np.asarray(value, dtype=float)
+        x = np.full(self.n_actions, float(x)) if x.ndim == 0 else x
+        if x.shape != (self.n_actions,) or np.isnan(x).any():
+            raise ValueError(f'{name} must be a scalar or {self.n_actions} numbers (no NaN), '
+                             f'got {value!r}')
+        return x.copy()
+
+    def clip(self, a: ArrayLike) -> FloatArray:
+        """Return the action a clipped to [low, high] (a new array)."""
+        out: FloatArray = np.minimum(np.maximum(np.asarray(a, dtype=float), self.low),
+                                     self.high)
+        return out
 
     def _structure(self, structure: ArrayLike) -> IntArray:
         idx = np.asarray(structure)
@@ -105,10 +136,11 @@ class GaussianLinearPolicy:
         return self._K(theta) @ e
 
     def sample(self, theta: ArrayLike, e: ArrayLike, rng: np.random.Generator) -> FloatArray:
-        """Draw a ~ N(K e, diag(sigma^2)) with the caller's numpy Generator ``rng``."""
+        """Draw a ~ N(K e, diag(sigma^2)), clipped to the limits, with the Generator ``rng``."""
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f'rng must be a numpy.random.Generator, got {type(rng)!r}')
-        return self.mean(theta, e) + self.sigma * rng.standard_normal(self.n_actions)
+        a = self.mean(theta, e) + self.sigma * rng.standard_normal(self.n_actions)
+        return self.clip(a) if self.bounded else a
 
     def sampler(self, theta: ArrayLike,
                 rng: np.random.Generator) -> Callable[[ArrayLike], FloatArray]:
@@ -123,26 +155,46 @@ class GaussianLinearPolicy:
         K = self._K(_finite_vector('theta', theta, self.n_params)).copy()
         sigma, n, shape, normal = self.sigma, self.n_actions, (self.n_features,), \
             rng.standard_normal
+        low, high, bounded = self.low, self.high, self.bounded
 
         def draw(e: ArrayLike) -> FloatArray:
             x = np.asarray(e, dtype=float)
             if x.shape != shape or not all_finite(x):
                 x = finite_array('e', e, shape)         # raises, naming what is wrong
             a: FloatArray = K @ x + sigma * normal(n)
+            if bounded:
+                a = np.minimum(np.maximum(a, low), high)
             return a
         return draw
 
     def log_prob(self, theta: ArrayLike, e: ArrayLike, a: ArrayLike) -> float:
-        """Return log pi(a | s, theta)."""
+        """Return log pi(a | s, theta); an action at a limit: the log of its tail's mass."""
         a = _finite_vector('a', a, self.n_actions)
-        z = (a - self.mean(theta, e)) / self.sigma
-        return float(-0.5 * z @ z - self._log_norm)
+        mu = self.mean(theta, e)
+        z = (a - mu) / self.sigma
+        hi, lo = a >= self.high, a <= self.low
+        if not (hi.any() or lo.any()):
+            return float(-0.5 * z @ z - self._log_norm)
+        inside = ~(hi | lo)
+        logp = float(-0.5 * z[inside] @ z[inside] - np.sum(np.log(self.sigma[inside]))
+                     - 0.5 * int(inside.sum()) * _LOG_2PI)
+        for i in np.flatnonzero(hi | lo):
+            logp += float(log_tail((self.high[i] - mu[i]) / self.sigma[i] if hi[i]
+                                   else (mu[i] - self.low[i]) / self.sigma[i]))
+        return logp
 
     def score(self, theta: ArrayLike, e: ArrayLike, a: ArrayLike) -> FloatArray:
-        """Return psi = d/dtheta log pi(a | s, theta), laid out like theta (notes sec. 3)."""
+        """
+        Return psi = d/dtheta log pi(a | s, theta), laid out like theta (notes sec. 3).
+
+        An action at a limit gets its tail's score (pnac_ros.core.clipped).
+        """
         a = _finite_vector('a', a, self.n_actions)
         e = np.asarray(e, dtype=float)
-        u = (a - self.mean(theta, e)) * self._inv_var
+        mu = self.mean(theta, e)
+        u = (a - mu) * self._inv_var
+        if self.bounded and (np.any(a >= self.high) or np.any(a <= self.low)):
+            u = tail_dlogpi(u, a, mu, self.sigma, self.low, self.high)
         psi = np.outer(u, e).ravel()
         return psi if self.structure is None else psi[self.structure]
 
@@ -155,7 +207,10 @@ class GaussianLinearPolicy:
         """
         K = self._K(_finite_vector('theta', theta, self.n_params))
         E, A = np.asarray(E, dtype=float), np.asarray(A, dtype=float)
-        U = (A - E @ K.T) * self._inv_var                       # (T, n_actions)
+        M = E @ K.T                                             # (T, n_actions): mu_t
+        U = (A - M) * self._inv_var
+        if self.bounded and (np.any(A >= self.high) or np.any(A <= self.low)):
+            U = tail_dlogpi(U, A, M, self.sigma, self.low, self.high)
         if self.structure is not None:          # only the structure's (action, feature) pairs
             rows, cols = np.divmod(self.structure, self.n_features)
             psi: FloatArray = U[:, rows] * E[:, cols]       # numpy types the product Any
@@ -187,6 +242,8 @@ class GaussianLinearPolicy:
                  'sigma': self.sigma.copy()}
         if self.structure is not None:
             state['structure'] = self.structure.copy()
+        if self.bounded:
+            state['low'], state['high'] = self.low.copy(), self.high.copy()
         return state
 
     def load_state_dict(self, state: StateIn) -> None:
@@ -196,6 +253,10 @@ class GaussianLinearPolicy:
                 or not np.array_equal(np.asarray(state['sigma'], float), self.sigma)
                 or not np.array_equal(state.get('structure', np.arange(0)),
                                       self.structure if self.structure is not None
-                                      else np.arange(0))):
+                                      else np.arange(0))
+                or not np.array_equal(np.asarray(state.get('low', -np.inf), float)
+                                      * np.ones(self.n_actions), self.low)
+                or not np.array_equal(np.asarray(state.get('high', np.inf), float)
+                                      * np.ones(self.n_actions), self.high)):
             raise ValueError('state does not match this policy (n_actions, n_features, sigma, '
-                             'structure)')
+                             'structure, action limits low and high)')

@@ -2,17 +2,17 @@
 The controller node: the Gaussian PD policy a ~ N(K e(s), sigma^2) and the safety gate.
 
 For every non-final state on /pnac/step it draws one action from action_rng(seed, trial)
-with the gains it applies now and publishes it on /pnac/command, tagged with the state's
-episode and step (no draw for a terminated or truncated state: the order of draws is that
-of trial.py). The gate checks every /pnac/gains message against the safe region loaded
-from the same configuration: a message of the wrong length, with non-finite values or (gate
-on) outside A theta <= b is never applied; the last safe gains stay, the rejection is
-logged and reported on /diagnostics at ERROR. After each gains message, and at startup, the
-gains applied now go out on /pnac/applied_gains (tagged like the message they answer).
-Only ``gate: false`` turns the region check off (needed for nac), and the node says so.
-Gains tagged ``noise=0`` (a learner's noise-free deployment test episode,
-pnac_ros.nodes.deployment) are applied with the mean action a = K e(s) and no draw
-until the next gains message is applied.
+with the gains it applies now, clamped to the task's action (effort) limits, and publishes
+it on /pnac/command, tagged with the state's episode and step (no draw for a terminated or
+truncated state: the order of draws is that of trial.py). The gate checks every
+/pnac/gains message against the safe region loaded from the same configuration: a message
+of the wrong length, with non-finite values or (gate on) outside A theta <= b is never
+applied; the last safe gains stay, the rejection is logged and reported at ERROR. After
+each gains message, and at startup, the gains applied now go out on /pnac/applied_gains
+(tagged like the message they answer). Only ``gate: false`` turns the region check off
+(needed for nac), and the node says so. Gains tagged ``noise=0`` (a learner's noise-free
+deployment test episode, pnac_ros.nodes.deployment) are applied with the mean action
+a = clamp(K e(s)) and no draw until the next gains message is applied.
 
 Faults. Gains arriving faster than ``max_gains_rate`` per second are rejected like unsafe
 ones. A state with a non-finite value is answered with ``safe_command`` instead of a
@@ -67,7 +67,7 @@ class ControllerNode(GraphNode):
         self.spec, self.region, self.theta = load_region(p)
         self.draw = self.draw_for = None    # policy.sampler of self.theta (see _on_step)
         self.mean_action = False            # the applied gains were tagged noise=0
-        self.policy = self.spec.make_policy(p['sigma'])
+        self.policy = self.spec.make_policy(p['sigma'])     # its draws clamped to the limits
         self.rng = action_rng(p['seed'], p['trial'])
         self.decoder = SerializedStepDecoder(self.spec.n_actions, p['fast_cdr'])
         self.command_msg = messages.array_message(np.zeros(self.spec.n_actions))
@@ -123,7 +123,12 @@ class ControllerNode(GraphNode):
         if len(values) not in (1, n):
             raise ConfigError(f'controller: safe_command: {len(values)} values; the task '
                               f'{self.p["task"]} has {n} actions (give 1 or {n})')
-        return np.resize(np.array(values, dtype=float), n)
+        safe, pol = np.resize(np.array(values, dtype=float), n), self.policy
+        if not np.array_equal(pol.clip(safe), safe):
+            raise ConfigError(f'controller: safe_command {safe.tolist()} is outside the task '
+                              f'{self.p["task"]} action limits {pol.low.tolist()} .. '
+                              f'{pol.high.tolist()}')
+        return safe
 
     def _on_gains_bytes(self, data):
         """Take a /pnac/gains message from its bytes: values viewed, not copied, until checked."""
@@ -222,7 +227,8 @@ class ControllerNode(GraphNode):
         if self.draw_for is not self.theta:     # new gains: a sampler for them (same draws)
             self.draw, self.draw_for = self.policy.sampler(self.theta, self.rng), self.theta
             if self.mean_action:                # noise-free: K e, no draw from the rng
-                self.draw = lambda e, theta=self.theta: self.policy.mean(theta, e)
+                self.draw = lambda e, theta=self.theta: self.policy.clip(
+                    self.policy.mean(theta, e))
         return self.draw(self.spec.features(rec.obs))
 
     def _send(self, msg):

@@ -36,7 +36,7 @@ import time
 import gymnasium
 from gymnasium import spaces
 import numpy as np
-from pnac_ros.config.builtin_tasks import UBOT_TASK
+from pnac_ros.config.builtin_tasks import UBOT_TASK, UBOT_TORQUE_LIMIT
 import pybullet as p
 
 __all__ = ['ENV_ID', 'UBOT', 'UBOT_TASK', 'UBotBalanceEnv', 'UBotParams', 'register']
@@ -60,7 +60,7 @@ class UBotParams:
     arm_inertia: float = 0.033       # kg m^2 about its centre of mass (0.4 m rod)
     gravity: float = 9.81
     dt: float = 0.01                 # s, control period = physics step
-    torque_limit: float = 20.0       # N m at the axle, both wheel motors
+    torque_limit: float = UBOT_TORQUE_LIMIT  # N m at the axle, both wheel motors
     motor_constant: float = 1.0      # N m / sqrt(W): copper loss (tau / km)^2
     arm_kp: float = 40.0             # N m / rad, the arm's own position loop
     arm_kd: float = 4.0              # N m s / rad
