@@ -5,14 +5,14 @@ from pnac_ros.config import checkpoint
 from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
-from pnac_ros.core import GaussianLinearPolicy, NACAgent
+from pnac_ros.core import NACAgent
 import pytest
 
 
 def _agent(**overrides):
     p = load_parameters('ubot.yaml', overrides=overrides)
     spec, region, theta0 = load_region(p)
-    policy = GaussianLinearPolicy(spec.n_actions, spec.n_features, p['sigma'])
+    policy = spec.make_policy(p['sigma'])
     return p, region, NACAgent(policy, theta0, spec.n_baseline, agent_config(p),
                                region.A, region.b)
 

@@ -20,7 +20,7 @@ from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import config_path, ConfigError, load_safe_region
 from pnac_ros.config.run_config import load_region
 from pnac_ros.config.tasks import get_task
-from pnac_ros.core import GaussianLinearPolicy, NACAgent, project, ProjectionError
+from pnac_ros.core import NACAgent, project, ProjectionError
 from pnac_ros.core.fisher import spd_floor
 from pnac_ros.wire import messages, qos
 import pytest
@@ -34,7 +34,7 @@ def _agent(params='ubot.yaml', **overrides):
     """Return (parameters, region, a fresh agent) of a run with these settings."""
     p = load_parameters(params, overrides=overrides)
     spec, region, theta0 = load_region(p)
-    policy = GaussianLinearPolicy(spec.n_actions, spec.n_features, p['sigma'])
+    policy = spec.make_policy(p['sigma'])
     return p, region, NACAgent(policy, theta0, spec.n_baseline, agent_config(p),
                                region.A, region.b)
 

@@ -21,7 +21,7 @@ from pnac_ros.config import checkpoint
 from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import load_safe_region
 from pnac_ros.config.tasks import get_task
-from pnac_ros.core import GaussianLinearPolicy, NACAgent
+from pnac_ros.core import NACAgent
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.nodes.learner import LearnerNode
 from pnac_ros.nodes.simulator import SimulatorNode
@@ -170,7 +170,7 @@ def test_a_learner_joining_mid_episode_learns_from_the_next_episode(ros_domain, 
     n_obs = env.observation_space.shape[0]
     env.close()
     region, theta0 = load_safe_region('ubot_safe_region.yaml')
-    reference = NACAgent(GaussianLinearPolicy(spec.n_actions, spec.n_features, p['sigma']),
+    reference = NACAgent(spec.make_policy(p['sigma']),
                          theta0, spec.n_baseline, agent_config(p), region.A, region.b)
     rng = np.random.default_rng(11)
     _learn_explicitly(reference, spec, _synthetic_episode(rng, 0, 40, spec.n_actions, n_obs))

@@ -40,12 +40,12 @@ def _uninterrupted_gains(bag, params, lost):
     learner's own stream code, without the episodes in `lost`: what the killed and the
     resumed learner together should have computed, if the checkpoint kept everything.
     """
-    from pnac_ros.core import GaussianLinearPolicy, NACAgent
+    from pnac_ros.core import NACAgent
     from pnac_ros.config.params import agent_config
     from pnac_ros.wire.transitions import TransitionLearner
     spec, region, theta0 = load_region(params)
-    agent = NACAgent(GaussianLinearPolicy(spec.n_actions, spec.n_features, params['sigma']),
-                     theta0, spec.n_baseline, agent_config(params), region.A, region.b)
+    agent = NACAgent(spec.make_policy(params['sigma']), theta0, spec.n_baseline,
+                     agent_config(params), region.A, region.b)
     stream, decoder = TransitionLearner(agent, spec), messages.StepDecoder(spec.n_actions)
     after = {0: agent.theta.tolist()}
     for m in bag.messages:
