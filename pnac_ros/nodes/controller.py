@@ -78,13 +78,11 @@ class ControllerNode(GraphNode):
                               p['max_gains_rate'])
         self.guard = LoopGuard(self, key)
         self.record = open_record(self, key)    # the state_file: nodes.applied_record
-        self.safe_commands, self.fallback, self.foreign = 0, '', 0
-        self.fallback_kind = ''
+        self.safe_commands, self.fallback, self.foreign, self.fallback_kind = 0, '', 0, ''
         self.last_state = self.learner_seen = time.monotonic()
         self.armed = False          # by a non-final state; a final one disarms the watch
         self.received = self.rejected = self.recent_rejections = self.draws = 0
-        self.episode, self.last_rejection, self.bad_steps = 0, '', 0
-        self.answered = None        # (episode, step) of the latest policy draw
+        self.episode, self.last_rejection, self.bad_steps, self.answered = 0, '', 0, None
         self.command_pub = self.create_publisher(Float64MultiArray, 'pnac/command',
                                                  qos.COMMAND)
         self.readers = ReadersWait(self, self.command_pub, self._on_step)
@@ -201,7 +199,7 @@ class ControllerNode(GraphNode):
         if rec.final:                       # between episodes no command is due
             self.armed, self.fallback = False, ''
             return
-        if (rec.episode, rec.step) == self.answered:    # the same state again: same answer
+        if (rec.episode, rec.step) == self.answered:    # the latest draw's state again
             self._send(self.command_msg)
             return
         if not self.readers.ready(msg):     # the first command: every reader matched
@@ -226,9 +224,8 @@ class ControllerNode(GraphNode):
         """Return the action for state `rec` at the gains applied now (sampler per gains)."""
         if self.draw_for is not self.theta:     # new gains: a sampler for them (same draws)
             self.draw, self.draw_for = self.policy.sampler(self.theta, self.rng), self.theta
-            if self.mean_action:                # noise-free: K e, no draw from the rng
-                self.draw = lambda e, theta=self.theta: self.policy.clip(
-                    self.policy.mean(theta, e))
+            if self.mean_action:                # noise-free: clamp(K e), no draw from the rng
+                self.draw = lambda e, K=self.theta, pol=self.policy: pol.clip(pol.mean(K, e))
         return self.draw(self.spec.features(rec.obs))
 
     def _send(self, msg):
