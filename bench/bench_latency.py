@@ -29,7 +29,8 @@ the echo and the probe, so the ceiling is measured under the same scheduling; th
 and bringup stay on the normal scheduler. Where the process may not (no CAP_SYS_NICE),
 every side runs normally and the table says so.
 The graph runs with authentication on (bringup's default: every state, command and answer
-signed and verified); --compare-auth adds a run without it (--no-auth) in the same run.
+signed and verified); --compare-auth runs the graph four times, without authentication
+(--no-auth), with, with and without (ABBA: the first graph run is slowed by its order).
 Usage: python bench/bench_latency.py [--rates 100,500] [--steps 10000]
 [--thread-priority N] [--compare-auth] [--json] (about 3 minutes on 2 cores with the
 defaults).
@@ -56,6 +57,8 @@ N_OBS = 7           # two-joint task: q (2), qdot (2), r (2), t / T
 # echo's first answers are slow while its process warms up (a first run had its first 13
 # answers 19-138 ms late), which is the echo's startup, not its steady answer time.
 WARM_UP_SECONDS = 0.5
+ORDER_ABBA = ('graph_no_auth', 'graph', 'graph_2', 'graph_no_auth_2')
+LABELS = {'graph_no_auth': 'noauth', 'graph_2': 'graph2', 'graph_no_auth_2': 'noauth2'}
 
 
 def _role(role, rate, steps, seconds, priority):
@@ -285,12 +288,19 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix='pnac-latency-') as work:
         for rate in (float(r) for r in args.rates.split(',')):
             echo = measure_echo(rate, args.steps, env, args.thread_priority)
-            graph = measure_graph(rate, args.steps, env, Path(work), args.thread_priority)
-            row = {'rate_hz': rate, 'graph': graph, 'echo': echo,
-                   'p99_ratio': graph['p99_ms'] / echo['p99_ms']}
+            row = {'rate_hz': rate, 'echo': echo}
+            # --compare-auth: without, with, with, without (ABBA), since the first graph
+            # run after the echo is the slowest whatever it is (a run of 2026-12-24 with
+            # the runs the other way round: p99 0.87 ms without, then 1.08 with; with
+            # authentication first it had looked 2.8x dearer)
+            for what in (ORDER_ABBA if args.compare_auth else ('graph',)):
+                row[what] = measure_graph(rate, args.steps, env, Path(work),
+                                          args.thread_priority, auth='no_auth' not in what)
+            row['p99_ratio'] = row['graph']['p99_ms'] / echo['p99_ms']
             if args.compare_auth:
-                row['graph_no_auth'] = measure_graph(rate, args.steps, env, Path(work),
-                                                     args.thread_priority, auth=False)
+                row['auth_p99_ratios'] = [row['graph']['p99_ms'] / row['graph_no_auth']['p99_ms'],
+                                          row['graph_2']['p99_ms']
+                                          / row['graph_no_auth_2']['p99_ms']]
             results.append(row)
     if args.json:
         print(json.dumps(results, indent=2))
@@ -298,11 +308,11 @@ def main(argv=None):
     print(f'{"rate":>6} {"what":<6}{"states":>8}{"p50 ms":>9}{"p99 ms":>9}{"max ms":>9}'
           f'{"missed":>8}{"late st":>8}{"slow":>6}{"unanswered":>11}')
     for r in results:
-        for what in ('graph', 'graph_no_auth', 'echo'):
+        for what in ORDER_ABBA + ('echo',):
             if what not in r:
                 continue
             s = r[what]
-            label = {'graph_no_auth': 'noauth'}.get(what, what)
+            label = LABELS.get(what, what)
             print(f'{r["rate_hz"]:>6.0f} {label:<6}{s["states"]:>8}{s["p50_ms"]:>9.3f}'
                   f'{s["p99_ms"]:>9.3f}{s["max_ms"]:>9.3f}{s["missed_periods"]:>8}'
                   f'{s["missed_after_a_late_state"]:>8}'
@@ -311,6 +321,9 @@ def main(argv=None):
               f'{r["graph"]["scheduling"]}; simulator: {r["graph"]["simulator_late_ticks"]} '
               f'late ticks, the latest {r["graph"]["simulator_latest_tick_ms"]} ms' + ''.join(
                   f'\n{"":>6} {line.strip()}' for line in r['graph']['refused']))
+        if 'auth_p99_ratios' in r:
+            print(f'{"":>6} p99 with / without authentication, in the order without-with '
+                  'and with-without: ' + ', '.join(f'{x:.2f}' for x in r['auth_p99_ratios']))
         if r['graph']['missed_at']:
             print(f'{"":>6} graph missed at (episode, step, answer ms, next state ms): '
                   + ', '.join(str(m) for m in r['graph']['missed_at']))
