@@ -43,10 +43,13 @@ def tail_dlogpi(u: FloatArray, a: FloatArray, mu: FloatArray, sigma: FloatArray,
     Return d log pi / d mu for clipped actions a (any shape broadcasting with the limits).
 
     ``u`` is the unclipped (a - mu) / sigma^2; the entries with a >= high or a <= low are
-    replaced by their tail's derivative (Fujita and Maeda 2018, eq. 7); a new array.
+    replaced by their tail's derivative (Fujita and Maeda 2018, eq. 7), in a new array;
+    with no action at a limit, ``u`` itself is returned.
     """
-    out = np.array(u, dtype=float)
     hi, lo = a >= high, a <= low
+    if not (hi.any() or lo.any()):
+        return u
+    out = np.array(u, dtype=float)
     if hi.any():
         s = np.broadcast_to(sigma, a.shape)[hi]
         out[hi] = mills((np.broadcast_to(high, a.shape)[hi] - mu[hi]) / s) / s

@@ -155,16 +155,14 @@ class GaussianLinearPolicy:
         K = self._K(_finite_vector('theta', theta, self.n_params)).copy()
         sigma, n, shape, normal = self.sigma, self.n_actions, (self.n_features,), \
             rng.standard_normal
-        low, high, bounded = self.low, self.high, self.bounded
+        clip, bounded = self.clip, self.bounded
 
         def draw(e: ArrayLike) -> FloatArray:
             x = np.asarray(e, dtype=float)
             if x.shape != shape or not all_finite(x):
                 x = finite_array('e', e, shape)         # raises, naming what is wrong
             a: FloatArray = K @ x + sigma * normal(n)
-            if bounded:
-                a = np.minimum(np.maximum(a, low), high)
-            return a
+            return clip(a) if bounded else a
         return draw
 
     def log_prob(self, theta: ArrayLike, e: ArrayLike, a: ArrayLike) -> float:
@@ -175,13 +173,10 @@ class GaussianLinearPolicy:
         hi, lo = a >= self.high, a <= self.low
         if not (hi.any() or lo.any()):
             return float(-0.5 * z @ z - self._log_norm)
-        inside = ~(hi | lo)
-        logp = float(-0.5 * z[inside] @ z[inside] - np.sum(np.log(self.sigma[inside]))
-                     - 0.5 * int(inside.sum()) * _LOG_2PI)
-        for i in np.flatnonzero(hi | lo):
-            logp += float(log_tail((self.high[i] - mu[i]) / self.sigma[i] if hi[i]
-                                   else (mu[i] - self.low[i]) / self.sigma[i]))
-        return logp
+        tail, inside = hi | lo, ~(hi | lo)
+        z_tail = np.where(hi, self.high - mu, mu - self.low)[tail] / self.sigma[tail]
+        return float(-0.5 * z[inside] @ z[inside] - np.sum(np.log(self.sigma[inside]))
+                     - 0.5 * int(inside.sum()) * _LOG_2PI + np.sum(log_tail(z_tail)))
 
     def score(self, theta: ArrayLike, e: ArrayLike, a: ArrayLike) -> FloatArray:
         """
@@ -193,7 +188,7 @@ class GaussianLinearPolicy:
         e = np.asarray(e, dtype=float)
         mu = self.mean(theta, e)
         u = (a - mu) * self._inv_var
-        if self.bounded and (np.any(a >= self.high) or np.any(a <= self.low)):
+        if self.bounded:
             u = tail_dlogpi(u, a, mu, self.sigma, self.low, self.high)
         psi = np.outer(u, e).ravel()
         return psi if self.structure is None else psi[self.structure]
@@ -209,7 +204,7 @@ class GaussianLinearPolicy:
         E, A = np.asarray(E, dtype=float), np.asarray(A, dtype=float)
         M = E @ K.T                                             # (T, n_actions): mu_t
         U = (A - M) * self._inv_var
-        if self.bounded and (np.any(A >= self.high) or np.any(A <= self.low)):
+        if self.bounded:
             U = tail_dlogpi(U, A, M, self.sigma, self.low, self.high)
         if self.structure is not None:          # only the structure's (action, feature) pairs
             rows, cols = np.divmod(self.structure, self.n_features)
