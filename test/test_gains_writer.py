@@ -1,11 +1,15 @@
-"""The learner's gains writer: waits for acknowledgements off the caller, reports, stops."""
+"""The learner's gains writer: waits for the recorder's acknowledgements off the caller."""
 
 import numpy as np
 from pnac_ros.nodes.gains_writer import GainsWriter
+from pnac_ros.nodes.loop_guard import LoopGuard
+from pnac_ros.wire import messages
+from pnac_ros.wire.gains_auth import GainsKey
+from pnac_ros.wire.tags import seq_of
 
 
 class FakePublisher:
-    """A /pnac/gains writer whose readers acknowledge only when told to."""
+    """A /pnac/gains writer whose DDS readers acknowledge only when told to."""
 
     topic_name = '/pnac/gains'
 
@@ -31,26 +35,30 @@ class FakeTimer:
         self.running = True
 
 
-class Endpoint:
-    def __init__(self, gid):
-        self.endpoint_gid = [gid]
-
-
 class FakeNode:
     def __init__(self):
-        self.pub, self.timer = FakePublisher(), FakeTimer()
-        self.readers = [Endpoint(1), Endpoint(2)]
-
-    def get_subscriptions_info_by_topic(self, topic):
-        assert topic == '/pnac/gains'
-        return list(self.readers)
+        self.pub, self.timer, self.logged = FakePublisher(), FakeTimer(), []
 
     def create_publisher(self, *args):
         return self.pub
 
+    def create_subscription(self, msg_type, topic, callback, qos):
+        assert topic == 'pnac/recorded'
+        self.on_recorded = callback
+
     def create_timer(self, period, callback, clock=None):
         self.period = period
         return self.timer
+
+    def log_throttled(self, level, text, period, key=None):
+        self.logged.append(text)
+
+    def record(self, k=-1, key=None):
+        """Acknowledge the k-th gains message sent, as the recorder does (signed with `key`)."""
+        label = messages.tag('recorded', seq=seq_of(self.pub.sent[k]))
+        if key is not None:
+            label = key.sign(label, ())
+        self.on_recorded(messages.array_message((), label))
 
 
 class Clock:
@@ -62,33 +70,55 @@ class Clock:
 
 
 def _writer(node, clock, **kwargs):
-    return GainsWriter(node, None, kwargs.pop('problems', []).append, now=clock, **kwargs)
+    kwargs.setdefault('recorder', True)
+    return GainsWriter(node, kwargs.pop('key', None), kwargs.pop('problems', []).append,
+                       now=clock, **kwargs)
 
 
 def _tags(node):
     return [label.split(' seq=')[0] for label in node.pub.sent]
 
 
-def test_publish_never_waits_and_the_gains_go_out_once_acknowledged():
+def test_publish_never_waits_and_the_gains_go_out_once_recorded():
     node, clock = FakeNode(), Clock()
     writer = _writer(node, clock)
     assert not node.timer.running                   # idle: no polling
     writer.publish(np.zeros(2), 'gains episode=0')  # the first: out at once
-    writer.publish(np.ones(2), 'gains episode=1')   # returns at once: not acknowledged yet
+    writer.publish(np.ones(2), 'gains episode=1')   # returns at once: not recorded yet
     assert _tags(node) == ['gains episode=0'] and node.timer.running
-    assert all(w == 0.0 for w in node.pub.waits)    # no blocking wait on the caller
+    assert node.pub.waits == []                     # no blocking wait on the caller
     writer.publish(2 * np.ones(2), 'gains episode=2')   # queued behind them
     clock.t += 0.3
+    node.pub.acked = True                           # the DDS readers have it: not enough
     writer.poll()
     assert _tags(node) == ['gains episode=0']
-    node.pub.acked = True
+    node.record()
     writer.poll()
     assert _tags(node) == ['gains episode=0', 'gains episode=1'] and node.timer.running
+    writer.poll()                                   # episode 1's not recorded yet
+    assert len(node.pub.sent) == 2
+    node.record()
     writer.poll()
     assert _tags(node) == ['gains episode=0', 'gains episode=1', 'gains episode=2']
     assert not node.timer.running
     seqs = [int(label.split(' seq=')[1]) for label in node.pub.sent]
     assert seqs == sorted(seqs) and writer.last.tolist() == [2.0, 2.0]
+
+
+def test_a_reader_that_never_acknowledges_delays_nothing():
+    # No recorder in the run: the DDS readers' acknowledgements (a stopped stranger's too)
+    # are not waited for at all.
+    node, clock = FakeNode(), Clock()
+    writer = _writer(node, clock, recorder=False)
+    for k in range(5):
+        writer.publish(k * np.ones(2), f'gains episode={k}')
+    assert _tags(node) == [f'gains episode={k}' for k in range(5)]
+    assert not writer.waiting and node.pub.waits == [] and writer.not_waited == 0
+    # A recorder started by hand: its first acknowledgement starts the waits.
+    node.record()
+    writer.publish(5 * np.ones(2), 'gains episode=5')
+    writer.publish(6 * np.ones(2), 'gains episode=6')
+    assert _tags(node)[-1] == 'gains episode=5' and len(writer.waiting) == 1
 
 
 def test_the_queue_is_bounded_and_a_drop_is_reported():
@@ -101,7 +131,7 @@ def test_the_queue_is_bounded_and_a_drop_is_reported():
     assert writer.waiting[0][1] == 'gains episode=3' and len(problems) == 2
 
 
-def test_an_unacknowledged_message_is_reported_and_replaced_after_ack_timeout():
+def test_an_unrecorded_message_is_reported_and_replaced_after_ack_timeout():
     node, clock, problems = FakeNode(), Clock(), []
     writer = _writer(node, clock, problems=problems, ack_timeout=5.0, report_every=2.0)
     writer.publish(np.zeros(2), 'gains episode=0')
@@ -111,28 +141,47 @@ def test_an_unacknowledged_message_is_reported_and_replaced_after_ack_timeout():
         writer.poll()
     assert _tags(node) == ['gains episode=0', 'gains episode=1']
     assert [p.split(' after ')[1].split(' s')[0] for p in problems] == ['2', '4', '5']
-    assert 'gave up waiting' in problems[-1]
+    assert 'gave up waiting for the recorder' in problems[-1]
     assert writer.unacknowledged == 1 and not node.timer.running
 
 
-def test_a_reader_that_never_acknowledges_delays_the_gains_once_not_every_time():
-    node, clock, problems = FakeNode(), Clock(), []
-    writer = _writer(node, clock, problems=problems, ack_timeout=5.0)
+def test_a_dead_recorder_delays_the_gains_once_and_a_respawned_one_is_waited_for():
+    node, clock = FakeNode(), Clock()
+    writer = _writer(node, clock, ack_timeout=5.0)
     writer.publish(np.zeros(2), 'gains episode=0')
     writer.publish(np.ones(2), 'gains episode=1')
     clock.t += 5.0
-    writer.poll()                                   # timed out: given up on these readers
+    writer.poll()                                   # timed out: given up on the recorder
     assert _tags(node) == ['gains episode=0', 'gains episode=1']
-    writer.publish(2 * np.ones(2), 'gains episode=2')   # the same readers: no wait
+    writer.publish(2 * np.ones(2), 'gains episode=2')   # no recorder: no wait
     writer.publish(3 * np.ones(2), 'gains episode=3')
     assert _tags(node)[2:] == ['gains episode=2', 'gains episode=3'] and writer.not_waited == 2
     assert not node.timer.running
-    node.readers.append(Endpoint(3))                # a reader joins (a respawned recorder)
+    node.record()                                   # a respawned recorder has the latched one
     writer.publish(4 * np.ones(2), 'gains episode=4')
-    assert len(node.pub.sent) == 4 and node.timer.running   # it is waited for again
-    node.pub.acked = True
+    writer.publish(5 * np.ones(2), 'gains episode=5')
+    assert len(node.pub.sent) == 5 and node.timer.running   # it is waited for again
+    node.record()
     writer.poll()
-    assert _tags(node)[-1] == 'gains episode=4' and writer.given_up is None
+    assert _tags(node)[-1] == 'gains episode=5' and not writer.given_up
+
+
+def test_with_a_key_only_the_recorders_signed_acknowledgements_count():
+    key = GainsKey(bytes(range(32))).bound('run=r task=t region=g')
+    node, clock = FakeNode(), Clock()
+    guard = LoopGuard(node, key)
+    writer = _writer(node, clock, key=key, guard=guard)
+    writer.publish(np.zeros(2), 'gains episode=0')
+    writer.publish(np.ones(2), 'gains episode=1')
+    node.record()                                   # unsigned: a stranger's
+    node.record(key=GainsKey(bytes(32)).bound('run=r task=t region=g'))    # another key
+    node.on_recorded(messages.array_message((), key.sign('gains seq=99', ())))  # other kind
+    writer.poll()
+    assert len(node.pub.sent) == 1 and guard.foreign['/pnac/recorded'] == 3
+    assert all('foreign message on /pnac/recorded' in t for t in node.logged)
+    node.record(key=key)
+    writer.poll()
+    assert _tags(node) == ['gains episode=0', 'gains episode=1']
 
 
 def test_a_stop_sends_the_waiting_gains_at_the_next_poll():
@@ -168,13 +217,16 @@ def test_flush_sends_the_waiting_gains_and_says_whether_every_reader_has_them():
     assert _tags(node) == ['gains episode=0', 'gains episode=1']
     node.pub.acked = True
     assert writer.flush(8.0) is True
+    node.pub.acked = False          # a stopped reader: the recorder's answer is enough
+    node.record()
+    waits = len(node.pub.waits)
+    assert writer.flush(8.0) is True and len(node.pub.waits) == waits
 
 
 def test_with_an_epoch_the_sequence_numbers_ignore_the_clock():
     from pnac_ros.wire.gains_auth import epoch_seq
     node, clock = FakeNode(), Clock()
-    node.pub.acked = True
-    writer = _writer(node, clock, epoch=7)
+    writer = _writer(node, clock, epoch=7, recorder=False)
     for k in range(3):
         writer.publish(np.zeros(2), f'gains episode={k}')
     assert [int(label.split(' seq=')[1]) for label in node.pub.sent] == [

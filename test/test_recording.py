@@ -14,6 +14,7 @@ from pnac_ros.bags.reader import BagError, read_bag
 from pnac_ros.cli import main
 from pnac_ros.wire import qos
 from pnac_ros.wire.gains_auth import split_mac
+from pnac_ros.wire.tags import seq_of
 from processes import Bringup, Deadline, gone
 import pytest
 import yaml
@@ -58,7 +59,12 @@ def test_bag_reads_with_the_plain_mcap_readers(recorded):
                      '/pnac/gains': 'std_msgs/msg/Float64MultiArray',
                      '/pnac/applied_gains': 'std_msgs/msg/Float64MultiArray',
                      '/pnac/safe_region': 'std_msgs/msg/Float64MultiArray',
-                     '/pnac/deployment': 'std_msgs/msg/Float64MultiArray'}
+                     '/pnac/deployment': 'std_msgs/msg/Float64MultiArray',
+                     '/pnac/recorded': 'std_msgs/msg/Float64MultiArray'}
+    # The recorder acknowledged each gains message it wrote, once, in order, signed
+    gains_seqs = [seq_of(m.layout.dim[0].label) for m in decoded['/pnac/gains']]
+    acks = [m.layout.dim[0].label for m in decoded['/pnac/recorded']]
+    assert [seq_of(a) for a in acks] == gains_seqs and all(' mac=' in a for a in acks)
     assert {s.encoding for s in info.schemas.values()} == {'ros2msg'}
     assert 'MSG: std_msgs/Header' in next(s.data.decode() for s in info.schemas.values()
                                           if s.name == 'sensor_msgs/msg/JointState')

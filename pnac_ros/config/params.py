@@ -132,9 +132,10 @@ PARAMETERS = {
                                  'before its status goes STALE (WARN before)', 0.001, 3600.0),
     'max_gains_rate': Parameter(20.0, 'controller: gains messages per second above which '
                                 'they are rejected', 0.001, 1e6),
-    'gains_key_file': Parameter('', 'simulator, controller, learner: key file (hex, mode '
-                                '0600) of the HMAC-SHA256 codes on the loop: gains, '
-                                'states, commands, applied gains; empty: authentication off'),
+    'gains_key_file': Parameter('', 'simulator, controller, learner, recorder: key file '
+                                '(hex, mode 0600) of the HMAC-SHA256 codes on the loop: '
+                                "gains, states, commands, applied gains, the recorder's "
+                                'acknowledgements; empty: authentication off'),
     'run_id': Parameter('', 'every node: the run id in every authentication code of the run '
                         '(pnac_ros.config.run_binding; with the task and region digests): a '
                         'message of another run does not verify under a reused key; bringup '
@@ -151,7 +152,8 @@ PARAMETERS = {
     'record_topics': Parameter(['/clock', '/joint_states', '/diagnostics', '/pnac/step',
                                 '/pnac/command', '/pnac/gains', '/pnac/applied_gains',
                                 '/pnac/safe_region', '/pnac/operator', '/pnac/deployment',
-                                '/pnac/deployment_certificate', '/parameter_events'],
+                                '/pnac/deployment_certificate', '/pnac/recorded',
+                                '/parameter_events'],
                                "recorder: topics to record, besides the graph's own "
                                '(pnac_ros.wire.topics); no other topic is recorded'),
     'params_file': Parameter('', 'recorder: the parameter file the run uses (empty: the '

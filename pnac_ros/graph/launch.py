@@ -44,7 +44,8 @@ def node_overrides(s):
     waiting = ['controller', 'learner', 'bringup'] + (['recorder'] if s.get('bag') else [])
     return {
         'recorder': dict(common, algorithm=s['algorithm'], gate=s['gate'],
-                         bag=str(s.get('bag') or ''), params_file=str(s['params_file'])),
+                         bag=str(s.get('bag') or ''), params_file=str(s['params_file']),
+                         gains_key_file=s.get('gains_key') or ''),
         'controller': dict(common, gate=s['gate'], use_sim_time=True,
                            gains_key_file=s.get('gains_key') or '',
                            state_file=s.get('state_file') or ''),

@@ -75,7 +75,8 @@ class LearnerNode(GraphNode):
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         epoch = next_epoch(p['checkpoint_file']) if p['checkpoint_file'] else None
         self.writer = GainsWriter(self, self.key, self._problem,     # epoch: config.start_epoch
-                                  stopping=STOP_REQUESTED.is_set, epoch=epoch)
+                                  stopping=STOP_REQUESTED.is_set, epoch=epoch,
+                                  guard=self.guard, recorder='recorder' in p['gains_readers'])
         self.gains_pub = self.writer.pub
         self.operator = Operator(self)
         budget = p['episodes'] if 'episodes' in (getattr(self, '_parameter_overrides', {})

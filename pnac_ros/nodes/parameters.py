@@ -45,7 +45,8 @@ NODE_PARAMETERS = {
                                       'episodes',
                                       'certify_pairs', 'certify_every', 'certify_delta',
                                       'certify_margin', 'certify_noise', 'certify_shrink'),
-    'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file'),
+    'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file',
+                           'gains_key_file'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.
 RUNTIME = {

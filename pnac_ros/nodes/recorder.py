@@ -13,7 +13,10 @@ whose readable part can be audited; SIGINT and SIGTERM close the bag properly. W
 records is an allow-list: ``record_topics`` and the graph's topics (pnac_ros.wire.topics,
 not /pnac/matched, the start-up handshake); one of them that gets its first publisher later
 (/pnac/hold) is picked up within a second. A topic anyone else creates, under /pnac/ or
-not, is never recorded, so a stranger cannot fill the disk by making topics.
+not, is never recorded, so a stranger cannot fill the disk by making topics. Each gains
+message of the learner, once written and flushed, is acknowledged on /pnac/recorded
+(``recorded seq=S``; with ``gains_key_file`` only the learner's own, verified, and the
+answer signed): the learner sends its next gains once the bag has the previous ones.
 """
 
 import sys
@@ -25,18 +28,25 @@ from pnac_ros.config.params import load_parameters
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
 from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.gate import node_key
+from pnac_ros.nodes.loop_guard import MAX_VALUES
 from pnac_ros.nodes.matches import MATCHED_TOPIC
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
+from pnac_ros.wire import messages, qos
 from pnac_ros.wire.qos import adapted
+from pnac_ros.wire.tags import seq_of, usable
 from pnac_ros.wire.topics import FLOAT64_MULTI_ARRAY, TOPICS
 from pnac_ros.wire.type_names import message_class, TOPIC_TYPES
 from rclpy.clock import Clock, ClockType
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
 
 __all__ = ['RecorderNode', 'main']
 
 LATCHED_TOPICS = ('/pnac/gains', '/pnac/applied_gains', '/pnac/safe_region', '/pnac/operator')
 FLUSHED_TOPICS = LATCHED_TOPICS
+MAX_GAINS_BYTES = 8 * MAX_VALUES + 4096     # a larger gains message is not the learner's
 
 
 def params_file_from_argv(argv):
@@ -71,6 +81,9 @@ class RecorderNode(GraphNode):
             raise ConfigError(f'recorder: bag: {exc}') from None
         self.bag.add_metadata(metadata.SAFE_REGION, metadata.safe_region_record(region, theta0))
         self.bag.add_metadata(metadata.RUN, metadata.run_record(run, region, spec.source))
+        self.key = node_key(self, 'any gains message on /pnac/gains is acknowledged as '
+                                  "the learner's", spec, region)
+        self.acks = self.create_publisher(Float64MultiArray, 'pnac/recorded', qos.RECORDED)
         self.subscriptions_by_topic, self.messages, self.last_flush = {}, 0, time.monotonic()
         # The graph's topics not named in record_topics: subscribed once they have a writer.
         self.later = {t.name for t in TOPICS if t.name != MATCHED_TOPIC} - {
@@ -128,6 +141,22 @@ class RecorderNode(GraphNode):
         if topic in FLUSHED_TOPICS:
             self.bag.flush()
             self.last_flush = time.monotonic()
+        if topic == '/pnac/gains':
+            self._acknowledge(data)
+
+    def _acknowledge(self, data):
+        """Tell the learner that its gains message `data` (serialized) is in the bag."""
+        if len(data) > MAX_GAINS_BYTES:
+            return
+        msg = deserialize_message(data, Float64MultiArray)
+        label = messages.label_of(msg)
+        seq = seq_of(label) if usable(label) else 0
+        if not seq or (self.key is not None and not self.key.verify(label, msg.data, 'gains')):
+            return
+        answer = messages.tag('recorded', seq=seq)
+        if self.key is not None:
+            answer = self.key.sign(answer, ())
+        self.acks.publish(messages.array_message((), answer))
 
     def _tick(self):
         if self.bag.closed:

@@ -46,6 +46,9 @@ EVENTS = APPLIED
 # respawns must not act on an old request).
 REQUESTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE)
+# The recorder's acknowledgements of the gains it wrote (/pnac/recorded): reliable, not
+# kept for a reader that joins later (only the learner's current gains matter).
+RECORDED = REQUESTS
 # The controller's gains reader: every message is handled (a burst of foreign ones cannot
 # displace the learner's gains from a one-sample queue), the writer's latest on joining.
 GAINS_IN = LATCHED_LOG

@@ -60,6 +60,10 @@ TOPICS: Final[tuple[Topic, ...]] = (
           ('controller', 'bringup', 'recorder', 'foxglove'),
           "the learner's gains, at start and after every episode, tagged "
           '"gains episode=k seq=S mac=HEX"'),
+    Topic('/pnac/recorded', FLOAT64_MULTI_ARRAY, 'RECORDED', ('recorder',), ('learner',),
+          'the recorder has written the gains message of this seq to the bag: the learner '
+          'sends its next gains once it has (bounded), tagged "recorded seq=S" (with a key '
+          '"... mac=HEX"), no values'),
     Topic('/pnac/applied_gains', FLOAT64_MULTI_ARRAY, 'APPLIED', ('controller',),
           ('simulator', 'bringup', 'recorder', 'foxglove'),
           'the gains the controller applies, at start and in answer to every gains message '
