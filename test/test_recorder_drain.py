@@ -3,7 +3,7 @@ A recorder that lags behind loses none of the last messages of the writers stopp
 
 The writer waits (bounded) until every reader has acknowledged its samples, as the
 simulator does at its stop (nodes.delivery); the recorder, stopped after it, takes what is
-still queued until no message has come for a while (RecorderNode.drained), as run_node
+still queued until every one of its queues is empty (RecorderNode.drained), as run_node
 drains it.
 """
 
@@ -50,16 +50,40 @@ def test_the_waits_share_one_bound_and_name_what_was_not_acknowledged():
     assert [p.asked for p in pubs if p is not None] == [[4.0], [2.5], [1.0]]
 
 
-def test_the_drain_ends_after_a_quiet_spell_not_before():
-    clock = FakeClock()
-    node = type('Recorder', (), {'messages': 0, 'QUIET_SECONDS': 0.25, '_drain_mark': None})()
-    drained = [RecorderNode.drained(node, clock)]           # the drain's start
-    for dt, new in ((0.2, 0), (0.1, 3), (0.2, 0), (0.1, 0), (0.1, 0)):
-        clock.now += dt
-        node.messages += new
-        drained.append(RecorderNode.drained(node, clock))
-    # quiet for 0.3 s, then 3 messages: the quiet spell starts again from them
-    assert drained == [False, False, False, False, True, True]
+class Queue:
+    """A raw subscription's handle: take_message pops what is queued (None when empty)."""
+
+    def __init__(self, queued):
+        self.queued = list(queued)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def take_message(self, msg_type, raw):
+        assert raw
+        return (self.queued.pop(0), None) if self.queued else None
+
+
+def test_the_drain_takes_every_queued_message_and_ends_on_empty_queues():
+    def sub(queued):
+        return type('Sub', (), {'handle': Queue(queued), 'msg_type': JointState,
+                                'raw': True})()
+    taken = []
+    node = type('Recorder', (), {'_on_message': lambda self, t, d: taken.append((t, d))})()
+    node.bag = type('Bag', (), {'closed': False})()
+    node.subscriptions_by_topic = {'/a': ('A', sub([b'1', b'2'])), '/b': ('B', sub([])),
+                                   '/c': ('C', sub([b'3']))}
+    assert RecorderNode.drained(node) is False      # it took 3: look again
+    assert taken == [('/a', b'1'), ('/a', b'2'), ('/c', b'3')]
+    node.subscriptions_by_topic['/b'][1].handle.queued.append(b'4')     # one more came
+    assert RecorderNode.drained(node) is False and taken[-1] == ('/b', b'4')
+    assert RecorderNode.drained(node) is True and len(taken) == 4      # every queue empty
+    node.subscriptions_by_topic['/a'][1].handle.queued.append(b'5')
+    node.bag.closed = True                          # a closed bag takes nothing more
+    assert RecorderNode.drained(node) is True and len(taken) == 4
 
 
 @pytest.mark.timeout(120)
@@ -111,5 +135,5 @@ def test_a_lagging_recorder_has_every_message_in_its_bag(ros_domain, tmp_path):
         recorder.destroy_node()
     stamps = [m for m in read_bag(bag).messages if m.topic == '/joint_states']
     assert len(stamps) == N, (len(stamps), lag, drained_for)
-    assert drained_for < recorder.DRAIN_SECONDS      # it ended on the quiet spell
+    assert drained_for < recorder.DRAIN_SECONDS      # it ended on the empty queues
     print(f'lag at the acknowledgement: {lag} messages; drained in {drained_for:.2f} s')

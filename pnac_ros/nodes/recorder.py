@@ -62,11 +62,11 @@ class RecorderNode(GraphNode):
     """Record the run's topics into an MCAP bag with its safe region and settings."""
 
     ROLE = 'recorder'
-    # Stopped after the other nodes: it takes what is still queued until no message has come
-    # for QUIET_SECONDS, at most DRAIN_SECONDS (under load it lagged hundreds of /joint_states
-    # behind, and a fixed 0.5 s lost them).
-    DRAIN_SECONDS, QUIET_SECONDS = 5.0, 0.25
-    _drain_mark = None      # (time, messages) when the current quiet spell began
+    # Stopped after the other nodes, which wait (bounded) until their last messages are
+    # acknowledged, so those are in its readers' queues: it takes them until every queue
+    # is empty (drained), at most DRAIN_SECONDS (under load it lagged hundreds of
+    # /joint_states behind, and a fixed 0.5 s lost them).
+    DRAIN_SECONDS = 5.0
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
@@ -173,13 +173,24 @@ class RecorderNode(GraphNode):
                   'topics recorded': ' '.join(sorted(self.bag.channels))}
         return 'OK', 'recording', values
 
-    def drained(self, clock=time.monotonic):
-        """Return True once no message has come for QUIET_SECONDS of the drain (runner)."""
-        now, mark = clock(), self._drain_mark
-        if mark is None or mark[1] != self.messages:
-            self._drain_mark = (now, self.messages)
-            return False
-        return now - mark[0] >= self.QUIET_SECONDS
+    def drained(self):
+        """
+        Take every message still queued, topic by topic; True once a pass finds none (runner).
+
+        A message in a reader's queue has been acknowledged to its writer, and the writers
+        stopped before this node wait for those acknowledgements: an empty queue after
+        they are gone means nothing acknowledged is left to record.
+        """
+        took = 0
+        for topic, (_, sub) in list(self.subscriptions_by_topic.items()):
+            while not self.bag.closed:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                self._on_message(topic, taken[0])
+                took += 1
+        return took == 0
 
     def destroy_node(self):
         """Close the bag (summary, statistics), then destroy the node."""
