@@ -231,3 +231,31 @@ def test_with_an_epoch_the_sequence_numbers_ignore_the_clock():
         writer.publish(np.zeros(2), f'gains episode={k}')
     assert [int(label.split(' seq=')[1]) for label in node.pub.sent] == [
         epoch_seq(7, 1), epoch_seq(7, 2), epoch_seq(7, 3)]
+
+
+def test_the_recorder_answers_only_the_learners_verified_gains_and_never_raises():
+    from pnac_ros.nodes.loop_guard import MAX_VALUES
+    from pnac_ros.nodes.recorder import RecorderNode
+    from rclpy.serialization import serialize_message
+    key = GainsKey(bytes(range(32))).bound('run=r task=t region=g')
+    sent = []
+    recorder = type('Recorder', (), {'key': key})()
+    recorder.acks = type('Pub', (), {'publish': lambda self, msg: sent.append(msg)})()
+
+    def gains(label, values=(1.0, 2.0)):
+        return serialize_message(messages.array_message(values, label))
+    for data in (b'\x00\x01\x00\x00 not a gains message',          # raw bytes, not CDR
+                 gains('gains episode=1 seq=5'),                     # unsigned: a stranger's
+                 gains(key.sign('gains episode=1', (1.0, 2.0))),     # signed, no seq
+                 gains(key.sign('applied episode=1 seq=5', (1.0, 2.0))),    # another kind
+                 gains(key.sign('gains seq=6', [0.0] * (MAX_VALUES + 1)),
+                       [0.0] * (MAX_VALUES + 1))):                   # oversized
+        RecorderNode._acknowledge(recorder, data)
+    assert sent == []
+    RecorderNode._acknowledge(recorder, gains(key.sign('gains episode=1 seq=7', (1.0, 2.0))))
+    (answer,) = sent
+    label = messages.label_of(answer)
+    assert seq_of(label) == 7 and key.verify(label, (), 'recorded') and len(answer.data) == 0
+    recorder.key = None                     # authentication off: any seq is answered
+    RecorderNode._acknowledge(recorder, gains('gains episode=2 seq=8'))
+    assert messages.label_of(sent[-1]) == 'recorded seq=8'

@@ -35,18 +35,17 @@ from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.qos import adapted
-from pnac_ros.wire.tags import seq_of, usable
+from pnac_ros.wire.serialized import array_from_bytes
+from pnac_ros.wire.tags import seq_of
 from pnac_ros.wire.topics import FLOAT64_MULTI_ARRAY, TOPICS
 from pnac_ros.wire.type_names import message_class, TOPIC_TYPES
 from rclpy.clock import Clock, ClockType
-from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 __all__ = ['RecorderNode', 'main']
 
 LATCHED_TOPICS = ('/pnac/gains', '/pnac/applied_gains', '/pnac/safe_region', '/pnac/operator')
 FLUSHED_TOPICS = LATCHED_TOPICS
-MAX_GAINS_BYTES = 8 * MAX_VALUES + 4096     # a larger gains message is not the learner's
 
 
 def params_file_from_argv(argv):
@@ -146,12 +145,13 @@ class RecorderNode(GraphNode):
 
     def _acknowledge(self, data):
         """Tell the learner that its gains message `data` (serialized) is in the bag."""
-        if len(data) > MAX_GAINS_BYTES:
-            return
-        msg = deserialize_message(data, Float64MultiArray)
-        label = messages.label_of(msg)
-        seq = seq_of(label) if usable(label) else 0
-        if not seq or (self.key is not None and not self.key.verify(label, msg.data, 'gains')):
+        try:
+            label, values = array_from_bytes(data)      # a view: nothing copied
+        except ValueError:
+            return                  # not a Float64MultiArray: recorded, not acknowledged
+        seq = seq_of(label)
+        if not seq or len(values) > MAX_VALUES or (
+                self.key is not None and not self.key.verify(label, values, 'gains')):
             return
         answer = messages.tag('recorded', seq=seq)
         if self.key is not None:
