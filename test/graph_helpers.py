@@ -85,6 +85,22 @@ class StepPlayer:
                                                  t, r, flags, a, obs))
 
 
+def _bench(context, make_node, stand_in, make_io):
+    """Start a controller, make_node(), a probe and node `stand_in` with make_io(it)."""
+    from pnac_ros.nodes.controller import ControllerNode
+    controller = ControllerNode(context=context)
+    node = make_node()
+    probe = Probe(context=context)
+    other = Node(stand_in, context=context)
+    io = make_io(other)
+    spinner = Spinner(context, [controller, node, probe, other])
+    return controller, node, probe, other, io, spinner
+
+
+def _overrides(values):
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
 def learner_bench(context, n_actions, n_obs, **learner_parameters):
     """
     Start a controller, a learner, a probe and a synthetic plant on one spinner.
@@ -93,18 +109,31 @@ def learner_bench(context, n_actions, n_obs, **learner_parameters):
     /pnac/step through its StepPlayer. Returns them all as attributes.
     """
     from types import SimpleNamespace
-    from pnac_ros.nodes.controller import ControllerNode
     from pnac_ros.nodes.learner import LearnerNode
     values = dict({'gains_readers': ['controller', 'probe']}, **learner_parameters)
-    controller = ControllerNode(context=context)
-    learner = LearnerNode(context=context, parameter_overrides=[
-        Parameter(k, value=v) for k, v in values.items()])
-    probe = Probe(context=context)
-    plant = Node('plant', context=context)
-    player = StepPlayer(plant, n_actions, n_obs)
-    spinner = Spinner(context, [controller, learner, probe, plant])
+    controller, learner, probe, plant, player, spinner = _bench(
+        context, lambda: LearnerNode(context=context, parameter_overrides=_overrides(values)),
+        'plant', lambda node: StepPlayer(node, n_actions, n_obs))
     return SimpleNamespace(controller=controller, learner=learner, probe=probe, plant=plant,
                            player=player, spinner=spinner)
+
+
+def plant_bench(context, simulator_class, **simulator_parameters):
+    """
+    Start a controller, a simulator, a probe and a stand-in learner on one spinner.
+
+    The stand-in has only a gains publisher (``gains``, latched), as a learner would: the
+    test publishes the gains it wants. Returns them all as attributes.
+    """
+    from types import SimpleNamespace
+    values = dict({'wait_for_nodes': ['controller', 'probe']}, **simulator_parameters)
+    controller, sim, probe, _, gains, spinner = _bench(
+        context, lambda: simulator_class(context=context,
+                                         parameter_overrides=_overrides(values)),
+        'learner', lambda node: node.create_publisher(Float64MultiArray, 'pnac/gains',
+                                                      qos.LATCHED))
+    return SimpleNamespace(controller=controller, sim=sim, probe=probe, gains=gains,
+                           spinner=spinner)
 
 
 class Spinner:

@@ -14,7 +14,7 @@ from pathlib import Path
 import signal
 import time
 
-from graph_helpers import CONFIG, GraphContext, learner_bench, Probe, Spinner
+from graph_helpers import CONFIG, GraphContext, learner_bench, plant_bench, Probe, Spinner
 import numpy as np
 from pnac_ros.cli import main
 from pnac_ros.config import checkpoint
@@ -33,8 +33,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from test_claims_core import _foreign_run, _train
+
+
+WAITING = "a /pnac/step message (the simulator's writer has matched this reader)"
 
 
 class SetupError(RuntimeError):
@@ -100,15 +102,10 @@ def test_step_timeout_goes_on_with_the_applied_gains_and_resumed_gains_end_the_w
     assert region.contains(theta_a) and region.contains(theta_b)
     assert not np.array_equal(theta_a, theta_b) and not np.array_equal(theta_a, theta0)
     with GraphContext(ros_domain, CONFIG / 'arm.yaml') as context:
-        controller = ControllerNode(context=context)
-        sim = TimedSimulator(context=context, parameter_overrides=[
-            Parameter('episodes', value=3), Parameter('step_timeout', value=30.0),
-            Parameter('wait_for_nodes', value=['controller', 'probe']),
-            Parameter('diagnostics_period', value=0.1)])
-        probe = Probe(context=context)
-        learner = Node('learner', context=context)      # only its gains, as a learner would
-        gains = learner.create_publisher(Float64MultiArray, 'pnac/gains', qos.LATCHED)
-        spinner = Spinner(context, [controller, sim, probe, learner])
+        bench = plant_bench(context, TimedSimulator, episodes=3, step_timeout=30.0,
+                            diagnostics_period=0.1)
+        controller, sim, probe, gains, spinner = (bench.controller, bench.sim, bench.probe,
+                                                  bench.gains, bench.spinner)
         try:
             gains.publish(messages.array_message(theta_a, 'gains episode=0'))
             spinner.wait_for(lambda: sim.phase == 'gains' and sim.episode == 1, 30,
@@ -188,12 +185,15 @@ def test_a_learner_joining_mid_episode_learns_from_the_next_episode(ros_domain, 
         learner, probe, player, spinner = bench.learner, bench.probe, bench.player, bench.spinner
         steps = player.pub
 
+        learner.first.RESUME_WAIT = 120.0       # its first gains wait for the first state
         try:
-            spinner.wait_for(lambda: _fields(probe.gains, episode=1, resumed=1), 20,
-                             'the resumed gains')
-            spinner.wait_for(lambda: steps.get_subscription_count() >= 3, 10,
+            spinner.wait_for(lambda: steps.get_subscription_count() >= 3
+                             and learner.agent is not None and learner.first.waiting_for(
+                                 time.monotonic()) == [WAITING], 20,
                              'the learner, controller and probe to read /pnac/step')
             player.play(joined)
+            spinner.wait_for(lambda: _fields(probe.gains, episode=1, resumed=1), 20,
+                             'the resumed gains')
             spinner.wait_for(lambda: _fields(probe.gains, episode=2), 15,
                              'the answer to the final state of episode 1')
             assert learner.stream.skipped_steps == len(joined)

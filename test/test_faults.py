@@ -88,6 +88,9 @@ def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_
         nodes = run.started()
         assert [r for r, _ in nodes].count('learner') == 2 and len(nodes) == 5
         assert all(gone(pid) for _, pid in nodes)       # all ended with bringup
+    # its first gains waited for a state of the simulator (proof that it gets the next
+    # episode from its first state), not for the bound of a simulator that has not begun
+    assert not [x for x in run.lines if 'it has not begun' in x], '\n'.join(run.lines)
     learned, next_episode = int(resumed.group(1)), int(resumed.group(3))
     resumed_gains = json.loads(resumed.group(2))
     assert learned == next_episode >= 6          # the checkpoint holds the first update

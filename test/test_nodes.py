@@ -172,8 +172,8 @@ def test_the_first_gains_wait_until_every_named_reader_is_matched(ros_domain):
         spinner = Spinner(context, [probe, controller, learner])
         late = None
         try:
-            spinner.wait_for(lambda: learner.agent is not None and learner._waiting_for() == [
-                'late subscribed to /pnac/gains'], 20.0, 'the learner to wait for late')
+            spinner.wait_for(lambda: learner.agent is not None and learner.first.waiting_for(
+                0.0) == ['late subscribed to /pnac/gains'], 20.0, 'the learner to wait for late')
             assert learner.writer.published == 0 and probe.gains == []
             node = Node('late', context=context)
             node.create_subscription(Float64MultiArray, 'pnac/gains', lambda msg: None,

@@ -29,6 +29,7 @@ from pnac_ros.core import as_schedule, NACAgent
 from pnac_ros.nodes.at_stop import at_stop
 from pnac_ros.nodes.deployment import GraphDeployment
 from pnac_ros.nodes.diagnostics import Reporter
+from pnac_ros.nodes.first_gains import FirstGains
 from pnac_ros.nodes.gains_writer import GainsWriter
 from pnac_ros.nodes.gate import node_key
 from pnac_ros.nodes.learner_sigma import SigmaSource
@@ -40,7 +41,6 @@ from pnac_ros.nodes.runner import GraphNode, run_node, STOP_REQUESTED
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.serialized import SerializedStepDecoder
 from pnac_ros.wire.transitions import publishable, TransitionLearner
-from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -64,9 +64,9 @@ class LearnerNode(GraphNode):
                 "in-process loop only when every update falls on an episode's last step)")
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta0 = load_region(p)
-        self.agent = self.stream = self.sigma = self.heard = None
+        self.agent = self.stream = self.sigma = self.last_key = None
         self.decoder = SerializedStepDecoder(self.spec.n_actions, p['fast_cdr'])
-        self.steps = self.refused = self.dropped = self.rejected = 0
+        self.steps = self.refused = self.dropped = self.rejected = self.repeated = 0
         self.reported_rejections, self.numerics_level = 0, 'OK'
         self.key = node_key(self, 'the gains go out without a code, any state is learned',
                             self.spec, self.region)
@@ -88,6 +88,7 @@ class LearnerNode(GraphNode):
         self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
                                                  qos.STEP, raw=True)    # its bytes: below
         self.deadline = time.monotonic() + p['start_timeout']
+        self.first = FirstGains(self)
         self.sigma_source = SigmaSource(self, self._start, self._fail)
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
 
@@ -123,34 +124,13 @@ class LearnerNode(GraphNode):
             label = messages.tag('gains', episode=episode, resumed=1)
         else:
             label = messages.tag('gains', episode=0)
-        # The first gains go out once every node of gains_readers reads /pnac/gains (the
-        # writer keeps one sample, and a reader still joining when the next gains replace
-        # it would never see these) and, after a resume, once this node hears /pnac/step,
-        # so that it learns from the episode these gains start.
-        self.first_label, self.resumed = label, resumed
-        self.timer = self.create_timer(0.02, self._publish_first,
-                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
-        return None
+        # The first gains wait for the gains readers and, after a resume, for a state
+        # (pnac_ros.nodes.first_gains).
+        self.resumed = resumed
+        self.first.start(label, resumed, self._publish_first)
 
-    def _waiting_for(self):
-        missing = self.missing_readers(self.gains_pub, self.p['gains_readers'])
-        if self.resumed and self.step_sub.get_publisher_count() == 0:
-            missing.append('a matched /pnac/step publisher (the simulator)')
-        return missing
-
-    def _publish_first(self):
-        now = time.monotonic()
-        missing = self._waiting_for()
-        if missing:
-            self.heard = None
-            if now < self.deadline:
-                return
-            self.get_logger().warning(f'start_timeout: first gains without {"; ".join(missing)}')
-        self.heard = self.heard or now
-        if self.resumed and now - self.heard < 0.2 and now < self.deadline:
-            return                          # let the simulator's step writer match us too
-        self.timer.cancel()
-        self.publish_gains(self.first_label)
+    def _publish_first(self, label):
+        self.publish_gains(label)
         self.deployment.publish()
 
     def _fail(self, message):
@@ -179,7 +159,7 @@ class LearnerNode(GraphNode):
 
     # -- the transition stream -------------------------------------------------------------
     def _on_step(self, msg):
-        if self.agent is None or self.exit_code is not None:
+        if self.exit_code is not None:
             self.dropped += 1
             return
         try:
@@ -191,6 +171,15 @@ class LearnerNode(GraphNode):
         if not self.guard.state(self.decoder.frame_id, self.decoder.values, rec.episode,
                                 rec.step):
             return                          # foreign: never learned from (counted)
+        if (rec.episode, rec.step) == self.last_key:
+            self.repeated += 1              # published again (a lost sample, a new reader)
+            return
+        self.last_key, self.first.heard, was_out = (rec.episode, rec.step), True, self.first.out
+        if not self.first.try_now():        # no agent yet, or a gains reader is missing
+            self.dropped += 1
+            return
+        if rec.final and not was_out:       # a resumed learner's first gains answer it
+            return
         if self.operator.frozen:            # no learning; every episode end is answered
             self.deployment.abandon('learning frozen')
             if rec.final:

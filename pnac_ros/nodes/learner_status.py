@@ -10,6 +10,7 @@ def diagnose(node):
     values = {'steps': node.steps, 'loop rate (steps/s)': node.reporter.rate(node.steps),
               'gains published': node.writer.published, 'gains refused': node.refused,
               'dropped messages': node.dropped, 'algorithm': node.p['algorithm'],
+              'states heard again (skipped)': node.repeated,
               'rejected step messages': node.rejected, 'foreign states': node.guard.total,
               **node.guard.values(),
               'dropped episodes': node.aborted,

@@ -14,9 +14,11 @@ has applied the learner's initial gains (``episode=0``); every wait is bounded
 published again (a lost sample; the controller answers it with the same command). When no
 answer to an episode comes within step_timeout (the learner is down) the next episode
 starts with the gains the controller applies (a warning); gains of a restarted learner
-(tag ``resumed=1``) end the wait at once. While bringup holds the run (``/pnac/hold``,
-[1] while a respawned recorder joins, tagged ``hold seq=S``) no new episode starts. Real time
-(``real_time: true``): a wall-clock timer at 1 / dt steps with the latest command held.
+(tag ``resumed=1``) end the wait at once; a /pnac/step reader that matches during the
+wait gets the final state again (a respawned learner's proof of the match). While bringup
+holds the run (``/pnac/hold``, [1] while a respawned recorder joins, tagged ``hold
+seq=S``) no new episode starts. Real time (``real_time: true``): a wall-clock timer at
+1 / dt steps with the latest command held.
 """
 
 import sys
@@ -41,6 +43,7 @@ from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.loop_auth import sign_step, StateOrder
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -84,7 +87,9 @@ class SimulatorNode(SimulatorInputs, SimulatorStatus, GraphNode):
         self.deadline = time.monotonic() + p['start_timeout']
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
-        self.step_pub = self.create_publisher(JointState, 'pnac/step', qos.STEP)
+        self.step_pub = self.create_publisher(JointState, 'pnac/step', qos.STEP,
+                                              event_callbacks=PublisherEventCallbacks(
+                                                  matched=self._on_step_reader))
         self.command_sub = self.create_subscription(Float64MultiArray, self.spec.command_topic,
                                                     self._on_command, qos.COMMAND, raw=True)
         # Every answer is handled: a burst of answers (to a flood of gains with authentication

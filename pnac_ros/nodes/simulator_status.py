@@ -53,6 +53,23 @@ class SimulatorStatus:
             self.deadline = time.monotonic() + self.p['step_timeout']
         self.command_writers, self.step_readers = writers, readers
 
+    def _on_step_reader(self, info):
+        """
+        Publish the final state again when a /pnac/step reader matches at an episode boundary.
+
+        A learner respawned while the simulator waits for its gains sends them only once a
+        /pnac/step message has reached it (pnac_ros.nodes.first_gains): the proof that this
+        writer has matched its reader, so that it gets the next episode from its first
+        state. Matched counts cannot tell (the killed learner's reader stays matched until
+        its lease ends); the matched event counts each new match (``total_count_change``).
+        Readers that have the state skip it.
+        """
+        if info.total_count_change > 0 and self.phase == 'gains':
+            self.repeated += 1
+            self.get_logger().info(f'a new /pnac/step reader: the final state of episode '
+                                   f'{self.episode - 1} (step {self.t}) published again')
+            self.step_pub.publish(self.steps.msg)
+
     def _repeat_unanswered(self):
         """
         Publish the current state again when its command is ``state_repeat`` seconds late.
