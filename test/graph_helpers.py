@@ -136,6 +136,28 @@ def plant_bench(context, simulator_class, **simulator_parameters):
                            spinner=spinner)
 
 
+class QueuedHandle:
+    """A subscription's handle: take_message pops what is queued (None when empty)."""
+
+    def __init__(self, queued):
+        self.queued = list(queued)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def take_message(self, msg_type, raw):
+        return (self.queued.pop(0), None) if self.queued else None
+
+
+def queued_subscription(queued, callback, msg_type=None, raw=False):
+    """Return a stand-in subscription with `queued` messages, handed to callback(msg)."""
+    return type('Sub', (), {'handle': QueuedHandle(queued), 'msg_type': msg_type, 'raw': raw,
+                            'callback': staticmethod(callback)})()
+
+
 class Spinner:
     """Spin an executor on a background thread until stopped (every wait has a deadline)."""
 

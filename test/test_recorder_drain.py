@@ -10,7 +10,7 @@ drains it.
 import threading
 import time
 
-from graph_helpers import CONFIG, GraphContext
+from graph_helpers import CONFIG, GraphContext, queued_subscription
 from pnac_ros.bags.reader import read_bag
 from pnac_ros.nodes.delivery import wait_delivered
 from pnac_ros.nodes.recorder import RecorderNode
@@ -50,32 +50,16 @@ def test_the_waits_share_one_bound_and_name_what_was_not_acknowledged():
     assert [p.asked for p in pubs if p is not None] == [[4.0], [2.5], [1.0]]
 
 
-class Queue:
-    """A raw subscription's handle: take_message pops what is queued (None when empty)."""
-
-    def __init__(self, queued):
-        self.queued = list(queued)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def take_message(self, msg_type, raw):
-        assert raw
-        return (self.queued.pop(0), None) if self.queued else None
-
-
 def test_the_drain_takes_every_queued_message_and_ends_on_empty_queues():
-    def sub(queued):
-        return type('Sub', (), {'handle': Queue(queued), 'msg_type': JointState,
-                                'raw': True})()
     taken = []
-    node = type('Recorder', (), {'_on_message': lambda self, t, d: taken.append((t, d))})()
+
+    def sub(topic, queued):
+        return queued_subscription(queued, lambda d: taken.append((topic, d)), JointState,
+                                   raw=True)
+    node = type('Recorder', (), {})()
     node.bag = type('Bag', (), {'closed': False})()
-    node.subscriptions_by_topic = {'/a': ('A', sub([b'1', b'2'])), '/b': ('B', sub([])),
-                                   '/c': ('C', sub([b'3']))}
+    node.subscriptions_by_topic = {'/a': ('A', sub('/a', [b'1', b'2'])),
+                                   '/b': ('B', sub('/b', [])), '/c': ('C', sub('/c', [b'3']))}
     assert RecorderNode.drained(node) is False      # it took 3: look again
     assert taken == [('/a', b'1'), ('/a', b'2'), ('/c', b'3')]
     node.subscriptions_by_topic['/b'][1].handle.queued.append(b'4')     # one more came

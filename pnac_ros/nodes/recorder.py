@@ -35,6 +35,7 @@ from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.qos import adapted
+from pnac_ros.wire.rclpy_tools import take_queued
 from pnac_ros.wire.serialized import array_from_bytes
 from pnac_ros.wire.tags import seq_of
 from pnac_ros.wire.topics import FLOAT64_MULTI_ARRAY, TOPICS
@@ -181,16 +182,8 @@ class RecorderNode(GraphNode):
         stopped before this node wait for those acknowledgements: an empty queue after
         they are gone means nothing acknowledged is left to record.
         """
-        took = 0
-        for topic, (_, sub) in list(self.subscriptions_by_topic.items()):
-            while not self.bag.closed:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                if taken is None:
-                    break
-                self._on_message(topic, taken[0])
-                took += 1
-        return took == 0
+        return take_queued([sub for _, sub in list(self.subscriptions_by_topic.values())],
+                           stop=lambda: self.bag.closed) == 0
 
     def destroy_node(self):
         """Close the bag (summary, statistics), then destroy the node."""

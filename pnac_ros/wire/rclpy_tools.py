@@ -10,7 +10,7 @@ against 159 us, medians of 3 alternating runs each: `python bench/profile_lockst
 Nodes (pnac_ros.nodes.runner), bringup, the bag tools and the live views share these.
 """
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 import os
 import signal
 import time
@@ -18,13 +18,15 @@ from types import FrameType
 from typing import Any, TYPE_CHECKING
 
 import rclpy
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.signals import uninstall_signal_handlers
 
 if TYPE_CHECKING:
     from rclpy.context import Context
+    from rclpy.subscription import Subscription
 
-__all__ = ['drain', 'make_executor', 'shutdown', 'StopSignals']
+__all__ = ['drain', 'make_executor', 'shutdown', 'StopSignals', 'take_queued']
 
 
 def make_executor(context: 'Context | None' = None) -> Executor:
@@ -40,6 +42,31 @@ def drain(executor: Executor, seconds: float, until: Callable[[], bool] | None =
     end = time.monotonic() + seconds
     while time.monotonic() < end and not (until and until()):
         executor.spin_once(timeout_sec=min(0.05, max(end - time.monotonic(), 0.0)))
+
+
+def take_queued(subscriptions: 'Iterable[Subscription]',
+                stop: Callable[[], bool] | None = None) -> int:
+    """
+    Hand every message queued in `subscriptions` to its callback; return how many there were.
+
+    The take of rclpy's executors, without a wait: a pass that returns 0 found every queue
+    empty (the end of a drain once the writers are gone; no quiet spell to wait out).
+    `stop()` true ends the pass early; a destroyed subscription is skipped. Callbacks take
+    the message alone (every one of the package's).
+    """
+    took = 0
+    for sub in subscriptions:
+        while stop is None or not stop():
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:
+                break
+            if taken is None:
+                break
+            sub.callback(taken[0])
+            took += 1
+    return took
 
 
 def shutdown() -> None:
