@@ -87,38 +87,32 @@ def test_a_node_freezes_its_startup_objects_so_collections_skip_them():
     assert gc.get_freeze_count() == 0
 
 
-def test_bringup_takes_every_queued_last_message_and_ends_on_empty_queues():
-    from graph_helpers import queued_subscription
+def test_bringup_takes_every_last_message_though_uncounted_callbacks_come_between():
     from pnac_ros.graph.launch import _take_the_rest
 
-    handled = []
+    class Clock:
+        now = 0.0
 
-    def sub(topic, queued):
-        return queued_subscription(queued, lambda m: handled.append((topic, m)))
+        def __call__(self):
+            return self.now
 
-    class Monitor:
-        subscriptions = [sub('/pnac/gains', ['g1', 'g2']), sub('/pnac/matched', []),
-                         sub('/pnac/applied_gains', ['a1'])]
+    class Queue:
+        """spin_once: the next queued callback at once, else its whole timeout."""
 
-    _take_the_rest(Monitor)
-    assert handled == [('/pnac/gains', 'g1'), ('/pnac/gains', 'g2'),
-                       ('/pnac/applied_gains', 'a1')]
-    assert not any(s.handle.queued for s in Monitor.subscriptions)
+        def __init__(self, clock, events):
+            self.clock, self.events, self.handled = clock, list(events), 0
 
-    class Endless(list):                    # a queue that never empties: the bound ends it
-        def pop(self, index):
-            return 'x'
+        def spin_once(self, timeout_sec):
+            if not self.events:
+                self.clock.now += timeout_sec
+                return
+            self.clock.now += 0.001
+            self.handled += self.events.pop(0)      # 0: a callback the monitor ignores
 
-        def __bool__(self):
-            return True
-
-    class Flood:
-        subscriptions = [sub('/pnac/step', [])]
-
-    Flood.subscriptions[0].handle.queued = Endless()
-    now = iter(range(1000))                 # each look at the clock: one second later
-    _take_the_rest(Flood, seconds=50.0, clock=lambda: next(now))
-    assert 40 <= len(handled) - 3 <= 50
+    clock = Clock()
+    queue = Queue(clock, [0, 0, 1, 0, 1])   # /pnac/matched reports between the answers
+    _take_the_rest(queue, queue, clock=clock)
+    assert queue.handled == 2 and not queue.events
 
 
 def completes_when_reentered(handler, seconds=5.0):

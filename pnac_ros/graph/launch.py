@@ -15,7 +15,7 @@ import time
 
 from pnac_ros.nodes.monitor import MonitorNode
 from pnac_ros.wire.gains_auth import GainsKey
-from pnac_ros.wire.rclpy_tools import drain, make_executor, StopSignals, take_queued
+from pnac_ros.wire.rclpy_tools import drain, make_executor, StopSignals
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -131,27 +131,26 @@ def _multi(ctx, executor, monitor, s, printer, signals):
                 status = 'completed'
     finally:
         codes = _stop(procs, last=STOP_LAST)
-        _take_the_rest(monitor)
+        _take_the_rest(executor, monitor)
     return status, codes
 
 
-def _take_the_rest(monitor, seconds=5.0, clock=time.monotonic):
+def _take_the_rest(executor, monitor, seconds=5.0, quiet=0.1, clock=time.monotonic):
     """
     Handle what the stopped nodes sent last (the gains and answers of their shutdown).
 
-    Every writer is gone, and each waited (bounded) for its readers' acknowledgements of
-    its last messages: what reached the monitor is in its readers' queues. Take it, pass
-    after pass, until a pass finds every queue empty (bounded by `seconds`), so that
-    summary.json lists every message. No quiet spell is waited out (spinning until one
-    came was both slow and fragile: a callback the monitor does not count once ended it
-    early, and a CI run's summary lacked the controller's last answer).
+    Every writer is gone, so whatever reaches the monitor is queued already: handle
+    callbacks until none is left (bounded), so that summary.json lists every message. The
+    queue is empty when a spin_once waits its whole `quiet` timeout without a callback; a
+    callback the monitor does not count (a matched event of a reader going away) is not
+    the end (it was: a CI run's summary lacked the controller's last answer).
     """
     end = clock() + seconds
-
-    def late():
-        return clock() >= end
-    while take_queued(list(monitor.subscriptions), stop=late) and not late():
-        pass
+    while clock() < end:
+        before, start = monitor.handled, clock()
+        executor.spin_once(timeout_sec=quiet)
+        if monitor.handled == before and clock() - start >= quiet:
+            return
 
 
 def _segment(s):
