@@ -140,7 +140,7 @@ class QueuedHandle:
     """A subscription's handle: take_message pops what is queued (None when empty)."""
 
     def __init__(self, queued):
-        self.queued = list(queued)
+        self.queued, self.raw = list(queued), []      # raw: the flag of each take
 
     def __enter__(self):
         return self
@@ -149,6 +149,7 @@ class QueuedHandle:
         return False
 
     def take_message(self, msg_type, raw):
+        self.raw.append(raw)
         return (self.queued.pop(0), None) if self.queued else None
 
 

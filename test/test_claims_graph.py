@@ -332,7 +332,8 @@ def test_bringup_respawns_a_controller_killed_mid_episode_and_the_run_completes(
     assert summary['all_applied_inside_region'] and summary['all_published_inside_region']
     assert main(['audit', str(out / 'run.mcap')]) == 0
     # The simulator repeated the state whose command the killed controller owed.
-    assert any('published again' in x for x in run.lines if x.startswith('simulator'))
+    assert any('a new /pnac/command publisher' in x and 'published again' in x
+               for x in run.lines if x.startswith('simulator'))
     assert summary['record_check']['passed']
     # The respawned controller restored the gains its predecessor applied (state_file) and
     # took the learner's latched gains again without counting them foreign.

@@ -43,12 +43,13 @@ def _resumable(tmp_path):
 
 
 @pytest.mark.timeout(90)
-def test_resumed_gains_wait_for_a_state_and_answer_a_repeated_final_state_once(
+def test_resumed_gains_wait_for_a_state_and_a_repeated_final_state_is_answered_once(
         ros_domain, tmp_path):
     spec, n_obs, agent, path, rng, episode0 = _resumable(tmp_path)
     saved = agent.theta.tolist()
     episode1 = _synthetic_episode(rng, 1, 30, spec.n_actions, n_obs)
     _learn_explicitly(agent, spec, episode1)        # what learning episode 1 gives
+    episode2 = _synthetic_episode(rng, 2, 30, spec.n_actions, n_obs)
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
         bench = learner_bench(context, spec.n_actions, n_obs, checkpoint_file=str(path))
         learner, probe, player, spinner = bench.learner, bench.probe, bench.player, bench.spinner
@@ -62,18 +63,28 @@ def test_resumed_gains_wait_for_a_state_and_answer_a_repeated_final_state_once(
             # the simulator at the boundary after episode 0: its final state, then again
             player.play([episode0[-1], episode0[-1]])
             spinner.wait_for(lambda: learner.repeated == 1, 15, 'the repeated state')
-            spinner.wait_for(lambda: _fields(probe.gains, episode=1), 15, 'the resumed gains')
+            spinner.wait_for(lambda: len(_fields(probe.gains, episode=1)) == 2, 15,
+                             'the resumed gains and the answer to the final state')
             player.play(episode1)
             spinner.wait_for(lambda: _fields(probe.gains, episode=2), 15, 'the next gains')
+            # frozen learning answers every final state: a repeated one once
+            learner.operator.frozen = True
+            player.play([episode2[-1]] * 2)
+            spinner.wait_for(lambda: learner.repeated == 2, 15, 'the second repeat')
+            spinner.wait_for(lambda: _fields(probe.gains, episode=3, frozen=1), 15,
+                             'the frozen answer')
         finally:
             spinner.close()
-    # one answer to the boundary (the resumed gains), none to its repeat or to the final
-    # state a resumed learner has not seen begin; then episode 1 learned from its start
-    assert [f for f, _ in probe.gains if f['episode'] == 1] == [
-        {'episode': 1, 'resumed': 1, 'seq': probe.gains[0][0]['seq']}]
-    assert _fields(probe.gains, episode=1) == [saved]
+    # the resumed gains first, then the answer to the final state (the learner had not
+    # seen its episode begin: nothing learned), none to its repeat; then episode 1
+    # learned from its start
+    tags = [f for f, _ in probe.gains]
+    assert [{k: v for k, v in f.items() if k != 'seq'} for f in tags[:2]] == [
+        {'episode': 1, 'resumed': 1}, {'episode': 1}]
+    assert _fields(probe.gains, episode=1) == [saved, saved]
     assert _fields(probe.gains, episode=2) == [agent.theta.tolist()]
-    assert learner.stream.skipped_steps == 0 and learner.agent.episode == 2
+    assert learner.stream.skipped_steps == 1 and learner.agent.episode == 2
+    assert len(_fields(probe.gains, episode=3, frozen=1)) == 1 and len(probe.gains) == 4
 
 
 @pytest.mark.timeout(60)

@@ -56,7 +56,7 @@ def test_the_drain_takes_every_queued_message_and_ends_on_empty_queues():
     def sub(topic, queued):
         return queued_subscription(queued, lambda d: taken.append((topic, d)), JointState,
                                    raw=True)
-    node = type('Recorder', (), {})()
+    node = type('Recorder', (), {'DRAIN_PASS_SECONDS': RecorderNode.DRAIN_PASS_SECONDS})()
     node.bag = type('Bag', (), {'closed': False})()
     node.subscriptions_by_topic = {'/a': ('A', sub('/a', [b'1', b'2'])),
                                    '/b': ('B', sub('/b', [])), '/c': ('C', sub('/c', [b'3']))}
@@ -68,6 +68,23 @@ def test_the_drain_takes_every_queued_message_and_ends_on_empty_queues():
     node.subscriptions_by_topic['/a'][1].handle.queued.append(b'5')
     node.bag.closed = True                          # a closed bag takes nothing more
     assert RecorderNode.drained(node) is True and len(taken) == 4
+    assert all(all(sub.handle.raw) for _, sub in node.subscriptions_by_topic.values())
+
+
+def test_a_drain_pass_under_a_flood_that_never_ends_is_bounded():
+    class Endless(list):
+        def pop(self, index):
+            return b'x'
+
+        def __bool__(self):
+            return True
+    taken = []
+    flooded = queued_subscription([], taken.append, JointState, raw=True)
+    flooded.handle.queued = Endless()
+    node = type('Recorder', (), {'DRAIN_PASS_SECONDS': 0.05})()
+    node.bag = type('Bag', (), {'closed': False})()
+    node.subscriptions_by_topic = {'/pnac/gains': ('G', flooded)}
+    assert RecorderNode.drained(node) is False and taken      # it ends, and looks again
 
 
 @pytest.mark.timeout(120)

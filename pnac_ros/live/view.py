@@ -103,6 +103,8 @@ class GraphView(Node):
 
     def _on_step(self, msg):
         rec, ep = self.decoder.decode(msg), self.episode
+        if (rec.episode, rec.step) == (ep['episode'], ep['step']):
+            return                          # published again (a lost sample, a new reader)
         ep.update(episode=rec.episode, step=rec.step)
         if not rec.has_action:
             ep.update(return_so_far=0.0, whole=True)

@@ -16,7 +16,8 @@ reader matches (its matched event; pnac_ros.nodes.simulator_status). So resumed 
 wait for one authenticated /pnac/step message. A simulator that has not begun has no state
 to send (a graph started around a resumed learner): RESUME_WAIT seconds after its writer is
 seen without a message the gains go out, since its start-up waits for the learner's reader.
-Every wait ends at the learner's start_timeout (a warning).
+Every wait ends at the learner's start_timeout (a warning). The learner keeps the states
+it hears before its first gains and learns them, in order, right after (LearnerNode).
 """
 
 import time

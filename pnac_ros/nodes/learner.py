@@ -15,6 +15,7 @@ The deployed gains, their tests and /pnac/deployment: pnac_ros.nodes.deployment 
 episodes are not fed to the TransitionLearner; the checkpoint keeps theta_D).
 """
 
+from collections import deque
 from pathlib import Path
 import sys
 import time
@@ -88,7 +89,7 @@ class LearnerNode(GraphNode):
         self.step_sub = self.create_subscription(JointState, 'pnac/step', self._on_step,
                                                  qos.STEP, raw=True)    # its bytes: below
         self.deadline = time.monotonic() + p['start_timeout']
-        self.first = FirstGains(self)
+        self.first, self.pending = FirstGains(self), deque(maxlen=qos.DEEP)
         self.sigma_source = SigmaSource(self, self._start, self._fail)
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
 
@@ -132,6 +133,8 @@ class LearnerNode(GraphNode):
     def _publish_first(self, label):
         self.publish_gains(label)
         self.deployment.publish()
+        while self.pending:                 # the states heard before, in order
+            self._take(self.pending.popleft())
 
     def _fail(self, message):
         self.get_logger().error(message)
@@ -174,12 +177,15 @@ class LearnerNode(GraphNode):
         if (rec.episode, rec.step) == self.last_key:
             self.repeated += 1              # published again (a lost sample, a new reader)
             return
-        self.last_key, self.first.heard, was_out = (rec.episode, rec.step), True, self.first.out
-        if not self.first.try_now():        # no agent yet, or a gains reader is missing
-            self.dropped += 1
-            return
-        if rec.final and not was_out:       # a resumed learner's first gains answer it
-            return
+        self.last_key, self.first.heard = (rec.episode, rec.step), True
+        if self.first.out:
+            return self._take(rec)
+        self.dropped += len(self.pending) == self.pending.maxlen
+        self.pending.append(rec)            # learned once the first gains are out
+        self.first.try_now()
+
+    def _take(self, rec):
+        """Learn from, or account, the authenticated state `rec` (after the first gains)."""
         if self.operator.frozen:            # no learning; every episode end is answered
             self.deployment.abandon('learning frozen')
             if rec.final:

@@ -67,6 +67,7 @@ class RecorderNode(GraphNode):
     # is empty (drained), at most DRAIN_SECONDS (under load it lagged hundreds of
     # /joint_states behind, and a fixed 0.5 s lost them).
     DRAIN_SECONDS = 5.0
+    DRAIN_PASS_SECONDS = 1.0    # one pass of drained() (a stranger still flooding a topic)
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
@@ -182,8 +183,9 @@ class RecorderNode(GraphNode):
         stopped before this node wait for those acknowledgements: an empty queue after
         they are gone means nothing acknowledged is left to record.
         """
+        end = time.monotonic() + self.DRAIN_PASS_SECONDS      # a stranger's flood: bounded
         return take_queued([sub for _, sub in list(self.subscriptions_by_topic.values())],
-                           stop=lambda: self.bag.closed) == 0
+                           stop=lambda: self.bag.closed or time.monotonic() > end) == 0
 
     def destroy_node(self):
         """Close the bag (summary, statistics), then destroy the node."""

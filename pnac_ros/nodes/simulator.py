@@ -80,6 +80,7 @@ class SimulatorNode(SimulatorInputs, SimulatorStatus, GraphNode):
         self.applied_episode, self.stray, self.learner_timeouts = -1, 0, 0
         self.command_writers = self.step_readers = self.repeated = 0
         self.repeat_for = None      # the state published again, until its command comes
+        self.reader_joined = False  # a /pnac/step reader matched since the last tick
         self.sent_at = None         # when the state whose command is due went out (lock-step)
         self.ep_return, self.returns, self.falls = 0.0, [], 0
         self.hold = np.zeros(self.spec.n_actions)
@@ -116,6 +117,7 @@ class SimulatorNode(SimulatorInputs, SimulatorStatus, GraphNode):
 
     # -- startup and timeouts (what it waits for: SimulatorStatus) ----------------------
     def _watchdog(self):
+        self._repeat_for_a_new_reader()
         if self.phase == 'starting':
             self.command_writers = self.command_sub.get_publisher_count()
             self.step_readers = self.step_pub.get_subscription_count()

@@ -54,17 +54,24 @@ class SimulatorStatus:
         self.command_writers, self.step_readers = writers, readers
 
     def _on_step_reader(self, info):
+        """Note a new match of the /pnac/step writer (its matched event)."""
+        if info.total_count_change > 0:
+            self.reader_joined = True
+
+    def _repeat_for_a_new_reader(self):
         """
-        Publish the final state again when a /pnac/step reader matches at an episode boundary.
+        Publish the final state again after a /pnac/step reader matched at a boundary.
 
         A learner respawned while the simulator waits for its gains sends them only once a
         /pnac/step message has reached it (pnac_ros.nodes.first_gains): the proof that this
         writer has matched its reader, so that it gets the next episode from its first
         state. Matched counts cannot tell (the killed learner's reader stays matched until
         its lease ends); the matched event counts each new match (``total_count_change``).
-        Readers that have the state skip it.
+        Once per watchdog tick at most, however many readers matched (a stranger making
+        and dropping readers costs one copy per tick); readers that have the state skip it.
         """
-        if info.total_count_change > 0 and self.phase == 'gains':
+        joined, self.reader_joined = self.reader_joined, False
+        if joined and self.phase == 'gains':
             self.repeated += 1
             self.get_logger().info(f'a new /pnac/step reader: the final state of episode '
                                    f'{self.episode - 1} (step {self.t}) published again')
