@@ -72,7 +72,7 @@ class LearnerNode(GraphNode):
         self.key = node_key(self, 'the gains go out without a code, any state is learned',
                             self.spec, self.region)
         self.guard = LoopGuard(self, self.key)
-        self.aborted, self.last_problem = 0, ''
+        self.aborted, self.last_problem, self.resumed = 0, '', False   # resumed: _start
         self.step_sizes_changed, self.message = False, 'waiting for the controller'
         epoch = next_epoch(p['checkpoint_file']) if p['checkpoint_file'] else None
         self.writer = GainsWriter(self, self.key, self._problem,     # epoch: config.start_epoch
@@ -127,6 +127,7 @@ class LearnerNode(GraphNode):
             label = messages.tag('gains', episode=0)
         # The first gains wait for the gains readers and, after a resume, for a state
         # (pnac_ros.nodes.first_gains).
+        self.resumed = resumed
         self.first.start(label, resumed, self._publish_first)
 
     def _publish_first(self, label):
