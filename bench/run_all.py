@@ -17,9 +17,10 @@ benchmark's run on this machine:
   real time    simulated seconds / wall seconds in lock-step through the graph, per task
   bag          our bag writer's us/message / the raw mcap writer's
   peer         SafeOpt's learner time per episode / PNAC's (uBot, same run)
-  latency      real time, 100 and 500 Hz: the raw echo node's p99 state-to-answer
-               latency / the controller's (target 0.5 at 500 Hz), and the missed control
-               periods as 1 / (1 + missed) (target 1 at 100 Hz)
+  latency      real time, 100 and 500 Hz, in interleaved blocks: the raw echo node's p99
+               state-to-answer latency / the controller's (target 1 / 1.5 at 500 Hz), the
+               missed control periods (echo + 1) / (controller + 1) (target 0.5 at
+               500 Hz) and 1 / (1 + missed) (target 1 at 100 Hz)
   executors    the local process pool's wall time / Ray's for 8 arm trials, on a running
                Ray instance (target 1/1.3) and with the instance's start and stop
 bench/soak.py is a soak (hours), not part of `make bench`; nor is the arm's peer
@@ -60,7 +61,7 @@ BENCHMARKS = {
     'bag': ('bench_bag.py', [], ['--steps', '2000', '--repeat', '1']),
     'peer': ('bench_peer.py', [], ['--seeds', '1', '--episodes', '6', '--eval-episodes', '1',
                                    '--methods', 'pnac,safeopt']),
-    'latency': ('bench_latency.py', [], ['--steps', '300']),
+    'latency': ('bench_latency.py', [], ['--steps', '300', '--blocks', '2']),
     'executors': ('bench_executors.py', [], ['--trials', '2', '--episodes', '2']),
 }
 
@@ -146,17 +147,23 @@ def rows_of(name, data):
         out = []
         for r in data:
             rate, g, e = r['rate_hz'], r['graph'], r['echo']
+            blocks = f'{r.get("blocks", 1)} interleaved blocks'
             out.append(_row('latency', f'{rate:g} Hz echo p99 / controller p99 '
-                            f'({e["p99_ms"]:.2f} / {g["p99_ms"]:.2f} ms)', g['p99_ms'],
-                            e['p99_ms'], e['p99_ms'] / g['p99_ms'], 'ms / ms',
-                            0.5 if rate >= 500 else None))
-            out.append(_row('latency', f'{rate:g} Hz: 1 / (1 + missed periods), '
-                            f'{g["missed_periods"]} of {g["answered"]} ('
+                            f'({e["p99_ms"]:.2f} / {g["p99_ms"]:.2f} ms, {blocks})',
+                            g['p99_ms'], e['p99_ms'], e['p99_ms'] / g['p99_ms'], 'ms / ms',
+                            1 / 1.5 if rate >= 500 else None))
+            out.append(_row('latency', f'{rate:g} Hz: (echo missed + 1) / (controller '
+                            f'missed + 1), {g["missed_periods"]} of {g["answered"]} ('
                             f'{g.get("missed_after_a_late_state", "?")} after a late state, '
                             f'{g.get("answers_slower_than_a_period", "?")} answers slower '
-                            f'than a period; {g.get("scheduling", "?")})', g['missed_periods'],
-                            None, 1.0 / (1 + g['missed_periods']), '1 = none missed',
-                            1.0 if rate <= 100 else None))
+                            f'than a period; echo {e["missed_periods"]}; '
+                            f'{g.get("scheduling", "?")})', g['missed_periods'],
+                            e['missed_periods'], (e['missed_periods'] + 1)
+                            / (g['missed_periods'] + 1), 'missed / missed',
+                            0.5 if rate >= 500 else None))
+            out.append(_row('latency', f'{rate:g} Hz: 1 / (1 + missed periods)',
+                            g['missed_periods'], None, 1.0 / (1 + g['missed_periods']),
+                            '1 = none missed', 1.0 if rate <= 100 else None))
         return out
     if name == 'executors':
         equal = f'records equal: {data["equal_records"]}'

@@ -117,6 +117,30 @@ def test_the_latency_summary_counts_missed_periods_and_leaves_the_warm_up_out():
     assert s['missed_at'] == [(0, 3, 5.0, 4.0), (0, 5, 12.0, 10.0)]
 
 
+def test_the_latency_blocks_alternate_and_pool_without_joining_blocks():
+    import bench_latency
+    assert bench_latency.block_orders(('echo', 'graph'), 4) == [
+        ['echo', 'graph'], ['graph', 'echo'], ['echo', 'graph'], ['graph', 'echo']]
+    assert bench_latency.block_orders(('echo', 'open', 'graph'), 2) == [
+        ['echo', 'open', 'graph'], ['graph', 'open', 'echo']]
+    ms = 1_000_000
+    # block 0: a 1 ms and a 3 ms answer; block 1 starts at time 0 again (its own process),
+    # with one 2 ms answer: its state comes "before" block 0's last answer, which must not
+    # count as a missed period, since the blocks are not one stream
+    first = ({(0, 0): 0, (0, 1): 10 * ms}, {(0, 0): 1 * ms, (0, 1): 13 * ms}, {'scheduling': 'x'})
+    second = ({(0, 0): 0}, {(0, 0): 2 * ms}, {'scheduling': 'x'})
+    s = bench_latency.pool([first, second], rate=100.0)
+    assert s['states'] == 3 and s['answered'] == 3 and s['missed_periods'] == 0
+    assert s['max_ms'] == pytest.approx(3.0)
+    assert s['block_p99_ms'] == [pytest.approx(2.98), pytest.approx(2.0)]
+    assert s['block_missed'] == [0, 0] and s['scheduling'] == 'x'
+    late = ({(0, 0): 0, (0, 1): 10 * ms}, {(0, 0): 11 * ms, (0, 1): 11.5 * ms},
+            {'scheduling': 'x'})
+    s = bench_latency.pool([first, late], rate=100.0)
+    assert s['missed_periods'] == 1 and s['block_missed'] == [0, 1]
+    assert s['missed_at'] == [(1, 0, 0, 11.0, 10.0)]
+
+
 def test_the_projection_profile_times_its_pieces_and_puts_the_projector_back():
     import profile_projection           # its cvxpy references need the bench requirements
     from pnac_ros.core import active_set, projection
