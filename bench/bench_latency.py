@@ -11,8 +11,9 @@ over at least --steps control steps each (default 10,000):
           size on a steady timer and an echo answering each with a Float64MultiArray of the
           same size, same QoS and executor, after half a second of warm-up states that are
           not counted.
-Interleaved: the steps are split into --blocks blocks per side (default 4), run one side
-after the other in the order echo, graph, then graph, echo, and so on (ABBA), and pooled.
+Interleaved: the steps are split into --blocks blocks per side (default 4; a graph block is
+whole episodes, and the echo's block has as many states), run one side after the other
+in the order echo, graph, then graph, echo, and so on (ABBA), and pooled.
 The machine's own speed drifts over minutes (a virtual machine: one side's p99 moved by 5x
 between runs of a few minutes), so whole-run measurements one after the other compared the
 drift, not the sides; interleaved blocks share it. Reported per block as well: the p99
@@ -116,12 +117,18 @@ def measure_echo(rate, steps, env, priority):
     return states, answers, {'scheduling': scheduling}
 
 
-def measure_graph(rate, steps, env, work, priority, auth=True, name='graph'):
-    """Run the bringup graph in real time at `rate`; return (states, answers, info)."""
+def graph_task(rate, steps):
+    """Return (the task file's contents at `rate`, its episodes, their states) for `steps`."""
     task = yaml.safe_load((ROOT / 'config' / 'two_joint_task.yaml').read_text())
     task['task']['control_period'] = 1.0 / rate
     per_episode = round(task['task']['episode']['duration'] * rate)
     episodes = math.ceil(steps / per_episode)
+    return task, episodes, episodes * (per_episode + 1)       # states 0 .. T of each
+
+
+def measure_graph(rate, steps, env, work, priority, auth=True, name='graph'):
+    """Run the bringup graph in real time at `rate`; return (states, answers, info)."""
+    task, episodes, _ = graph_task(rate, steps)
     path = work / f'two_joint_{rate}.yaml'
     path.write_text(yaml.safe_dump(task))
     params = yaml.safe_load((ROOT / 'config' / 'joint.yaml').read_text())
@@ -195,7 +202,10 @@ def pool(parts, rate):
 
 def measure_rate(rate, steps, blocks, sides, env, work, priority):
     """Measure every side at `rate` in interleaved blocks; return the row of the rate."""
-    per_block = math.ceil(steps / blocks)
+    # the echo ticks as many states as a graph block has (whole episodes), so the missed
+    # periods of the two are counts over the same number of states
+    want = math.ceil(steps / blocks)
+    per_block = graph_task(rate, want)[2]
     parts = {side: [] for side in sides}
     for order in block_orders(sides, blocks):
         for side in order:
@@ -203,7 +213,7 @@ def measure_rate(rate, steps, blocks, sides, env, work, priority):
             if side == 'echo':
                 part = measure_echo(rate, per_block, env, priority)
             else:
-                part = measure_graph(rate, per_block, env, work, priority,
+                part = measure_graph(rate, want, env, work, priority,
                                      auth=side == 'graph', name=side)
             after = steal_ms()
             part[2]['steal_ms'] = None if before is None else round(after - before)
