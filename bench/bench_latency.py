@@ -40,8 +40,9 @@ The graph runs with authentication on (bringup's default: every state, command a
 signed and verified); --compare-auth adds a third side, the graph without authentication
 (--no-auth), in the blocks' order echo, open, graph, then graph, open, echo.
 Usage: python bench/bench_latency.py [--rates 100,500] [--steps 10000] [--blocks 4]
-[--thread-priority N] [--compare-auth] [--json] (about 6 minutes on 2 cores with the
-defaults, 10 with --compare-auth).
+[--thread-priority N] [--compare-auth] [--json] (measured on 2 cores: --rates 500
+--blocks 8 in 3.3-3.6 minutes, --rates 500 --compare-auth in 4.2; the 100 Hz blocks take
+longer, about 25 s of states each).
 """
 
 import argparse
