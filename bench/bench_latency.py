@@ -185,8 +185,9 @@ def pool(parts, rate):
         states.update({(b,) + k: t for k, t in s.items()})
         answers.update({(b,) + k: t for k, t in a.items()})
     out = summarise(states, answers, rate)
-    out['block_p99_ms'] = [summarise(s, a, rate)['p99_ms'] for s, a, _ in parts]
-    out['block_missed'] = [summarise(s, a, rate)['missed_periods'] for s, a, _ in parts]
+    each = [summarise(s, a, rate) for s, a, _ in parts]
+    out['block_p99_ms'] = [block['p99_ms'] for block in each]
+    out['block_missed'] = [block['missed_periods'] for block in each]
     infos = [info for _, _, info in parts]
     out['scheduling'] = infos[0]['scheduling']
     # the CPU time the hypervisor took from this machine during each block (where known)
