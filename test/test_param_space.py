@@ -2,6 +2,7 @@
 
 import math
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 from pnac_ros.core.param_space import (pair_estimate, pair_scale, ParameterSpacePNAC,
                                        region_sigma)
@@ -129,3 +130,38 @@ def test_an_empty_margin_band_halves_kappa_and_bad_input_is_refused():
         ParameterSpacePNAC(np.ones(1), A, b, np.full(1, 0.01))
     with pytest.raises(RuntimeError, match='ask'):
         learner.tell(0.0, 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 6),
+       thin=st.sampled_from([0.0, 1e-9, 1e-4]), on_face=st.booleans())
+def test_no_sampled_gain_ever_leaves_a_random_polytope(seed, n, thin, on_face):
+    # random polytopes, a slab as thin as 1e-9 (thin > 0), and means on a face (on_face)
+    from polytopes import random_problem
+    A, b, _, _, c = random_problem(seed, n)
+    rng = np.random.default_rng(seed)
+    if thin:
+        a = rng.normal(size=n)
+        A = np.vstack([A, a, -a])
+        b = np.concatenate([b, (A[-2:] @ c) + [thin, 0.0]])   # c on the slab's face
+    mu = c.copy()
+    if on_face:         # walk from c to the boundary along a random direction
+        d = rng.normal(size=n)
+        reach = A @ d
+        mu = c + min(((b - A @ c)[reach > 0] / reach[reach > 0]), default=0.0) * d
+        mu = mu if np.all(A @ mu <= b) else c
+    for _ in range(20):
+        eps = rng.normal(size=n) * rng.choice([1e-3, 1.0, 100.0])
+        s = pair_scale(A, b, mu, eps)
+        assert 0.0 <= s <= 1.0
+        assert np.all(A @ (mu + s * eps) <= b) and np.all(A @ (mu - s * eps) <= b)
+    try:                # the product's sigma: a tenth of the region's chord per gain
+        sigma = region_sigma(A, b, mu, 0.1)
+    except ValueError:
+        return          # no width along a gain at mu (pinned by two faces): refused
+    learner = ParameterSpacePNAC(mu, A, b, sigma, kl=0.5, pairs=2)
+    for _ in range(10):
+        plus, minus = learner.ask(rng)
+        assert np.all(A @ plus <= b) and np.all(A @ minus <= b)
+        learner.tell(float(rng.normal()), float(rng.normal()))
+        assert np.all(A @ learner.theta <= b)

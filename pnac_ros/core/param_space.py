@@ -59,10 +59,14 @@ def pair_scale(A: FloatArray, b: FloatArray, mu: FloatArray, eps: FloatArray) ->
     bound = reach > 0.0
     if not np.any(bound):
         return 1.0
-    # the float check below makes both ends exact members, whatever the rounding
-    s = min(1.0, float(np.min(slack[bound] / reach[bound])))
+    # The float check below makes both ends exact members, whatever the rounding. Each
+    # failed check shrinks s by a fraction ten times the last one (1e-12, 1e-11, ...,
+    # then halves): a rounding miss costs a relative 1e-12, and a point on a face of a
+    # thin region, where no s > 0 may pass in floats, ends at 0 within ~1,100 checks (a
+    # fixed 1e-12 step once took ~1e12 of them).
+    s, shrink = min(1.0, float(np.min(slack[bound] / reach[bound]))), 1e-12
     while s > 0.0 and not (np.all(A @ (mu + s * eps) <= b) and np.all(A @ (mu - s * eps) <= b)):
-        s = s * (1.0 - 1e-12) if s > 1e-300 else 0.0
+        s, shrink = (s * (1.0 - shrink) if s > 1e-300 else 0.0), min(0.5, shrink * 10.0)
     return s
 
 
