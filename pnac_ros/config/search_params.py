@@ -6,8 +6,9 @@ for action-space PNAC.
 """
 
 from pnac_ros.config.parameter import Parameter
+from pnac_ros.core.param_space import ParameterSpacePNAC, region_sigma
 
-__all__ = ['SEARCH_PARAMETERS']
+__all__ = ['make_learner', 'SEARCH_PARAMETERS']
 
 SEARCH_PARAMETERS = {
     'search_fraction': Parameter(0.1, 'pnac-ps: standard deviation of each gain in the search '
@@ -24,3 +25,11 @@ SEARCH_PARAMETERS = {
                                      'which its step is 0 (full at a quarter of it; needs '
                                      'search_pairs >= 4 to step at all); 0 = off', 0.0, 1.0),
 }
+
+
+def make_learner(params, region, theta0):
+    """Return the ParameterSpacePNAC of a run's parameters (the search_* parameters)."""
+    sigma = region_sigma(region.A, region.b, theta0, params['search_fraction'])
+    return ParameterSpacePNAC(theta0, region.A, region.b, sigma, kl=params['search_kl'],
+                              pairs=params['search_pairs'], kappa=params['search_kappa'],
+                              significance=params['search_significance'])

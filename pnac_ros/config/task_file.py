@@ -46,6 +46,7 @@ import numpy as np
 from pnac_ros.config.regions import ConfigError, load_yaml
 from pnac_ros.config.task_reward import parse_reward
 from pnac_ros.config.task_spec import TaskSpec
+from pnac_ros.config.tune_target import parse_tune
 from pnac_ros.config.yaml_checks import (mapping_keys as _unknown, names as _names,
                                          need as _need, number as _number,
                                          positive as _positive, text as _text)
@@ -55,7 +56,7 @@ __all__ = ['JointTask', 'load_task_file', 'parse_task']
 
 _KEYS = {'name', 'joints', 'command', 'control_period', 'reference', 'gains',
          'effort_limits', 'exploration_sigma', 'episode', 'reward', 'safe_region', 'robot',
-         'description', 'feature_scales'}
+         'description', 'feature_scales', 'tune'}
 
 
 class JointTask:
@@ -111,6 +112,7 @@ class JointTask:
         if not isinstance(self.robot, dict):
             raise ConfigError(f'{where}.robot: expected a mapping')
         self.n_obs = 3 * n + 1
+        self.tune = parse_tune(t.get('tune'), self, f'{where}.tune')
 
     # -- parsing ---------------------------------------------------------------------------
     def _command(self, c: object, where: str) -> None:

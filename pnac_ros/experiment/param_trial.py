@@ -13,21 +13,13 @@ the same number of plant episodes.
 import time
 
 import numpy as np
+from pnac_ros.config.search_params import make_learner
 from pnac_ros.config.seeding import action_rng, episode_seed
-from pnac_ros.core.param_space import ParameterSpacePNAC, region_sigma
 from pnac_ros.experiment.certify import Certifier
 from pnac_ros.experiment.evaluate import run_counted
 from pnac_ros.experiment.trial import evaluate_record, finish_record, Trial
 
-__all__ = ['make_learner', 'run_param_trial']
-
-
-def make_learner(params, region, theta0):
-    """Return the ParameterSpacePNAC of a run's parameters (the search_* parameters)."""
-    sigma = region_sigma(region.A, region.b, theta0, params['search_fraction'])
-    return ParameterSpacePNAC(theta0, region.A, region.b, sigma, kl=params['search_kl'],
-                              pairs=params['search_pairs'], kappa=params['search_kappa'],
-                              significance=params['search_significance'])
+__all__ = ['run_param_trial']
 
 
 def run_param_trial(params, trial, episodes, progress=None, evaluate=None):

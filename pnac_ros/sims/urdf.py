@@ -157,20 +157,26 @@ class URDFJointEnv(gymnasium.Env):
         tau = p.calculateInverseDynamics(self._body, q_all, zero, zero, physicsClientId=c)
         return np.array([tau[self._movable.index(j)] for j in self.joint_ids])
 
+    def substep(self, effort):
+        """Apply efforts (already within the limits) for one pybullet step; return (q, qdot)."""
+        tau = effort + self._gravity() if self.gravity_compensation else effort
+        p.setJointMotorControlArray(self._body, self.joint_ids, p.TORQUE_CONTROL,
+                                    forces=np.asarray(tau, dtype=float).tolist(),
+                                    physicsClientId=self._client)
+        p.stepSimulation(physicsClientId=self._client)
+        self._read()
+        return self._q.copy(), self._qd.copy()
+
     def step(self, action):
         """Apply the efforts (clipped) for one control period; return the 5-tuple."""
-        task, c = self.task, self._client
+        task = self.task
         effort = np.asarray(action, dtype=float)
         if effort.shape != (task.n,) or not np.all(np.isfinite(effort)):
             raise ValueError(f'action must be {task.n} finite efforts, got {action!r}')
         effort = np.clip(effort, -task.effort_limits, task.effort_limits)
         for _ in range(self.substeps):
-            tau = effort + self._gravity() if self.gravity_compensation else effort
-            p.setJointMotorControlArray(self._body, self.joint_ids, p.TORQUE_CONTROL,
-                                        forces=tau.tolist(), physicsClientId=c)
-            p.stepSimulation(physicsClientId=c)
+            self.substep(effort)
         self._k += 1
-        self._read()
         obs = self._observation(self._k * task.dt)
         reward = task.reward(obs, effort)
         out = False

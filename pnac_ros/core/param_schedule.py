@@ -1,0 +1,99 @@
+"""
+The episodes of a parameter-space run on a plant that is asked one episode at a time.
+
+For a tuner that sets a running controller's gains (pnac_ros.nodes.param_tuner): it asks
+``ask()`` for the gains of the next plant episode, runs them, and ``tell()``s their
+return. The plan is pnac_ros.core.deployment.deployment_plan over the budget of plant
+episodes, as in-process (pnac_ros.experiment.param_trial): a training slot is one episode
+of a symmetric pair of the search (ParameterSpacePNAC.ask: mu + s eps, then mu - s eps;
+both inside the region), a test slot is ``pairs`` interleaved pairs (candidate, deployed,
+candidate, ...) of the learner's mean against the deployed gains, decided by
+CertifiedDeployment.settle (the deployed gains change only on a lower confidence bound). A
+test whose candidate equals the deployed gains is skipped and costs no episode; a verdict
+that moves the mean drops a half-run pair. An episode that could not be run (the gains
+were not confirmed on the plant) is not told: ``ask()`` returns the same gains again.
+"""
+
+import numpy as np
+from pnac_ros.core.deployment import CertifiedDeployment, deployment_plan
+
+__all__ = ['ParamSchedule']
+
+
+class ParamSchedule:
+    """Training pairs and deployment tests of one run (module docstring)."""
+
+    def __init__(self, learner, theta0, budget, rng, pairs=8, every=0, delta=0.05,
+                 margin=0.0, shrink=0.5):
+        self.learner, self.rng, self.pairs, self.shrink = learner, rng, int(pairs), shrink
+        self.plan = deployment_plan(int(budget), self.pairs, int(every))
+        self.rule = CertifiedDeployment(theta0, delta, margin,
+                                        planned_tests=self.plan.count('test'))
+        self.slot, self.episodes = 0, 0
+        self._pair = None               # (the other end, the first end's return)
+        self._asked = None              # (theta, kind) of the episode asked last
+        self._test = None               # {'candidate', 'rc', 'rd'} of the test under way
+        self.certificates, self.statuses = [], []
+
+    @property
+    def deployed(self):
+        """Return the deployed gains (a copy)."""
+        return self.rule.deployed
+
+    def ask(self):
+        """Return (theta, kind: train or test) of the next episode, or None when done."""
+        if self._asked is not None:
+            return self._asked
+        while self.slot < len(self.plan):
+            if self.plan[self.slot] == 'train':
+                if self._pair is None:
+                    theta, other = self.learner.ask(self.rng)
+                    self._pair = (other, None)
+                else:
+                    theta = self._pair[0]
+                self._asked = (np.array(theta), 'train')
+                return self._asked
+            if self._test is None:
+                candidate = self.learner.theta
+                if np.array_equal(candidate, self.rule.deployed):
+                    self.slot += 1              # nothing to test: the mean has not moved
+                    continue
+                self._test = {'candidate': candidate, 'rc': [], 'rd': []}
+            t = self._test
+            first = len(t['rc']) == len(t['rd'])
+            self._asked = (t['candidate'] if first else self.rule.deployed, 'test')
+            return self._asked
+        return None
+
+    def tell(self, ret):
+        """Take the return of the episode asked last; return a certificate after a test."""
+        if self._asked is None:
+            raise RuntimeError('tell() without an episode from ask()')
+        _, kind = self._asked
+        self._asked = None
+        self.episodes += 1
+        if kind == 'train':
+            if self._pair[1] is None:
+                self._pair = (self._pair[0], float(ret))
+            else:
+                status = self.learner.tell(self._pair[1], float(ret))
+                if status is not None:
+                    self.statuses.append(status)
+                self._pair = None
+            self.slot += 1
+            return None
+        t = self._test
+        (t['rc'] if len(t['rc']) == len(t['rd']) else t['rd']).append(float(ret))
+        if len(t['rd']) < self.pairs:
+            return None
+        mean = self.learner.theta
+        cert, restarted = self.rule.settle(self.learner, t['candidate'], t['rc'], t['rd'],
+                                           self.shrink)
+        if not np.array_equal(self.learner.theta, mean):
+            self._pair = None               # the verdict moved the mean: a fresh pair
+        record = dict(cert.as_dict(), at_episode=self.episodes, candidate_returns=t['rc'],
+                      deployed_returns=t['rd'], restarted=restarted)
+        self.certificates.append(record)
+        self._test = None
+        self.slot += 1
+        return record

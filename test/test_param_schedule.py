@@ -1,0 +1,88 @@
+"""The tuner's schedule (pnac_ros.core.param_schedule) and the task files' tune: section."""
+
+import numpy as np
+from pnac_ros.config.regions import ConfigError
+from pnac_ros.config.task_file import parse_task
+from pnac_ros.core.deployment import deployment_plan
+from pnac_ros.core.param_schedule import ParamSchedule
+from pnac_ros.core.param_space import ParameterSpacePNAC
+import pytest
+import yaml
+
+BOX_A = np.vstack([np.eye(2), -np.eye(2)])
+BOX_B = np.array([2.0, 2.0, 0.0, 0.0])          # 0 <= theta <= 2
+
+
+def _schedule(budget=40, pairs=2, every=10, seed=0):
+    learner = ParameterSpacePNAC([0.5, 0.5], BOX_A, BOX_B, [0.2, 0.2], kl=0.5, pairs=2)
+    return ParamSchedule(learner, [0.5, 0.5], budget, np.random.default_rng(seed),
+                         pairs=pairs, every=every, delta=0.2)
+
+
+def test_the_schedule_spends_the_budget_inside_the_region_and_certifies():
+    target = np.array([1.5, 1.2])
+    ret = lambda th: -float((th - target) @ (th - target))     # noqa: E731
+    s = _schedule()
+    asked, kinds = [], []
+    while (item := s.ask()) is not None:
+        theta, kind = item
+        assert np.all(BOX_A @ theta <= BOX_B)
+        assert s.ask() is item                  # asked again until told
+        asked.append(theta)
+        kinds.append(kind)
+        s.tell(ret(theta))
+    plan = deployment_plan(40, 2, 10)
+    assert len(asked) <= 40 and kinds.count('train') == plan.count('train')
+    assert s.certificates and all(c['episodes'] == 2 for c in s.certificates)
+    assert ret(s.deployed) > ret(np.array([0.5, 0.5]))      # a certified improvement
+    with pytest.raises(RuntimeError, match='without an episode'):
+        s.tell(0.0)
+
+
+def test_a_test_runs_candidate_and_deployed_gains_in_turn():
+    s = _schedule(budget=12, pairs=2, every=4)
+    seen = []
+    while (item := s.ask()) is not None:
+        theta, kind = item
+        seen.append((kind, theta.copy()))
+        s.tell(-abs(theta[0] - 1.0))
+    tests = [theta for kind, theta in seen if kind == 'test']
+    assert tests, seen
+    first = s.certificates[0]
+    assert np.allclose(tests[0], first['candidate'])
+    assert np.allclose(tests[1], first['incumbent'])
+
+
+def _task(tune, **task):
+    data = yaml.safe_load(open('config/two_joint_task.yaml'))
+    data['task'].update(task)
+    data['task']['tune'] = tune
+    return parse_task(data, 'tuned.yaml')
+
+
+def test_a_tune_section_defaults_to_joint_trajectory_controller_names():
+    tune = _task({'node': 'joint_trajectory_controller'}).tune
+    assert tune.node == '/joint_trajectory_controller'
+    assert tune.parameters == ('gains.joint_1.p', 'gains.joint_1.d', 'gains.joint_2.p',
+                               'gains.joint_2.d')
+    assert tune.trajectory_topic == '/joint_trajectory_controller/joint_trajectory'
+    assert tune.groups() == {'joint_1': 'gains.joint_1', 'joint_2': 'gains.joint_2'}
+    assert _task(None).tune is None
+
+
+@pytest.mark.parametrize('tune, task, words', [
+    ({'node': '/c', 'parameters': {'kp_joint_1': 'a'}}, {}, "no parameter for gain 'kd_"),
+    ({'node': '/c', 'parameters': {'kp_x': 'a'}}, {}, 'kp_x: not a gain of the task'),
+    ({'node': '/c', 'parameters': dict.fromkeys(
+        ['kp_joint_1', 'kd_joint_1', 'kp_joint_2', 'kd_joint_2'], 'same')}, {},
+     'two gains map to one parameter'),
+    ({'node': '/c', 'ramp': 2.0}, {}, 'ramp: 2.0 s must be shorter'),
+    ({'node': '/c', 'lead': -1}, {}, 'lead: must be > 0'),
+    ({'node': '/c', 'speed': 1}, {}, 'tune.speed: unknown key'),
+    ({'node': '/c'}, {'gains': 'full'}, 'only per_joint gains'),
+    ({}, {}, 'tune.node: missing'),
+])
+def test_bad_tune_sections_are_named(tune, task, words):
+    with pytest.raises(ConfigError, match=words.replace('(', r'\(')) as err:
+        _task(tune, **task)
+    assert 'tuned.yaml: task.tune' in str(err.value)
