@@ -28,6 +28,8 @@ setup(
             'learner = pnac_ros.nodes.learner:main',
             'recorder = pnac_ros.nodes.recorder:main',
             'bringup = pnac_ros.graph.bringup:main',
+            'plant = pnac_ros.nodes.plant:main',
+            'param_tuner = pnac_ros.nodes.param_tuner:main',
         ],
     },
 )

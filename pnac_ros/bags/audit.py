@@ -116,6 +116,7 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
         else list(path)
     bags, gains = _read(paths, partial)
     region, source = _region(bags[0], config)
+    params = _parameter_section(paths, region, partial)
     key = bound_key(key, bags[0])       # the run's binding (config.run_binding)
     checked = dict.fromkeys(GAIN_TOPICS, 0)
     worst = first = None
@@ -138,7 +139,7 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
                      if np.isfinite(margin) else 'non-finite gains'}
         if first is None and not (np.all(np.isfinite(theta)) and region.contains(theta)):
             first = dict(_violation(region, theta, m), tag=label)
-    if not sum(checked.values()):
+    if not sum(checked.values()) and params is None:
         raise ValueError(f'{", ".join(map(str, paths))}: no /pnac/gains or '
                          '/pnac/applied_gains message to audit')
     auth = record_check.authentication(gains, key) if key is not None else None
@@ -151,8 +152,21 @@ def audit_bag(path, config=None, partial=False, key=None, summary=None):
             'complete': all(b.complete for b in bags),
             'problem': '; '.join(b.problem for b in bags if b.problem),
             'authentication': auth, 'record': record, 'deployment': deployment,
+            'parameters': params,
             'passed': first is None and (auth is None or auth['ok'])
-            and (record is None or record['complete']) and deployment['ok']}
+            and (record is None or record['complete']) and deployment['ok']
+            and (params is None or params['ok'])}
+
+
+def _parameter_section(paths, region, partial):
+    """Return the audit of a tuned controller's /parameter_events (None: not a tuner's)."""
+    from pnac_ros.bags.param_audit import audit_parameter_events, PARAM_TOPICS
+    from pnac_ros.bags.reader import read_bag
+    sections = [audit_parameter_events(read_bag(p, topics=PARAM_TOPICS, partial=partial),
+                                       region) for p in paths]
+    sections = [x for x in sections if x is not None]
+    return sections[0] if len(sections) == 1 else (
+        None if not sections else {'segments': sections, 'ok': all(x['ok'] for x in sections)})
 
 
 def add_arguments(parser):

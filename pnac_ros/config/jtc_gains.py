@@ -13,7 +13,9 @@ parameters back (the tuner, the audit) know whether a group is in force. Neither
 is checked by the controller (sign, finiteness): the region is the only check on them.
 """
 
+from collections.abc import Mapping
 import math
+from typing import Any
 
 __all__ = ['DEFAULTS', 'FIELDS', 'group_error', 'parameter_name', 'STRATEGIES']
 
@@ -26,12 +28,12 @@ DEFAULTS = {'p': 0.0, 'i': 0.0, 'd': 0.0, 'ff_velocity_scale': 0.0,
 FIELDS = tuple(DEFAULTS)
 
 
-def parameter_name(joint, field):
+def parameter_name(joint: str, field: str) -> str:
     """Return the ROS parameter of a joint's gains field: ``gains.<joint>.<field>``."""
     return f'gains.{joint}.{field}'
 
 
-def group_error(group):
+def group_error(group: Mapping[str, object]) -> str:
     """
     Return why control_toolbox skips a joint's gains group, or '' when it applies them.
 
@@ -40,7 +42,7 @@ def group_error(group):
     u_clamp_max (false for NaN), i_clamp_min <= 0 <= i_clamp_max, a known strategy, and a
     finite tracking_time_constant >= 0 for back_calculation.
     """
-    g = dict(DEFAULTS, **group)
+    g: dict[str, Any] = dict(DEFAULTS, **group)
     u_min, u_max = float(g['u_clamp_min']), float(g['u_clamp_max'])
     if not u_min < u_max:
         return f'u_clamp_min ({u_min}) must be less than u_clamp_max ({u_max})'

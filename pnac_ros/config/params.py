@@ -106,6 +106,13 @@ PARAMETERS = {
     'controller_node': Parameter('controller', 'learner: node whose sigma parameter it uses'),
     'gains_readers': Parameter(['controller'], 'learner: nodes whose /pnac/gains '
                                'subscriptions must be matched before its first gains go out'),
+    'wait_for_recorder': Parameter(False, 'param_tuner: read and set nothing before a node '
+                                   'named recorder reads its requests and read-backs (the '
+                                   'bag must hold the first)'),
+    'summary_file': Parameter('', 'param_tuner: JSON file written at the end (returns, gains, '
+                              'certificates, deployed gains); empty: none'),
+    'real_time_factor': Parameter(1.0, 'plant: simulated seconds per wall-clock second; 0 = '
+                                  'as fast as it can', 0.0, 1000.0),
     'clock_period': Parameter(-1.0, 'simulator: sim seconds between /clock messages; 0 = '
                               'every control step; -1 = every control step in real time, '
                               'every 0.1 s of sim time in lock-step', -1.0, 3600.0),

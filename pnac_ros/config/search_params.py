@@ -5,8 +5,13 @@ Its deployment tests are the certify_* parameters (pnac_ros.config.deployment_pa
 for action-space PNAC.
 """
 
+from collections.abc import Mapping
+from typing import Any
+
 from pnac_ros.config.parameter import Parameter
+from pnac_ros.core.array_types import ArrayLike
 from pnac_ros.core.param_space import ParameterSpacePNAC, region_sigma
+from pnac_ros.core.safe_region import SafeRegion
 
 __all__ = ['make_learner', 'SEARCH_PARAMETERS']
 
@@ -27,7 +32,8 @@ SEARCH_PARAMETERS = {
 }
 
 
-def make_learner(params, region, theta0):
+def make_learner(params: Mapping[str, Any], region: SafeRegion,
+                 theta0: ArrayLike) -> ParameterSpacePNAC:
     """Return the ParameterSpacePNAC of a run's parameters (the search_* parameters)."""
     sigma = region_sigma(region.A, region.b, theta0, params['search_fraction'])
     return ParameterSpacePNAC(theta0, region.A, region.b, sigma, kl=params['search_kl'],

@@ -17,12 +17,19 @@ that + duration); inside it the reference is the trajectory's sample, so that th
 compares the robot to what the controller was asked to track.
 """
 
+from collections.abc import Sequence
+
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 
-__all__ = ['episode_points', 'sample']
+__all__ = ['episode_points', 'Point', 'sample']
+
+# (time_from_start s, positions (n,), velocities (n,) or None)
+Point = tuple[float, ArrayLike, ArrayLike | None]
 
 
-def _segment(t0, p0, v0, t1, p1, v1, t):
+def _segment(t0: float, p0: FloatArray, v0: FloatArray | None, t1: float, p1: FloatArray,
+             v1: FloatArray | None, t: float) -> tuple[FloatArray, FloatArray]:
     """Return (positions, velocities) at t in [t0, t1] of one segment."""
     T = t1 - t0
     if T <= 0.0:
@@ -40,7 +47,9 @@ def _segment(t0, p0, v0, t1, p1, v1, t):
     return pos, vel
 
 
-def sample(start, points, t, before=None):
+def sample(start: float, points: Sequence[Point], t: float,
+           before: tuple[float, ArrayLike, ArrayLike] | None = None
+           ) -> tuple[FloatArray, FloatArray]:
     """
     Return (positions, velocities) of a trajectory at time t (module docstring).
 
@@ -65,7 +74,8 @@ def sample(start, points, t, before=None):
     return np.asarray(points[-1][1], dtype=float), np.zeros(len(p0))
 
 
-def episode_points(setpoints, switch_times, duration, approach, settle, ramp):
+def episode_points(setpoints: ArrayLike, switch_times: ArrayLike, duration: float,
+                   approach: float, settle: float, ramp: float) -> tuple[list[Point], float]:
     """
     Return (points, window start) of a tuning episode (module docstring).
 
@@ -73,18 +83,19 @@ def episode_points(setpoints, switch_times, duration, approach, settle, ramp):
     point carries zero velocities. ramp must be shorter than each hold.
     """
     setpoints = np.asarray(setpoints, dtype=float)
+    switches = np.asarray(switch_times, dtype=float)
     zero = np.zeros(setpoints.shape[1])
     w = approach + settle
-    points = [(approach, setpoints[0], zero), (w, setpoints[0], zero)]
+    points: list[Point] = [(approach, setpoints[0], zero), (w, setpoints[0], zero)]
     for k in range(1, len(setpoints)):
-        s = float(switch_times[k])
+        s = float(switches[k])
         if s >= duration:
             break
         points += [(w + s, setpoints[k - 1], zero), (w + s + ramp, setpoints[k], zero)]
     if w + duration > points[-1][0]:
         points.append((w + duration, points[-1][1], zero))
     # two points at one time (a switch at 0, or at the window's start) make no segment
-    kept = [points[0]]
+    kept: list[Point] = [points[0]]
     for point in points[1:]:
         if point[0] > kept[-1][0]:
             kept.append(point)

@@ -24,6 +24,7 @@ joint_trajectory_controller has no cross-joint gains).
 """
 
 from dataclasses import dataclass
+from typing import Any
 
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.yaml_checks import mapping_keys, need, positive, text
@@ -49,9 +50,9 @@ class TuneTarget:
     lead: float
     timeout: float
 
-    def groups(self):
+    def groups(self) -> dict[str, str]:
         """Return {joint: (gains parameter prefix)} of every ``gains.<joint>.<field>`` tuned."""
-        out = {}
+        out: dict[str, str] = {}
         for name in self.parameters:
             parts = name.split('.')
             if len(parts) == 3 and parts[0] == 'gains':
@@ -59,7 +60,7 @@ class TuneTarget:
         return out
 
 
-def parse_tune(value, task, where):
+def parse_tune(value: object, task: Any, where: str) -> TuneTarget | None:
     """Return the TuneTarget of a task's ``tune:`` section (None when there is none)."""
     if value is None:
         return None

@@ -14,8 +14,12 @@ that moves the mean drops a half-run pair. An episode that could not be run (the
 were not confirmed on the plant) is not told: ``ask()`` returns the same gains again.
 """
 
+from typing import Any
+
 import numpy as np
+from pnac_ros.core.array_types import ArrayLike, FloatArray
 from pnac_ros.core.deployment import CertifiedDeployment, deployment_plan
+from pnac_ros.core.param_space import ParameterSpacePNAC
 
 __all__ = ['ParamSchedule']
 
@@ -23,24 +27,26 @@ __all__ = ['ParamSchedule']
 class ParamSchedule:
     """Training pairs and deployment tests of one run (module docstring)."""
 
-    def __init__(self, learner, theta0, budget, rng, pairs=8, every=0, delta=0.05,
-                 margin=0.0, shrink=0.5):
+    def __init__(self, learner: ParameterSpacePNAC, theta0: ArrayLike, budget: int,
+                 rng: np.random.Generator, pairs: int = 8, every: int = 0,
+                 delta: float = 0.05, margin: float = 0.0, shrink: float = 0.5) -> None:
         self.learner, self.rng, self.pairs, self.shrink = learner, rng, int(pairs), shrink
         self.plan = deployment_plan(int(budget), self.pairs, int(every))
         self.rule = CertifiedDeployment(theta0, delta, margin,
                                         planned_tests=self.plan.count('test'))
         self.slot, self.episodes = 0, 0
-        self._pair = None               # (the other end, the first end's return)
-        self._asked = None              # (theta, kind) of the episode asked last
-        self._test = None               # {'candidate', 'rc', 'rd'} of the test under way
-        self.certificates, self.statuses = [], []
+        self._pair: tuple[FloatArray, float | None] | None = None   # (other end, 1st return)
+        self._asked: tuple[FloatArray, str] | None = None   # (theta, kind) asked last
+        self._test: dict[str, Any] | None = None   # candidate, rc, rd of the test under way
+        self.certificates: list[dict[str, Any]] = []
+        self.statuses: list[str] = []
 
     @property
-    def deployed(self):
+    def deployed(self) -> FloatArray:
         """Return the deployed gains (a copy)."""
         return self.rule.deployed
 
-    def ask(self):
+    def ask(self) -> tuple[FloatArray, str] | None:
         """Return (theta, kind: train or test) of the next episode, or None when done."""
         if self._asked is not None:
             return self._asked
@@ -60,12 +66,13 @@ class ParamSchedule:
                     continue
                 self._test = {'candidate': candidate, 'rc': [], 'rd': []}
             t = self._test
+            assert t is not None
             first = len(t['rc']) == len(t['rd'])
             self._asked = (t['candidate'] if first else self.rule.deployed, 'test')
             return self._asked
         return None
 
-    def tell(self, ret):
+    def tell(self, ret: float) -> dict[str, Any] | None:
         """Take the return of the episode asked last; return a certificate after a test."""
         if self._asked is None:
             raise RuntimeError('tell() without an episode from ask()')
@@ -73,6 +80,7 @@ class ParamSchedule:
         self._asked = None
         self.episodes += 1
         if kind == 'train':
+            assert self._pair is not None
             if self._pair[1] is None:
                 self._pair = (self._pair[0], float(ret))
             else:
@@ -83,6 +91,7 @@ class ParamSchedule:
             self.slot += 1
             return None
         t = self._test
+        assert t is not None
         (t['rc'] if len(t['rc']) == len(t['rd']) else t['rd']).append(float(ret))
         if len(t['rd']) < self.pairs:
             return None

@@ -68,6 +68,12 @@ def add_arguments(parser):
                                              '(default port 8765; see pnac foxglove)')
     parser.add_argument('--no-auth', action='store_true',
                         help='gains authentication off: any publisher can set the gains')
+    parser.add_argument('--no-plant', action='store_true',
+                        help='a task file with tune: the controller already runs (a robot): '
+                             'start no simulated plant')
+    parser.add_argument('--real-time-factor', type=float, default=1.0, metavar='X',
+                        help='a task file with tune: the simulated plant runs X times as fast '
+                             'as the wall clock (0: as fast as it can)')
     add_out_dir_arguments(parser, 'runs/bringup', ARTEFACTS)
 
 
@@ -167,6 +173,14 @@ def run_command(args):
     from pnac_ros.graph.summary import (add_deployment, build_summary, write_outputs,
                                         write_run_file)
     from pnac_ros.config.regions import ConfigError
+    if args.task_file:
+        from pnac_ros.config.task_file import load_task_file
+        try:
+            task = load_task_file(args.task_file)
+        except ConfigError as exc:
+            raise CommandError(str(exc)) from None
+        if task.tune is not None:
+            return _run_tune(args, task)
     s = _settings(args)
     if args.record and not args.no_record and Path(args.record).exists():
         raise CommandError(f'--record {args.record}: the file exists; not overwritten')
@@ -209,6 +223,18 @@ def run_command(args):
         return codes.get('bringup', 130)
     check = summary['record_check']
     return 0 if status == 'completed' and (check is None or check['passed']) else 1
+
+
+def _run_tune(args, task):
+    """Tune the controller the task file names (pnac_ros.graph.tune_graph)."""
+    from pnac_ros.config.command_line import open_out_dir
+    from pnac_ros.config.regions import config_path
+    from pnac_ros.graph.processes import Printer
+    from pnac_ros.graph.tune_graph import run_tune
+    out = open_out_dir(args)
+    params = config_path(args.params or 'joint.yaml')
+    code, _ = run_tune(args, task, params, out, Printer())
+    return code
 
 
 def main(argv=None):

@@ -47,6 +47,11 @@ NODE_PARAMETERS = {
                                       'certify_margin', 'certify_noise', 'certify_shrink'),
     'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file',
                            'gains_key_file'),
+    'plant': _COMMON + ('real_time_factor',),
+    'param_tuner': _COMMON + ('episodes', 'search_fraction', 'search_kl', 'search_pairs',
+                              'search_kappa', 'search_significance', 'certify_pairs',
+                              'certify_every', 'certify_delta', 'certify_margin',
+                              'certify_shrink', 'summary_file', 'wait_for_recorder'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.
 RUNTIME = {
@@ -55,6 +60,8 @@ RUNTIME = {
     'learner': ('diagnostics_period', 'actor_alpha', 'actor_alpha_tau', 'critic_alpha',
                 'critic_alpha_tau'),
     'recorder': ('diagnostics_period',),
+    'plant': ('diagnostics_period', 'real_time_factor'),
+    'param_tuner': ('diagnostics_period',),
 }
 # Step sizes changed while running stay within RUNTIME_FACTOR (up) and RUNTIME_FACTOR**2
 # (down) of their start values: an operator's tweak, not a jump to the bounds of the table.
@@ -108,22 +115,25 @@ def check(node_name, name, value):
     return value
 
 
-def _unknown(node):
+def _unknown(node, own=()):
     overrides = getattr(node, '_parameter_overrides', {}) or {}
     return sorted(n for n in overrides if n not in PARAMETERS and n not in _BUILTIN
-                  and not n.startswith('qos_overrides.'))
+                  and not n.startswith(('qos_overrides.',) + tuple(own)))
 
 
-def declare_parameters(node, role, on_change=None):
+def declare_parameters(node, role, on_change=None, own=()):
     """
     Declare the parameters of `role` on `node`; return their checked values as a dict.
+
+    Names starting with a prefix of ``own`` are the node's own (it declares and checks
+    them itself), not unknown.
 
     The dict is kept up to date when a runtime set succeeds; ``on_change(name, value)`` is
     called for each changed parameter after the change. Raises ConfigError naming the
     parameter for any bad or unknown value given at startup.
     """
     names, where = NODE_PARAMETERS[role], node.get_name()
-    unknown = _unknown(node)
+    unknown = _unknown(node, own)
     if unknown:
         raise ConfigError(f'{where}: {unknown[0]}: unknown parameter (not in '
                           'pnac_ros.config.params.PARAMETERS; a typo?)')

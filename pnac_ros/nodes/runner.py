@@ -276,8 +276,11 @@ def run_node(node_class, args=None):
         executor = make_executor()
         executor.add_node(node)
         freeze_startup_objects()
-        spin_nodes(executor, [node], until=lambda: STOP_REQUESTED.is_set() or orphaned(),
-                   period=0.2)
+        stop = lambda: STOP_REQUESTED.is_set() or orphaned()    # noqa: E731
+        if hasattr(node, 'drive'):      # a node that runs a sequence of its own (a tuner)
+            node.drive(executor, stop)
+        else:
+            spin_nodes(executor, [node], until=stop, period=0.2)
         if orphaned() and not STOP_REQUESTED.is_set():
             node.get_logger().error('bringup (the parent process) is gone: stopping')
         drain(executor, node.DRAIN_SECONDS, until=node.drained)

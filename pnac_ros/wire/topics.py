@@ -93,6 +93,15 @@ TOPICS: Final[tuple[Topic, ...]] = (
           ('learner', 'recorder'),
           'an operator action for the learner with authentication on (`pnac operator`), '
           'tagged "operator action=K seq=S mac=HEX", no values'),
+    Topic('/pnac/param_requests', FLOAT64_MULTI_ARRAY, 'EVENTS', ('param_tuner',),
+          ('recorder',),
+          "the param_tuner's gain vector for the target controller, before each atomic set, "
+          'tagged "param_set seq=S episode=k purpose=P" (0 train, 1 test, 2 restore, 3 the '
+          'initial gains set again before the first)'),
+    Topic('/pnac/param_readback', 'std_msgs/msg/String', 'EVENTS', ('param_tuner',),
+          ('recorder',),
+          'what the param_tuner read back from the target after each set, and at start, as '
+          'JSON (seq, node, tuned parameters in gain order, every value read)'),
     Topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', 'PARAMETER_EVENTS',
           ('simulator', 'controller', 'learner', 'recorder'), ('recorder',),
           "rclpy's record of every parameter declared or changed on a node: a runtime "

@@ -1,0 +1,107 @@
+"""
+One tuning episode on a running controller: its trajectory, the states, the task's cost.
+
+The episode's trajectory (pnac_ros.config.trajectory.episode_points) starts ``lead``
+seconds after the newest state heard (the states' stamps are the plant's clock, sim time or
+the robot's), so it reaches the controller before it starts. The return is the sum of the
+task's declared reward (pnac_ros.config.task_file.JointTask.reward) over the states stamped
+in the tracking window, each against the trajectory's sample at its stamp, with the
+efforts the states report; a window holding fewer states than the task's steps (a state
+lost) is an EpisodeError, not a return.
+"""
+
+import time
+
+import numpy as np
+from pnac_ros.config.trajectory import episode_points, sample
+from pnac_ros.nodes.runner import STOP_REQUESTED
+from pnac_ros.wire import qos
+from pnac_ros.wire.trajectories import trajectory_message
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+__all__ = ['EpisodeError', 'EpisodeRunner']
+
+
+class EpisodeError(RuntimeError):
+    """An episode that gave no return (module docstring)."""
+
+
+def _ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class EpisodeRunner:
+    """Send an episode's trajectory and sum its cost from the states (module docstring)."""
+
+    def __init__(self, node, task, tune, executor):
+        self.node, self.task, self.tune, self.executor = node, task, tune, executor
+        self.points, self.window = episode_points(task.setpoints, task.switch_times,
+                                                  task.duration, tune.approach, tune.settle,
+                                                  tune.ramp)
+        self.trajectories = node.create_publisher(JointTrajectory, tune.trajectory_topic,
+                                                  qos.REQUESTS)
+        node.create_subscription(JointState, tune.state_topic, self._on_state, qos.STATE)
+        self.latest, self.heard = None, 0
+        self.collected = []             # (stamp ns, q, qdot, effort) from the window's start
+        self.collect_from = None
+
+    def _on_state(self, msg):
+        names = list(msg.name)
+        try:
+            idx = [names.index(j) for j in self.task.joints]
+        except ValueError:
+            return                      # a state of other joints
+        stamp = _ns(msg.header.stamp)
+        self.latest, self.heard = stamp, self.heard + 1
+        if self.collect_from is not None and stamp >= self.collect_from:
+            effort = np.asarray(msg.effort, dtype=float)
+            self.collected.append((stamp, np.asarray(msg.position, dtype=float)[idx],
+                                   np.asarray(msg.velocity, dtype=float)[idx],
+                                   effort[idx] if effort.size == len(names) else
+                                   np.zeros(len(idx))))
+
+    def _spin_until(self, done, seconds, what):
+        """Spin until done() (True) or the wall-clock budget ends (EpisodeError)."""
+        end = time.monotonic() + seconds
+        while not done():
+            if STOP_REQUESTED.is_set():
+                raise EpisodeError('stop requested')
+            left = end - time.monotonic()
+            if left <= 0:
+                raise EpisodeError(f'{what} within {seconds:.3g} s')
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+
+    def ready(self):
+        """Wait (bounded) for a state and for the controller's trajectory reader."""
+        self._spin_until(lambda: self.latest is not None
+                         and self.trajectories.get_subscription_count() > 0,
+                         self.tune.timeout, f'no state on {self.tune.state_topic} or no reader '
+                         f'of {self.tune.trajectory_topic}')
+
+    def run(self, budget):
+        """Run one episode with the gains in force; return (return, states summed)."""
+        heard = self.heard
+        self._spin_until(lambda: self.heard > heard, self.tune.timeout,
+                         f'no new state on {self.tune.state_topic}')
+        start = self.latest + int(round(self.tune.lead * 1e9))
+        begin = start + int(round(self.window * 1e9))
+        end = begin + int(round(self.task.duration * 1e9))
+        self.collected, self.collect_from = [], begin
+        self.trajectories.publish(trajectory_message(self.task.joints, start, self.points))
+        try:
+            self._spin_until(lambda: self.latest >= end, budget,
+                             'the episode did not end (states stopped)')
+        finally:
+            self.collect_from = None
+        states = [s for s in self.collected if s[0] < end]
+        if len(states) < self.task.steps:
+            raise EpisodeError(f'{len(states)} states in the tracking window, '
+                               f'{self.task.steps} expected (states lost)')
+        total = 0.0
+        for stamp, q, qd, effort in states:
+            t = stamp * 1e-9
+            r, _ = sample(start * 1e-9, self.points, t)
+            obs = np.concatenate((q, qd, r, ((stamp - begin) * 1e-9 / self.task.duration,)))
+            total += self.task.reward(obs, effort)
+        return total, len(states)
