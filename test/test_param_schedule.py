@@ -86,3 +86,23 @@ def test_bad_tune_sections_are_named(tune, task, words):
     with pytest.raises(ConfigError, match=words.replace('(', r'\(')) as err:
         _task(tune, **task)
     assert 'tuned.yaml: task.tune' in str(err.value)
+
+
+def test_the_random_search_judges_points_then_certifies_the_best():
+    from pnac_ros.core.random_schedule import RandomSchedule, split
+    assert split(40) == (32, 4) and split(12) == (8, 2)
+    with pytest.raises(ValueError, match='cannot hold'):
+        split(4)
+    target = np.array([1.5, 1.2])
+    ret = lambda th: -float((th - target) @ (th - target))     # noqa: E731
+    s = RandomSchedule(BOX_A, BOX_B, [0.5, 0.5], 40, np.random.default_rng(0), delta=0.2)
+    kinds = []
+    while (item := s.ask()) is not None:
+        theta, kind = item
+        assert np.all(BOX_A @ theta <= BOX_B)
+        kinds.append(kind)
+        s.tell(ret(theta))
+    assert kinds == ['train'] * 32 + ['test'] * 8
+    best = s.points[int(np.argmax(s.returns))]
+    assert s.certificates[0]['deployed'] and np.array_equal(s.deployed, best)
+    assert s.certificates[0]['at_episode'] == 40

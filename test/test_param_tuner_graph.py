@@ -23,11 +23,11 @@ NAMES = ['gains.joint_1.p', 'gains.joint_1.d', 'gains.joint_2.p', 'gains.joint_2
 INITIAL = [22.17, 13.21, 5.871, 6.167]          # two_joint_safe_region.yaml's
 
 
-def _params(tmp_path, episodes, pairs=2):
+def _params(tmp_path, episodes, pairs=2, extra=''):
     path = tmp_path / 'params.yaml'
     path.write_text('/**:\n  ros__parameters:\n    task: file\n    seed: 0\n'
                     f'    episodes: {episodes}\nparam_tuner:\n  ros__parameters:\n'
-                    f'    certify_pairs: {pairs}\n')
+                    f'    certify_pairs: {pairs}\n{extra}')
     return path
 
 
@@ -197,3 +197,26 @@ def test_a_stopped_tuner_sets_the_deployed_gains_back(ros_env, tmp_path):
     last = {x.name: x.value.double_value for x in events[-1].changed_parameters}
     assert [last[n] for n in NAMES] == INITIAL, text
     assert s['audit']['parameters']['ok'], s['audit']
+
+
+def test_the_random_search_and_a_held_out_evaluation_through_the_same_graph(ros_env,
+                                                                            tmp_path):
+    out = tmp_path / 'run'
+    extra = '    tuner_search: random\n    evaluate_episodes: 2\n'
+    with Bringup(['--task-file', str(TASK), '--params', str(_params(tmp_path, 12, 2, extra)),
+                  '--real-time-factor', '10', '--out', str(out)], ros_env) as run:
+        code = run.wait(200)
+    text = '\n'.join(run.lines)
+    assert code == 0, text
+    s = json.loads((out / 'summary.json').read_text())
+    assert s['search'] == 'random' and len(s['returns']) == 12       # 8 points, 2 pairs
+    assert s['kinds'] == ['train'] * 8 + ['test'] * 4
+    e = s['evaluation']
+    if s['deployed_gains'] == INITIAL:
+        assert e['improvement'] == 0.0 and e['initial'] == []
+    else:       # held-out pairs: initial, deployed, ... after the budget
+        assert len(e['initial']) == len(e['deployed']) == 2
+        mean = lambda x: sum(x) / len(x)      # noqa: E731
+        assert e['improvement'] == pytest.approx(
+            (mean(e['deployed']) - mean(e['initial'])) / abs(mean(e['initial'])))
+    assert s['audit']['passed'], s['audit']

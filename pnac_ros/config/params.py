@@ -106,6 +106,14 @@ PARAMETERS = {
     'controller_node': Parameter('controller', 'learner: node whose sigma parameter it uses'),
     'gains_readers': Parameter(['controller'], 'learner: nodes whose /pnac/gains '
                                'subscriptions must be matched before its first gains go out'),
+    'tuner_search': Parameter('pnac-ps', 'param_tuner: pnac-ps (parameter-space PNAC with '
+                              'deployment tests) or random (the random search of the region '
+                              'at the same budget: pnac_ros.core.random_schedule)',
+                              choices=('pnac-ps', 'random')),
+    'evaluate_episodes': Parameter(0, 'param_tuner: after the budget, this many held-out pairs '
+                                   'of episodes (initial, deployed gains) for the evaluation '
+                                   'in the summary; none when the deployed gains are the '
+                                   'initial ones', 0, 100000),
     'wait_for_recorder': Parameter(False, 'param_tuner: read and set nothing before a node '
                                    'named recorder reads its requests and read-backs (the '
                                    'bag must hold the first)'),

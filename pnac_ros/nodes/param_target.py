@@ -29,7 +29,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 __all__ = ['KINDS', 'ParamTarget', 'TargetError']
 
-KINDS = {'train': 0, 'test': 1, 'restore': 2, 'initial': 3}
+KINDS = {'train': 0, 'test': 1, 'restore': 2, 'initial': 3, 'evaluate': 4}
 RECORDED = ('/parameter_events', '/pnac/param_requests', '/pnac/param_readback')
 
 

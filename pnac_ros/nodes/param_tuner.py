@@ -33,6 +33,7 @@ from pnac_ros.config.search_params import make_learner
 from pnac_ros.config.seeding import action_rng
 from pnac_ros.config.task_file import load_task_file
 from pnac_ros.core.param_schedule import ParamSchedule
+from pnac_ros.core.random_schedule import RandomSchedule
 from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.param_episode import EpisodeError, EpisodeRunner
 from pnac_ros.nodes.param_target import ParamTarget, TargetError
@@ -101,6 +102,7 @@ class ParamTunerNode(GraphNode):
             target.apply(theta0, 'initial', 0)
             self._start(theta0)
             self._episodes(target, runner, stop)
+            self._evaluate(target, runner, stop, theta0)
             self.record['status'] = 'stopped' if stop() else 'completed'
         except (TargetError, EpisodeError) as exc:
             self._fail(str(exc), stop)
@@ -112,11 +114,17 @@ class ParamTunerNode(GraphNode):
 
     def _start(self, theta0):
         p = self.p
-        learner = make_learner(p, self.region, theta0)
-        self.schedule = ParamSchedule(
-            learner, theta0, p['episodes'], action_rng(p['seed'], p['trial']),
-            pairs=p['certify_pairs'], every=p['certify_every'], delta=p['certify_delta'],
-            margin=p['certify_margin'], shrink=p['certify_shrink'])
+        rng = action_rng(p['seed'], p['trial'])
+        if p['tuner_search'] == 'random':
+            self.schedule = RandomSchedule(self.region.A, self.region.b, theta0,
+                                           p['episodes'], rng, delta=p['certify_delta'])
+        else:
+            self.schedule = ParamSchedule(
+                make_learner(p, self.region, theta0), theta0, p['episodes'], rng,
+                pairs=p['certify_pairs'], every=p['certify_every'],
+                delta=p['certify_delta'], margin=p['certify_margin'],
+                shrink=p['certify_shrink'])
+        self.record['search'] = p['tuner_search']
         self._publish_deployment(None)
         self.record['status'] = 'running'
 
@@ -141,6 +149,26 @@ class ParamTunerNode(GraphNode):
             if cert is not None:
                 self.record['certificates'].append(cert)
                 self._publish_deployment(cert)
+
+    def _evaluate(self, target, runner, stop, theta0):
+        """Run the held-out pairs (initial, deployed gains); their returns to the record."""
+        deployed, k = self.schedule.deployed, self.p['evaluate_episodes']
+        if k == 0 or stop():
+            return
+        out = {'initial': [], 'deployed': [], 'pairs': k}
+        if np.array_equal(deployed, theta0):
+            self.record['evaluation'] = dict(out, improvement=0.0,
+                                             note='the deployed gains are the initial gains')
+            return
+        budget = self.tune.timeout + 4.0 * (self.tune.lead + runner.window + self.task.duration)
+        for i in range(k):
+            for theta, side in ((theta0, 'initial'), (deployed, 'deployed')):
+                if stop():
+                    return
+                target.apply(theta, 'evaluate', len(self.record['returns']) + i)
+                out[side].append(runner.run(budget)[0])
+        init, dep = float(np.mean(out['initial'])), float(np.mean(out['deployed']))
+        self.record['evaluation'] = dict(out, improvement=(dep - init) / abs(init))
 
     def _publish_deployment(self, cert):
         """Publish the deployed gains (and a test's certificate: pnac_ros.wire.certificates)."""

@@ -51,7 +51,8 @@ NODE_PARAMETERS = {
     'param_tuner': _COMMON + ('episodes', 'search_fraction', 'search_kl', 'search_pairs',
                               'search_kappa', 'search_significance', 'certify_pairs',
                               'certify_every', 'certify_delta', 'certify_margin',
-                              'certify_shrink', 'summary_file', 'wait_for_recorder'),
+                              'certify_shrink', 'summary_file', 'wait_for_recorder',
+                              'tuner_search', 'evaluate_episodes'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.
 RUNTIME = {

@@ -97,7 +97,7 @@ TOPICS: Final[tuple[Topic, ...]] = (
           ('recorder',),
           "the param_tuner's gain vector for the target controller, before each atomic set, "
           'tagged "param_set seq=S episode=k purpose=P" (0 train, 1 test, 2 restore, 3 the '
-          'initial gains set again before the first)'),
+          'initial gains set again before the first, 4 a held-out evaluation)'),
     Topic('/pnac/param_readback', 'std_msgs/msg/String', 'EVENTS', ('param_tuner',),
           ('recorder',),
           'what the param_tuner read back from the target after each set, and at start, as '
