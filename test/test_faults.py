@@ -16,6 +16,7 @@ from pnac_ros.config.tasks import get_task
 from pnac_ros.nodes.controller import ControllerNode
 from pnac_ros.sims import make_env
 from pnac_ros.wire import messages, qos
+from pnac_ros.wire.tags import seq_of
 from processes import Bringup, Deadline, gone
 import pytest
 from rclpy.node import Node
@@ -97,6 +98,10 @@ def test_a_learner_killed_with_sigkill_resumes_from_its_checkpoint(ros_env, tmp_
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['status'] == 'completed' and summary['episodes'] == 30
     assert len(summary['learner_deaths']) == 1      # when bringup saw the kill (wall ns)
+    # and the newest gains it had heard then, of the killed learner's start epoch
+    heard = summary['learner_deaths_heard']
+    assert len(heard) == 1 and heard[0] >> 32 == seq_of(
+        summary['published_gains_tags'][0]) >> 32
     with np.load(out / 'learner_checkpoint.npz') as final:
         lost = 30 - int(final['episode'])
     assert lost <= 1                            # one kill: at most the episode in progress

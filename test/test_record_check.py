@@ -47,3 +47,30 @@ def test_only_the_newest_unheard_message_before_a_death_is_excused():
     # a missing message is never excused
     c = completeness([_gains(100, 0)], _summary([_gains(100, 0), _gains(300, 1)], [400]))
     assert not c['complete'] and [r['tag'] for r in c['missing']] == ['gains episode=1 seq=300']
+
+
+def test_a_killed_learners_last_words_with_epoch_sequence_numbers():
+    # bringup's learners number their gains epoch * 2^32 + n (a respawn: a newer epoch),
+    # and bringup notes each death in wall-clock ns (about 1.8e18) and the newest seq
+    # it had heard then. The run of test_faults that failed once: the killed learner's
+    # 2^32 + 8 reached the recorder and not the monitor, which had heard up to 2^32 + 7.
+    e1, e2 = 1 << 32, 2 << 32
+    heard = [_gains(e1 + 1, 0), _gains(e1 + 7, 6)]
+    last = _gains(e1 + 8, 7)
+    resumed = [_gains(e2 + 1, 7), _gains(e2 + 24, 30)]
+    summary = _summary(heard + resumed, deaths=[1_798_185_667_615_715_553])
+    summary['learner_deaths_heard'] = [e1 + 7]
+    c = completeness(heard + [last] + resumed, summary)
+    assert c['complete'], c
+    assert [r['tag'] for r in c['last_words']] == [f'gains episode=7 seq={e1 + 8}']
+    # an unheard message of the respawned learner (another epoch) is never excused
+    c = completeness(heard + [last] + resumed + [_gains(e2 + 30, 31)], summary)
+    assert [r['tag'] for r in c['extra']] == [f'gains episode=31 seq={e2 + 30}']
+    # nor an older gap of the killed learner: only its newest
+    c = completeness(heard + [_gains(e1 + 5, 4), last] + resumed, summary)
+    assert [r['tag'] for r in c['extra']] == [f'gains episode=4 seq={e1 + 5}']
+    # the summary before learner_deaths_heard: the wall time excuses nothing (the bug)
+    del summary['learner_deaths_heard']
+    c = completeness(heard + [last] + resumed, summary)
+    assert not c['complete'] and [r['tag'] for r in c['extra']] == [
+        f'gains episode=7 seq={e1 + 8}']

@@ -14,10 +14,15 @@ message by message; a message the summary lists and the bag lacks is missing (th
 is incomplete), one the bag holds and the summary lacks is extra. Gains are compared by
 their tag without the code (it holds the episode and the sequence number) and values.
 One kind of extra is expected and not counted against the record: a learner's last gains
-message before it was killed (``last_words``; summary.json's ``learner_deaths``, the wall
-time bringup saw each death). A reliable writer killed mid-delivery can reach one reader
-(the recorder) and not another (bringup's monitor); such a message is older than the
-death and newer than every gains message the monitor heard before it.
+message before it was killed (``last_words``). A reliable writer killed mid-delivery can
+reach one reader (the recorder) and not another (bringup's monitor); such a message is the
+newest of the killed learner's: newer than the newest one the monitor had heard when
+bringup saw the death (summary.json's ``learner_deaths_heard``) and of the same start
+epoch (the sequence number's high 32 bits, pnac_ros.nodes.gains_writer: a respawned
+learner's have a newer one). ``learner_deaths`` holds the wall time of each death, for
+people; compared with sequence numbers (as before ``learner_deaths_heard``) it excused
+nothing, since they are on another scale, and a killed learner's last words failed the
+record check of a run that was complete.
 """
 
 from collections import Counter
@@ -125,8 +130,18 @@ def completeness(gains, summary, key=None):
 
 def _last_words(extra, summary):
     """Return the extra learner gains that a killed learner sent last (module docstring)."""
-    heard = sorted(seq_of(label) for label in summary['published_gains_tags'])
     out = Counter()
+    floors = summary.get('learner_deaths_heard')
+    if floors is not None:
+        for floor in floors:
+            epoch = int(floor) >> 32
+            newest = [k for k in extra if k[0] == GAINS and k not in out
+                      and seq_of(k[1]) > floor and seq_of(k[1]) >> 32 == epoch]
+            if newest:      # the newest one only: the learner was killed after sending it
+                out[max(newest, key=lambda k: seq_of(k[1]))] = 1
+        return out
+    # a summary without learner_deaths_heard: deaths on the sequence numbers' own scale
+    heard = sorted(seq_of(label) for label in summary['published_gains_tags'])
     for death in summary.get('learner_deaths', []):
         before = [s for s in heard if s < death]
         floor = before[-1] if before else 0

@@ -115,8 +115,9 @@ def _multi(ctx, executor, monitor, s, printer, signals):
             elif any(c is not None and (c != 0 or r != 'simulator') for r, c in codes.items()):
                 dead = [f'{r} (exit {c})' for r, c in codes.items() if c is not None]
                 printer.line('bringup', f'node died: {", ".join(dead)}')
-                if codes.get('learner') is not None:    # wall ns, for the record check
-                    s.setdefault('learner_deaths', []).append(time.time_ns())
+                if codes.get('learner') is not None:    # wall ns, and the newest gains
+                    s.setdefault('learner_deaths', []).append(time.time_ns())   # heard
+                    s.setdefault('learner_deaths_heard', []).append(monitor.last_seq)
                 again = [r for r, c in codes.items() if c is not None and r in RESPAWNABLE]
                 if len(again) == len(dead) and respawns + len(again) <= s.get('respawn', 0):
                     respawns += len(again)
