@@ -5,12 +5,13 @@ Parameter-space PNAC and the random search of the region, at the same number of 
 episodes, through the graph. Each trial is one ``pnac bringup --task-file F`` (the plant
 node, the param_tuner, the recorder; pnac_ros.graph.tune_graph) with ``--trial k``: the
 tuner spends ``--episodes`` plant episodes (deployment tests and certification included),
-then runs ``--evaluate`` held-out pairs of episodes (initial gains, deployed gains) that
-no method learns from or selects with. Reported per method: the held-out improvement of the deployed gains over the
-initial ones in every trial (median, worst, trials worse than the initial gains), the
-plant episodes to the first certified improvement, and from each trial's bag the audit
-(gain vectors the plant's controller held outside the region, changes not from the tuner,
-sets without an event). Trials run ``--workers`` at a time, each in a ROS domain of its own.
+then runs ``--evaluate`` held-out pairs of episodes (initial gains, deployed gains) that no
+method learns from or selects with. Reported per method: the held-out improvement of the
+deployed gains over the initial ones in every trial (median, worst, trials worse than the
+initial gains), the plant episodes to the first certified improvement, and from each
+trial's bag the audit (gain vectors the plant's controller held outside the region, changes
+not from the tuner, sets without an event). Trials run ``--workers`` at a time, each in a
+ROS domain of its own.
 
     python bench/bench_param_tuner.py --task-file two_joint_jtc_task.yaml --trials 20 \
         --episodes 300 --evaluate 5 --workers 2 --json
