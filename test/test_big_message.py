@@ -4,7 +4,9 @@ A 10 MB foreign gains message through DDS costs the controller less than one con
 The controller takes /pnac/gains from its bytes (a view, no copy), so the length check
 refuses a 10 MB message before any copy, code or log of its values; the state published
 right after it is answered. What is bounded is the time the controller's callback spends
-on the big message (perf_counter around it, inside the node), not a wall-clock sleep.
+on the big message (its thread's CPU time around it, inside the node: a preemption or a
+hypervisor's steal burst during the callback is not the controller's cost), not a
+wall-clock sleep.
 """
 
 import time
@@ -30,9 +32,9 @@ class TimedController(ControllerNode):
         super().__init__(**kwargs)
 
     def _on_gains_bytes(self, data):
-        start = time.perf_counter()
+        start = time.thread_time()
         super()._on_gains_bytes(data)
-        self.gains_seconds.append((len(data), time.perf_counter() - start))
+        self.gains_seconds.append((len(data), time.thread_time() - start))
 
 
 @pytest.mark.timeout(120)
@@ -67,7 +69,7 @@ def test_a_10_mb_foreign_message_does_not_delay_the_next_command(ros_domain, tmp
             spinner.close()
     seconds = max(s for n, s in controller.gains_seconds if n > 10_000_000)
     assert seconds < controller.spec.dt, (
-        f'the controller spent {seconds * 1e3:.2f} ms on a 10 MB foreign message, more than '
+        f'the controller spent {seconds * 1e3:.2f} ms of CPU on a 10 MB foreign message, over '
         f'one control period ({controller.spec.dt * 1e3:g} ms)')
     assert 'wrong length 1250000, expected 2' in controller.last_rejection
     assert len(controller.last_rejection) < 2000        # the first 30 values, not 1.25 M
