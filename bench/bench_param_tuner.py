@@ -97,6 +97,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--task-file', default='two_joint_jtc_task.yaml')
     parser.add_argument('--trials', type=int, default=20)
+    parser.add_argument('--first-trial', type=int, default=0,
+                        help='the index of the first trial (more trials of an earlier run)')
     parser.add_argument('--episodes', type=int, default=300)
     parser.add_argument('--evaluate', type=int, default=5)
     parser.add_argument('--certify-pairs', type=int, default=8)
@@ -108,7 +110,8 @@ def main(argv=None):
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args(argv)
     methods = args.methods.split(',')
-    jobs = [(m, t) for t in range(args.trials) for m in methods]
+    jobs = [(m, t) for t in range(args.first_trial, args.first_trial + args.trials)
+            for m in methods]
     with tempfile.TemporaryDirectory(prefix='pnac-param-bench-') as tmp:
         root = Path(tmp)
         free = queue.Queue()
