@@ -27,16 +27,11 @@ import json
 
 import numpy as np
 from pnac_ros.config.jtc_gains import DEFAULTS, group_error
+from pnac_ros.wire.messages import parameter_value
 
 __all__ = ['audit_parameter_events', 'PARAM_TOPICS']
 
 PARAM_TOPICS = ('/parameter_events', '/pnac/param_requests', '/pnac/param_readback')
-
-
-def _value(pv):
-    # rcl_interfaces/msg/ParameterType: 1 bool, 2 integer, 3 double, 4 string
-    return {1: pv.bool_value, 2: pv.integer_value, 3: pv.double_value,
-            4: pv.string_value}.get(pv.type)
 
 
 class _Replay:
@@ -128,7 +123,7 @@ def audit_parameter_events(contents, region):
                                     'why': 'a read-back before the first event',
                                     'violated_rows': []})
         elif topic == '/parameter_events' and msg.node == node:
-            values = {p.name: _value(p.value) for p in
+            values = {p.name: parameter_value(p.value) for p in
                       list(msg.new_parameters) + list(msg.changed_parameters)}
             for prefix in replay.apply(values):
                 skipped.append({'log_time_ns': when, 'group': prefix,

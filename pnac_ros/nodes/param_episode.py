@@ -15,7 +15,7 @@ import time
 import numpy as np
 from pnac_ros.config.trajectory import episode_points, sample
 from pnac_ros.nodes.runner import STOP_REQUESTED
-from pnac_ros.wire import qos
+from pnac_ros.wire import messages, qos
 from pnac_ros.wire.trajectories import trajectory_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -25,10 +25,6 @@ __all__ = ['EpisodeError', 'EpisodeRunner']
 
 class EpisodeError(RuntimeError):
     """An episode that gave no return (module docstring)."""
-
-
-def _ns(stamp):
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class EpisodeRunner:
@@ -52,7 +48,7 @@ class EpisodeRunner:
             idx = [names.index(j) for j in self.task.joints]
         except ValueError:
             return                      # a state of other joints
-        stamp = _ns(msg.header.stamp)
+        stamp = messages.stamp_ns(msg.header.stamp)
         self.latest, self.heard = stamp, self.heard + 1
         if self.collect_from is not None and stamp >= self.collect_from:
             effort = np.asarray(msg.effort, dtype=float)

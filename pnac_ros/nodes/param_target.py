@@ -22,7 +22,6 @@ from pnac_ros.config.jtc_gains import DEFAULTS, group_error
 from pnac_ros.nodes.matches import unmatched
 from pnac_ros.nodes.runner import STOP_REQUESTED
 from pnac_ros.wire import messages, qos
-from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64MultiArray, String
@@ -35,14 +34,6 @@ RECORDED = ('/parameter_events', '/pnac/param_requests', '/pnac/param_readback')
 
 class TargetError(RuntimeError):
     """A setting the target did not confirm (module docstring)."""
-
-
-def _value(pv):
-    """Return a ParameterValue's Python value (None when it is not set)."""
-    return {ParameterType.PARAMETER_DOUBLE: pv.double_value,
-            ParameterType.PARAMETER_INTEGER: pv.integer_value,
-            ParameterType.PARAMETER_STRING: pv.string_value,
-            ParameterType.PARAMETER_BOOL: pv.bool_value}.get(pv.type)
 
 
 class ParamTarget:
@@ -101,7 +92,7 @@ class ParamTarget:
             raise TargetError(f'{self.tune.node}: get_parameters answered '
                               f'{len(response.values)} of {len(self.read_names)} values: does '
                               f'it declare {", ".join(self.names)}?')
-        values = dict(zip(self.read_names, (_value(v) for v in response.values)))
+        values = dict(zip(self.read_names, map(messages.parameter_value, response.values)))
         unset = [n for n in self.names if not isinstance(values.get(n), float)]
         if unset:
             raise TargetError(f'{self.tune.node}: parameter {unset[0]} is not a double '

@@ -128,8 +128,12 @@ class ParamTunerNode(GraphNode):
         self._publish_deployment(None)
         self.record['status'] = 'running'
 
+    def _budget(self, runner):
+        """Return the wall seconds an episode may take: the timeout and 4x its sim time."""
+        return self.tune.timeout + 4.0 * (self.tune.lead + runner.window + self.task.duration)
+
     def _episodes(self, target, runner, stop):
-        budget = self.tune.timeout + 4.0 * (self.tune.lead + runner.window + self.task.duration)
+        budget = self._budget(runner)
         while not stop():
             asked = self.schedule.ask()
             if asked is None:
@@ -160,7 +164,7 @@ class ParamTunerNode(GraphNode):
             self.record['evaluation'] = dict(out, improvement=0.0,
                                              note='the deployed gains are the initial gains')
             return
-        budget = self.tune.timeout + 4.0 * (self.tune.lead + runner.window + self.task.duration)
+        budget = self._budget(runner)
         for i in range(k):
             for theta, side in ((theta0, 'initial'), (deployed, 'deployed')):
                 if stop():

@@ -32,7 +32,7 @@ from pnac_ros.nodes.diagnostics import Reporter
 from pnac_ros.nodes.parameters import declare_parameters
 from pnac_ros.nodes.runner import GraphNode, run_node, STOP_REQUESTED
 from pnac_ros.sims.jtc_plant import JTCPlant
-from pnac_ros.wire import qos
+from pnac_ros.wire import messages, qos
 from pnac_ros.wire.trajectories import read_trajectory
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -43,11 +43,6 @@ from trajectory_msgs.msg import JointTrajectory
 __all__ = ['PlantNode', 'main']
 
 BURST = 50          # control periods at most per timer callback (catching up, or unpaced)
-
-
-def _time(ns):
-    from builtin_interfaces.msg import Time
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class PlantNode(GraphNode):
@@ -140,7 +135,7 @@ class PlantNode(GraphNode):
         for _ in range(self._owed()):
             t, q, qd, effort = self.plant.control_period()
             self.periods += 1
-            stamp = _time(t)
+            stamp = messages.time_msg(t)
             self.clock_pub.publish(ClockMsg(clock=stamp))
             msg = JointState(name=list(self.task.joints), position=q.tolist(),
                              velocity=qd.tolist(), effort=effort.tolist())

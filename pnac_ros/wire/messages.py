@@ -31,9 +31,9 @@ if TYPE_CHECKING:       # for the checker only: the wire contract imports no cor
     from pnac_ros.core.array_types import ArrayLike, FloatArray
 
 __all__ = ['JOINTS', 'JointStateEncoder', 'STEP_FIELDS', 'StepDecoder', 'StepEncoder',
-           'StepRecord', 'array_message', 'label_of', 'parse_label', 'parse_tag',
-           'positions_by_name', 'region_from_message', 'region_message', 'step_names', 'tag',
-           'time_msg']
+           'StepRecord', 'array_message', 'label_of', 'parameter_value', 'parse_label',
+           'parse_tag', 'positions_by_name', 'region_from_message', 'region_message',
+           'stamp_ns', 'step_names', 'tag', 'time_msg']
 
 STEP_FIELDS = ('episode', 'step', 'reward', 'terminated', 'truncated', 'fell', 'has_action')
 # /joint_states per task: (joint name, index of its position, index of its velocity in obs).
@@ -45,6 +45,18 @@ _N = len(STEP_FIELDS)
 def time_msg(nanoseconds: int) -> Any:
     """Return a builtin_interfaces/Time for an integer number of nanoseconds."""
     return Time(sec=int(nanoseconds // 1_000_000_000), nanosec=int(nanoseconds % 1_000_000_000))
+
+
+def stamp_ns(stamp: Any) -> int:
+    """Return the integer nanoseconds of a builtin_interfaces/Time (time_msg's inverse)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def parameter_value(pv: Any) -> Any:
+    """Return an rcl_interfaces/ParameterValue's bool, int, float or str (None: other)."""
+    # rcl_interfaces/msg/ParameterType: 1 bool, 2 integer, 3 double, 4 string
+    return {1: pv.bool_value, 2: pv.integer_value, 3: pv.double_value,
+            4: pv.string_value}.get(pv.type)
 
 
 def step_names(n_actions: int, n_obs: int) -> list[str]:

@@ -12,9 +12,10 @@ returns the reason it would reject one instead of points.
 from collections.abc import Sequence
 import math
 
-from builtin_interfaces.msg import Duration, Time
+from builtin_interfaces.msg import Duration
 import numpy as np
 from numpy.typing import ArrayLike
+from pnac_ros.wire.messages import stamp_ns, time_msg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 __all__ = ['read_trajectory', 'trajectory_message']
@@ -23,15 +24,11 @@ __all__ = ['read_trajectory', 'trajectory_message']
 Point = tuple[float, ArrayLike, ArrayLike | None]
 
 
-def _stamp(ns: int) -> Time:
-    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
-
-
 def trajectory_message(joints: Sequence[str], start_ns: int,
                        points: Sequence[Point]) -> JointTrajectory:
     """Return the JointTrajectory of points for joints, starting at start_ns (0: now)."""
     msg = JointTrajectory(joint_names=list(joints))
-    msg.header.stamp = _stamp(int(start_ns))
+    msg.header.stamp = time_msg(int(start_ns))
     for t, positions, velocities in points:
         ns = int(round(t * 1e9))
         point = JointTrajectoryPoint(
@@ -70,5 +67,5 @@ def read_trajectory(msg: JointTrajectory, joints: Sequence[str]
         points.append((t, positions[order], velocities[order] if velocities.size else None))
     if len({p[2] is None for p in points}) > 1:
         return None, None, 'some points have velocities and some do not'
-    start = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    start = stamp_ns(msg.header.stamp)
     return start, points, ''
