@@ -154,3 +154,27 @@ def test_the_stop_signal_handler_survives_a_signal_inside_itself():
     # The harness catches the deadlock the node had: a handler calling threading.Event.set
     event = threading.Event()
     assert not completes_when_reentered(lambda signum, frame: event.set(), seconds=1.0)
+
+
+def test_an_override_wins_over_the_node_section_of_the_parameter_file(tmp_path):
+    """`pnac bringup --algorithm nac` with a file whose learner section says pnac."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from pnac_ros.graph.processes import ros_arguments
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    seed: 1\n'
+                      'learner:\n  ros__parameters:\n    algorithm: pnac\n')
+    seen = {}
+    for node in (None, 'learner'):
+        ctx = Context()
+        rclpy.init(args=ros_arguments(params, {'algorithm': 'nac', 'seed': 2}, node),
+                   context=ctx)
+        try:
+            n = Node('learner', context=ctx)
+            seen[node] = {k: n._parameter_overrides[k].value for k in ('algorithm', 'seed')}
+            n.destroy_node()
+        finally:
+            rclpy.shutdown(context=ctx)
+    assert seen[None] == {'algorithm': 'pnac', 'seed': 2}      # rclpy: the section wins
+    assert seen['learner'] == {'algorithm': 'nac', 'seed': 2}  # named: the override wins

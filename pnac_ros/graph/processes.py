@@ -2,6 +2,7 @@
 Child processes of `pnac bringup`: one per node, with prefixed output and a clean stop.
 
 Each node runs as ``python -m pnac_ros.nodes.<role> --ros-args --params-file FILE -p ...``
+(each value also as ``-p <role>:name:=value``, so it wins over the file's node section)
 in its own session (so a Ctrl-C on the terminal reaches only bringup, which forwards it).
 Its stdout and stderr are merged and every line is printed as ``<role> | line``. A node
 that ignores SIGINT and SIGTERM is asked for its Python stacks (SIGUSR1, which the nodes'
@@ -45,11 +46,20 @@ def _value(value):
     return str(value) if value != '' else "''"      # YAML: the empty string
 
 
-def ros_arguments(params_file, overrides):
-    """Return ``--ros-args --params-file FILE -p name:=value ...``."""
+def ros_arguments(params_file, overrides, node=None):
+    """
+    Return ``--ros-args --params-file FILE -p [node:]name:=value ...``.
+
+    With `node` every value is given for that node by name as well: rclpy lets a node's
+    own section of the file (``learner: ros__parameters: algorithm: pnac``) win over a
+    ``-p name:=value``, which counts as ``/**``, so without the name an override of a key
+    the file sets for that node would be silently ignored.
+    """
     args = ['--ros-args', '--params-file', str(params_file)]
     for name, value in overrides.items():
         args += ['-p', f'{name}:={_value(value)}']
+        if node:
+            args += ['-p', f'{node}:{name}:={_value(value)}']
     return args
 
 
@@ -59,7 +69,7 @@ class NodeProcess:
     def __init__(self, role, params_file, overrides, printer, env=None, command=None):
         self.role, self.printer = role, printer
         self.command = command or [sys.executable, '-m', f'pnac_ros.nodes.{role}'] + \
-            ros_arguments(params_file, overrides)
+            ros_arguments(params_file, overrides, role)
         env = dict(os.environ if env is None else env)
         # The nodes import the same pnac_ros as bringup (also from an uninstalled checkout).
         here = str(Path(__file__).resolve().parents[2])
