@@ -107,3 +107,53 @@ def test_the_random_search_judges_points_then_certifies_the_best():
     best = s.points[int(np.argmax(s.returns))]
     assert s.certificates[0]['deployed'] and np.array_equal(s.deployed, best)
     assert s.certificates[0]['at_episode'] == 40
+
+
+def _run(s, ret, stop=None):
+    """Ask and tell until done (or `stop` episodes told); return the (theta, kind) asked."""
+    seen = []
+    while (stop is None or len(seen) < stop) and (item := s.ask()) is not None:
+        seen.append((item[0].tolist(), item[1]))
+        s.tell(ret(item[0]))
+    return seen
+
+
+@pytest.mark.parametrize('cut', [3, 6, 11, 13])   # mid-pair, pair boundary, in a test
+def test_a_schedule_restored_from_its_state_goes_on_exactly_as_one_never_stopped(cut):
+    import json
+    ret = lambda th: -float(abs(th[0] - 1.4) + abs(th[1] - 0.9))     # noqa: E731
+    full = _schedule(budget=30, pairs=2, every=6)
+    whole = _run(full, ret)
+    first = _schedule(budget=30, pairs=2, every=6)
+    before = _run(first, ret, stop=cut)
+    first.ask()                             # the episode asked (published), not yet told
+    state = json.loads(json.dumps(first.state_dict()))     # through the checkpoint's JSON
+    second = _schedule(budget=30, pairs=2, every=6, seed=99)   # another generator: restored
+    second.rule.load_state_dict(first.rule.state_dict())      # (the deployment's entries)
+    second.load_state_dict(state)
+    assert before + _run(second, ret) == whole
+    assert second.certificates == full.certificates and full.certificates
+
+
+def test_test_position_names_each_test_episode_and_abort_drops_the_pair_and_the_test():
+    s = _schedule(budget=12, pairs=2, every=4)
+    positions = []
+    while (item := s.ask()) is not None:
+        positions.append(s.test_position())
+        s.tell(-abs(item[0][0] - 1.0))
+    tests = [p for p in positions if p is not None]
+    assert tests[:4] == [(0, 0, True), (0, 0, False), (0, 1, True), (0, 1, False)]
+    s = _schedule(budget=12, pairs=2, every=4)
+    theta, _ = s.ask()
+    s.tell(-1.0)                            # half a pair told
+    s.abort()
+    fresh, kind = s.ask()
+    assert kind == 'train' and not np.allclose(fresh, 2 * s.learner.theta - theta)
+    while s.test_position() is None:        # into the first test
+        s.tell(-abs(s.ask()[0][0] - 1.0))
+        s.ask()
+    slot = s.slot
+    s.abort()
+    assert s.slot == slot + 1 and s.test_position() is None
+    with pytest.raises(ValueError, match='beyond the plan'):
+        s.load_state_dict(dict(s.state_dict(), slot=99))

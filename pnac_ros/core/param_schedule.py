@@ -12,6 +12,9 @@ CertifiedDeployment.settle (the deployed gains change only on a lower confidence
 test whose candidate equals the deployed gains is skipped and costs no episode; a verdict
 that moves the mean drops a half-run pair. An episode that could not be run (the gains
 were not confirmed on the plant) is not told: ``ask()`` returns the same gains again.
+``abort()`` drops the pair and the test under way (the learner was moved by hand), and
+``state_dict()`` holds everything else a resumed run needs (the deployed gains and the
+test count are the rule's own state_dict): it goes on with the very gains asked last.
 """
 
 from typing import Any
@@ -71,6 +74,46 @@ class ParamSchedule:
             self._asked = (t['candidate'] if first else self.rule.deployed, 'test')
             return self._asked
         return None
+
+    def test_position(self) -> tuple[int, int, bool] | None:
+        """Return (test, pair, is the candidate) of the test episode asked, else None."""
+        t = self._test
+        if t is None or self._asked is None or self._asked[1] != 'test':
+            return None
+        return self.rule.tests, len(t['rd']), len(t['rc']) == len(t['rd'])
+
+    def abort(self) -> None:
+        """Drop the half-run pair and the test under way (its slot is spent)."""
+        if self._test is not None:
+            self.slot += 1
+        self._pair = self._asked = self._test = None
+
+    def state_dict(self) -> dict[str, Any]:
+        """Return the schedule's state, JSON-ready (the rule's is its own state_dict)."""
+        def arrays(x: Any) -> Any:
+            return x.tolist() if isinstance(x, np.ndarray) else x
+        pair = None if self._pair is None else [self._pair[0].tolist(), self._pair[1]]
+        asked = None if self._asked is None else [self._asked[0].tolist(), self._asked[1]]
+        test = None if self._test is None else {k: arrays(v) for k, v in self._test.items()}
+        return {'slot': self.slot, 'episodes': self.episodes, 'pair': pair, 'asked': asked,
+                'test': test, 'learner': self.learner.state_dict(),
+                'rng': self.rng.bit_generator.state, 'statuses': list(self.statuses),
+                'certificates': self.certificates}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore state_dict()'s output."""
+        if state['slot'] > len(self.plan):
+            raise ValueError(f'slot {state["slot"]} beyond the plan of {len(self.plan)} slots')
+        self.learner.load_state_dict(state['learner'])
+        self.rng.bit_generator.state = state['rng']
+        self.slot, self.episodes = int(state['slot']), int(state['episodes'])
+        pair, asked, test = state['pair'], state['asked'], state['test']
+        self._pair = None if pair is None else (np.array(pair[0], dtype=float), pair[1])
+        self._asked = None if asked is None else (np.array(asked[0], dtype=float),
+                                                  str(asked[1]))
+        self._test = None if test is None else dict(
+            test, candidate=np.array(test['candidate'], dtype=float))
+        self.statuses, self.certificates = list(state['statuses']), list(state['certificates'])
 
     def tell(self, ret: float) -> dict[str, Any] | None:
         """Take the return of the episode asked last; return a certificate after a test."""

@@ -218,13 +218,19 @@ class ParameterSpacePNAC:
         self._mu, self.batch, self._pending = mu.copy(), [], None
 
     def state_dict(self) -> State:
-        """Return what a restart needs: the mean, the step scale and the batch."""
+        """Return what a restart needs: the mean, the step scale, the batch, the pair asked."""
+        pending = None if self._pending is None else [self._pending[0].tolist(),
+                                                      self._pending[1]]
         return {'mu': self._mu.tolist(), 'step_scale': self.step_scale,
-                'batch': [[eps.tolist(), s, d] for eps, s, d in self.batch]}
+                'batch': [[eps.tolist(), s, d] for eps, s, d in self.batch],
+                'pending': pending}
 
     def load_state_dict(self, state: StateIn) -> None:
-        """Restore state_dict()'s output."""
+        """Restore state_dict()'s output (one without ``pending``: no pair asked)."""
         self._restart(self._member(state['mu']))     # exactly as saved
         self.step_scale = float(state['step_scale'])
         self.batch = [(np.asarray(e, dtype=float), float(s), float(d))
                       for e, s, d in state['batch']]
+        pending = state.get('pending')
+        if pending is not None:
+            self._pending = (np.asarray(pending[0], dtype=float), float(pending[1]))
