@@ -225,3 +225,33 @@ class GraphContext:
     def __exit__(self, *exc):
         import rclpy
         rclpy.try_shutdown(context=self.context)
+
+
+def mean_action_residuals(bag, spec, gains):
+    """
+    Return {episode: [max |command - K e| per step]} of a recorded run's /pnac/command.
+
+    `gains` maps each plant episode to the gains its commands were computed with; K e is
+    the policy's mean action at the recorded state (0 everywhere: no exploration draw).
+    """
+    import numpy as np
+    from pnac_ros.bags.reader import read_bag
+    from rclpy.serialization import deserialize_message
+    contents = read_bag(bag, topics=['/pnac/step', '/pnac/command'])
+    decoder, policy = messages.StepDecoder(), spec.make_policy(1.0)
+    states, out = {}, {}
+    for m in contents.messages:     # every state first: a command may be logged before it
+        if m.topic == '/pnac/step':
+            r = decoder.decode(deserialize_message(m.data, JointState))
+            states[(r.episode, r.step)] = r.obs
+    for m in contents.messages:
+        if m.topic != '/pnac/command':
+            continue
+        msg = deserialize_message(m.data, Float64MultiArray)
+        fields = messages.parse_tag(msg)[1]
+        if 'step' not in fields:
+            continue                    # the final safe command
+        e, t = fields['episode'], fields['step']
+        mean = policy.mean(gains[e], spec.features(states[(e, t)]))
+        out.setdefault(e, []).append(float(np.max(np.abs(np.array(msg.data) - mean))))
+    return out

@@ -9,7 +9,7 @@ action; and a respawned learner that rolls back to the deployed gains of its che
 
 import json
 
-from graph_helpers import CONFIG, graph_nodes, GraphContext, Spinner
+from graph_helpers import CONFIG, graph_nodes, GraphContext, mean_action_residuals, Spinner
 import numpy as np
 from pnac_ros.bags.reader import read_bag
 from pnac_ros.cli import main
@@ -23,7 +23,6 @@ from processes import Bringup
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 import yaml
@@ -135,11 +134,6 @@ def test_the_audit_checks_the_deployments(deployed_run, capsys, tmp_path):
 def test_a_noise_free_test_episode_applies_the_mean_action(deployed_run):
     out, params, s, _ = deployed_run
     spec = task_spec(load_parameters(params))
-    policy = spec.make_policy(1.0)
-    bag = str(out / 'run.mcap')
-    decoder = messages.StepDecoder()
-    states = {(r.episode, r.step): r.obs for r in
-              map(decoder.decode, _bag(bag, '/pnac/step', JointState))}
     noise_free = {e for c in s['deployments']
                   for e in range(c['at_episode'] - 4, c['at_episode'])}
     gains = {}
@@ -148,13 +142,8 @@ def test_a_noise_free_test_episode_applies_the_mean_action(deployed_run):
         if 'episode' in fields:
             gains[fields['episode']] = np.array(values)
     residual = {True: [], False: []}
-    for msg in _bag(bag, '/pnac/command', Float64MultiArray):
-        fields = messages.parse_tag(msg)[1]
-        if 'step' not in fields:
-            continue                    # the final safe command
-        e, t = fields['episode'], fields['step']
-        mean = policy.mean(gains[e], spec.features(states[(e, t)]))
-        residual[e in noise_free].append(float(np.max(np.abs(np.array(msg.data) - mean))))
+    for e, values in mean_action_residuals(out / 'run.mcap', spec, gains).items():
+        residual[e in noise_free] += values
     assert len(residual[True]) == 8 * 150 and len(residual[False]) == 4 * 150
     assert max(residual[True]) == 0.0           # K e exactly: no exploration draw
     assert min(residual[False]) > 0.0           # training episodes explore

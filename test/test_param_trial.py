@@ -2,7 +2,6 @@
 
 import argparse
 
-from pnac_ros.config.command_line import CommandError
 from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import ConfigError, load_safe_region
 from pnac_ros.experiment.evaluate import evaluate_gains, improvement
@@ -59,22 +58,16 @@ def test_pnac_ps_deploys_the_initial_gains_themselves_until_a_test_passes():
         assert record['final_gains'] != list(theta0)     # the search itself moved
 
 
-def test_pnac_ps_runs_in_the_experiment_runner_and_is_refused_where_it_cannot_run():
+def test_pnac_ps_runs_in_the_experiment_runner_and_through_bringup_by_name(tmp_path):
     records = run_experiment(_params('pnac'), ['pnac-ps'], 1, 12, progress=False)
     assert records[0]['algorithm'] == 'pnac-ps' and records[0]['plant_episodes'] <= 12
-    with pytest.raises(ConfigError, match='pnac-ps .*in-process'):
-        agent_config(_params('pnac-ps'))
+    with pytest.raises(ConfigError, match='pnac-ps explores in parameter space'):
+        agent_config(_params('pnac-ps'))    # it has no action-space agent
     parser = argparse.ArgumentParser()
     add_arguments(parser)
-    with pytest.raises(SystemExit):          # not a choice of pnac bringup --algorithm
-        parser.parse_args(['--task', 'two_joint', '--algorithm', 'pnac-ps'])
-
-
-def test_a_parameter_file_asking_the_graph_for_pnac_ps_is_refused_by_name(tmp_path):
-    params = tmp_path / 'ps.yaml'
+    args = parser.parse_args(['--task', 'two_joint', '--algorithm', 'pnac-ps'])
+    assert _settings(args)['algorithm'] == 'pnac-ps'
+    params = tmp_path / 'ps.yaml'           # or named by a parameter file
     params.write_text('/**:\n  ros__parameters:\n    algorithm: pnac-ps\n')
-    parser = argparse.ArgumentParser()
-    add_arguments(parser)
     args = parser.parse_args(['--task', 'two_joint', '--params', str(params)])
-    with pytest.raises(CommandError, match=r'ps\.yaml: algorithm pnac-ps'):
-        _settings(args)
+    assert _settings(args)['algorithm'] == 'pnac-ps'

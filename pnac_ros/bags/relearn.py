@@ -28,6 +28,10 @@ def _learner(contents):
             raise ValueError(f'{where}: no {name} metadata record: relearn needs the '
                              "run's parameters and region from the recorder")
     p = parameters_from_metadata(contents.metadata[RUN], where)
+    if p['algorithm'] == 'pnac-ps':
+        raise ValueError(f'{where}: a pnac-ps run (parameter space: its gains follow the '
+                         'episode returns, not the transitions); relearn replays pnac, '
+                         'pnac-e and nac')
     region, theta0 = region_from_metadata(contents.metadata[SAFE_REGION], where)
     if theta0 is None:
         raise ValueError(f'{where}: metadata {SAFE_REGION} has no initial_gains')

@@ -19,11 +19,9 @@ from pnac_ros.config.tasks import NAMES as TASK_NAMES
 from pnac_ros.core import (AgentConfig, CRITICS, NORMALISATIONS, SOLVERS, VARIANTS,
                            W_AFTER_UPDATE)
 
-__all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS',
-           'GRAPH_ALGORITHMS']
+__all__ = ['PARAMETERS', 'Parameter', 'agent_config', 'load_parameters', 'ALGORITHMS']
 
-GRAPH_ALGORITHMS = tuple(VARIANTS)               # what the learner node runs
-ALGORITHMS = GRAPH_ALGORITHMS + ('pnac-ps',)     # pnac-ps: pnac_ros.core.param_space
+ALGORITHMS = tuple(VARIANTS) + ('pnac-ps',)     # pnac-ps: pnac_ros.core.param_space
 
 
 PARAMETERS = {
@@ -32,7 +30,8 @@ PARAMETERS = {
     'task_file': Parameter('', 'a joint task file (a path or a name in config/); when set it '
                            'is the task and task is only its label'),
     'algorithm': Parameter('pnac', 'pnac (G-norm projection), pnac-e (Euclidean), nac (none) '
-                           'or pnac-ps (parameter-space exploration, in-process)',
+                           'or pnac-ps (parameter-space exploration: fixed gains per '
+                           'episode, no noise in the commands)',
                            choices=ALGORITHMS),
     'seed': Parameter(0, 'seed of the disturbances, targets and exploration noise', 0, 2**31),
     'safe_region_file': Parameter('', 'safe-region YAML (a path or a name in config/); '
@@ -188,8 +187,7 @@ def agent_config(p: Mapping[str, Any]) -> AgentConfig:
     """Build the core AgentConfig from a validated parameter dict (action-space PNAC)."""
     if p['algorithm'] == 'pnac-ps':
         raise ConfigError('algorithm pnac-ps explores in parameter space '
-                          '(pnac_ros.core.param_space): it has no action-space agent and '
-                          'runs in-process only (pnac experiment, bench/bench_peer.py)')
+                          '(pnac_ros.core.param_space): it has no action-space agent')
     return AgentConfig(
         critic=p['critic'], gamma=p['gamma'], lam=p['lambda'], unbiased=p['unbiased'],
         variant=p['algorithm'], update_episodes=p['update_episodes'], window=p['window'],

@@ -26,14 +26,15 @@ __all__ = ['add_arguments', 'main', 'run_command']
 def add_arguments(parser):
     """Options of `pnac bringup`."""
     from pnac_ros.config.command_line import add_out_dir_arguments, positive_float, positive_int
-    from pnac_ros.config.params import GRAPH_ALGORITHMS
+    from pnac_ros.config.params import ALGORITHMS
     from pnac_ros.config.tasks import TASK_FILES, TASKS
     parser.add_argument('--task', choices=sorted(TASKS) + sorted(TASK_FILES), default='ubot')
     parser.add_argument('--task-file', default=None, metavar='FILE',
                         help='a joint task file (your robot; a path or a name in config/): '
                              'replaces --task; parameters default to config/joint.yaml')
-    parser.add_argument('--algorithm', choices=GRAPH_ALGORITHMS, default=None,
-                        help="pnac, nac or pnac-e (default: the parameter file's)")
+    parser.add_argument('--algorithm', choices=ALGORITHMS, default=None,
+                        help='pnac, nac, pnac-e or pnac-ps (parameter-space: fixed noise-free '
+                        "gains per episode; default: the parameter file's)")
     parser.add_argument('--episodes', type=positive_int, default=None, metavar='N',
                         help="episodes (default: the parameter file's)")
     parser.add_argument('--seed', type=int, default=None, metavar='S',
@@ -80,7 +81,7 @@ def add_arguments(parser):
 def _settings(args):
     from pnac_ros.config.command_line import CommandError
     from pnac_ros.config.run_config import load_region
-    from pnac_ros.config.params import GRAPH_ALGORITHMS, load_parameters
+    from pnac_ros.config.params import load_parameters
     from pnac_ros.config.regions import config_path, ConfigError
     from pnac_ros.config.run_binding import binding_of
     from pnac_ros.config.tasks import default_params
@@ -96,10 +97,6 @@ def _settings(args):
         binding = binding_of(dict(p, run_id=run_id), spec, region)
     except (ConfigError, ValueError) as exc:
         raise CommandError(str(exc)) from None
-    if p['algorithm'] not in GRAPH_ALGORITHMS:
-        raise CommandError(f'{params_file}: algorithm {p["algorithm"]}: the graph runs '
-                           f'{", ".join(GRAPH_ALGORITHMS)}; {p["algorithm"]} runs in-process '
-                           '(pnac experiment --algorithms pnac-ps)')
     gate = {'on': True, 'off': False, 'auto': p['algorithm'] != 'nac'}[args.gate]
     return {'task': p['task'], 'task_file': p['task_file'], 'algorithm': p['algorithm'],
             'seed': p['seed'],

@@ -179,20 +179,25 @@ class GraphDeployment:
         node, self.active = self.node, None
         cert, restarted = self.rule.settle(node.agent, test.candidate, test.rc, test.rd,
                                            node.p['certify_shrink'])
-        record = dict(cert.as_dict(), at_episode=at_episode,
-                      training_episodes=int(node.agent.episode), candidate_returns=test.rc,
-                      deployed_returns=test.rd, restarted=restarted, noise=bool(self.noise),
-                      deployed_gains=self.rule.deployed.tolist())
-        node.get_logger().info(
-            f'deployment test {cert.test}: mean difference {cert.mean_difference:.6g}, '
-            f'lower bound {cert.lower_bound:.6g} at delta {cert.delta:.3g} ({cert.method}, '
-            f'{cert.episodes} pairs): {"DEPLOYED" if cert.deployed else "not deployed"}'
-            + ('; the learner restarts from the deployed gains' if restarted else ''))
-        record['seq'] = self.publish({'test': cert.test, 'deployed': int(cert.deployed),
-                                      'episode': at_episode})
+        self.announce(dict(cert.as_dict(), at_episode=at_episode,
+                           training_episodes=int(node.agent.episode),
+                           candidate_returns=test.rc, deployed_returns=test.rd,
+                           restarted=restarted, noise=bool(self.noise)))
+
+    def announce(self, record):
+        """Log a decided test, publish theta_D and its certificate, keep the record."""
+        c = record
+        self.node.get_logger().info(
+            f'deployment test {c["test"]}: mean difference {c["mean_difference"]:.6g}, '
+            f'lower bound {c["lower_bound"]:.6g} at delta {c["delta"]:.3g} ({c["method"]}, '
+            f'{c["episodes"]} pairs): {"DEPLOYED" if c["deployed"] else "not deployed"}'
+            + ('; the learner restarts from the deployed gains' if c['restarted'] else ''))
+        record = dict(record, deployed_gains=self.rule.deployed.tolist())
+        record['seq'] = self.publish({'test': c['test'], 'deployed': int(c['deployed']),
+                                      'episode': c['at_episode']})
         self.certificates.append(record)
         if record['seq']:
-            self.certificate_pub.publish(String(data=certificate_text(record, node.key)))
+            self.certificate_pub.publish(String(data=certificate_text(record, self.node.key)))
 
     def publish(self, fields=None):
         """Publish theta_D on /pnac/deployment (tag fields after ``tests=T``); return seq."""

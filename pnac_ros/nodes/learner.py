@@ -5,7 +5,9 @@ The stream becomes agent calls in pnac_ros.wire.transitions.TransitionLearner (e
 calls of pnac_ros.experiment.trial, in the same order; `pnac relearn` repeats them from a
 bag). The gains go out on /pnac/gains (tag ``episode=k``: after k episodes) at startup and
 after every episode; with pnac and pnac-e only gains inside the safe region are ever
-published (pnac_ros.wire.transitions.publishable). The
+published (pnac_ros.wire.transitions.publishable). With pnac-ps the node explores in
+parameter space instead (pnac_ros.nodes.param_learning): every plant episode runs fixed,
+noise-free gains of its schedule, all inside the region. The
 exploration sigma is the run's: the ``sigma`` parameter, which the controller reads too
 (the /** section of a parameter file); only when it is not given, and authentication is
 off, is it read from the controller's parameter service at startup (``controller_node``,
@@ -16,17 +18,16 @@ episodes are not fed to the TransitionLearner; the checkpoint keeps theta_D).
 """
 
 from collections import deque
-from pathlib import Path
 import sys
 import time
 
 import numpy as np
-from pnac_ros.config import checkpoint
 from pnac_ros.config.params import agent_config
 from pnac_ros.config.regions import ConfigError
 from pnac_ros.config.run_config import load_region
 from pnac_ros.config.start_epoch import next_epoch
 from pnac_ros.core import as_schedule, NACAgent
+from pnac_ros.nodes import learner_checkpoint
 from pnac_ros.nodes.at_stop import at_stop
 from pnac_ros.nodes.deployment import GraphDeployment
 from pnac_ros.nodes.diagnostics import Reporter
@@ -37,6 +38,7 @@ from pnac_ros.nodes.learner_sigma import SigmaSource
 from pnac_ros.nodes.learner_status import diagnose
 from pnac_ros.nodes.loop_guard import LoopGuard
 from pnac_ros.nodes.operator_commands import Operator
+from pnac_ros.nodes.param_learning import SearchStream
 from pnac_ros.nodes.parameters import declare_parameters, use_sim_time_by_default
 from pnac_ros.nodes.runner import GraphNode, run_node, STOP_REQUESTED
 from pnac_ros.wire import messages, qos
@@ -65,7 +67,7 @@ class LearnerNode(GraphNode):
                 "in-process loop only when every update falls on an episode's last step)")
         use_sim_time_by_default(self)
         self.spec, self.region, self.theta0 = load_region(p)
-        self.agent = self.stream = self.sigma = self.last_key = None
+        self.agent = self.stream = self.search = self.sigma = self.last_key = None
         self.decoder = SerializedStepDecoder(self.spec.n_actions, p['fast_cdr'])
         self.steps = self.refused = self.dropped = self.rejected = self.repeated = 0
         self.reported_rejections, self.numerics_level = 0, 'OK'
@@ -98,40 +100,37 @@ class LearnerNode(GraphNode):
         """Build the agent for exploration `sigma`, resume or publish the first gains."""
         self.sigma = sigma
         try:
-            policy = self.spec.make_policy(self.sigma)
-            self.agent = NACAgent(policy, self.theta0, self.spec.n_baseline,
-                                  agent_config(self.p), self.region.A, self.region.b)
-            self.stream = TransitionLearner(self.agent, self.spec, self._begin_episode)
-        except ValueError as exc:
+            if self.p['algorithm'] == 'pnac-ps':     # parameter space: nodes.param_learning
+                self.search = SearchStream(self, self.theta0)
+                self.agent, self.stream = self.search.learner, self.search
+            else:
+                policy = self.spec.make_policy(self.sigma)
+                self.agent = NACAgent(policy, self.theta0, self.spec.n_baseline,
+                                      agent_config(self.p), self.region.A, self.region.b)
+                self.stream = TransitionLearner(self.agent, self.spec, self._begin_episode)
+        except (ValueError, ConfigError) as exc:
             return self._fail(f'cannot build the agent: {exc}')
         self.message = 'learning'
         self.get_logger().info(f'{self.p["algorithm"]} on {self.p["task"]}, sigma '
                                f'{self.sigma:g} (from {source})')
-        path = self.p['checkpoint_file']
-        resumed = bool(path and Path(path).is_file())
-        if resumed:
-            try:
-                episode = checkpoint.load(path, self.agent, self.p, self.region)
-                state = checkpoint.deployment_state(path)
-                if state is not None:
-                    self.deployment.restore(state)
-            except (ConfigError, ValueError) as exc:
-                return self._fail(str(exc))
-            self.get_logger().info(f'resumed from {path}: {self.agent.episode} episodes '
-                                   f'learned, gains {self.agent.theta.tolist()}, next '
-                                   f'episode {episode}, deployed gains '
-                                   f'{self.deployment.deployed.tolist()} after '
-                                   f'{self.deployment.rule.tests} tests')
-            label = messages.tag('gains', episode=episode, resumed=1)
-        else:
-            label = messages.tag('gains', episode=0)
+        try:
+            episode = learner_checkpoint.resume(self)
+        except (ConfigError, ValueError) as exc:
+            return self._fail(str(exc))
+        resumed = episode is not None
+        label = messages.tag('gains', episode=episode, resumed=1) if resumed else \
+            messages.tag('gains', episode=0)
         # The first gains wait for the gains readers and, after a resume, for a state
         # (pnac_ros.nodes.first_gains).
         self.resumed = resumed
         self.first.start(label, resumed, self._publish_first)
 
     def _publish_first(self, label):
-        self.publish_gains(label)
+        if self.search is None:
+            self.publish_gains(label)
+        else:                               # the schedule's gains for that episode
+            theta, label = self.search.gains(**messages.parse_label(label)[1])
+            self.publish_gains(label, theta)
         self.deployment.publish()
         while self.pending:                 # the states heard before, in order
             self._take(self.pending.popleft())
@@ -198,8 +197,12 @@ class LearnerNode(GraphNode):
             if rec.final:
                 self._answer(rec.episode + 1, messages.tag('gains', episode=rec.episode + 1))
             return
+        self.steps += 1
         try:
-            self._learn(rec)
+            if self.search is not None:
+                self.search.take(rec)
+            else:
+                self._learn(rec)
         except (ValueError, RuntimeError, FloatingPointError, np.linalg.LinAlgError) as exc:
             # A broken stream or a numerical fault: drop the episode, keep the last gains.
             self.stream.abort()
@@ -213,7 +216,6 @@ class LearnerNode(GraphNode):
         self.reporter.report()
 
     def _learn(self, rec):
-        self.steps += 1
         numerics = self.agent.numerics
         before = numerics.rejected_transitions + numerics.rejected_updates
         label = self.stream.feed(rec)
@@ -242,8 +244,7 @@ class LearnerNode(GraphNode):
             self.publish_gains(label)
 
     def _save(self, next_episode):
-        checkpoint.save(self.p['checkpoint_file'], self.agent, self.p, self.region,
-                        next_episode, deployment=self.deployment.state())
+        learner_checkpoint.save(self, next_episode)
 
     def _answer(self, episode, label):
         """Publish the gains of plant episode `episode`: a test's, else the learner's."""
@@ -257,6 +258,8 @@ class LearnerNode(GraphNode):
 
     def publish_gains(self, label, theta=None):
         theta = self.agent.theta if theta is None else theta
+        if self.search is not None and 'noise=' not in label:
+            label += ' noise=0'             # pnac-ps: the commands never carry noise
         if not publishable(self.region, self.p['algorithm'], theta):
             self.refused += 1
             self.message = f'refused to publish gains outside the safe region: {theta}'

@@ -24,21 +24,20 @@ def diagnose(node):
               'last problem': node.last_problem or '-'}
     if node.agent is None:
         return ('ERROR' if node.exit_code else 'STALE'), node.message, values
-    theta = node.agent.theta
-    values['fisher regularised'] = node.agent.critic.n_regularised
     values['authentication'] = 'on' if node.key is not None else 'off'
-    numerics = node.agent.numerics
-    values.update(numerics.summary())
-    rejected = numerics.rejected_transitions + numerics.rejected_updates
-    values.update(episode=node.agent.episode, gains=theta.tolist(),
-                  margin=float(np.min(node.region.margins(theta))),
-                  **{'return': node.agent.returns[-1] if node.agent.returns else
-                     float('nan')})
+    if node.search is not None:         # pnac-ps: pnac_ros.nodes.param_learning
+        values.update(node.search.values())
+    else:
+        _agent_values(node, values)
     if node.exit_code or node.refused:
         return 'ERROR', node.message, values
     if node.last_problem:
         message, node.last_problem = node.last_problem, ''
         return 'ERROR', message, values
+    if node.search is not None:
+        return 'OK', node.message, values
+    numerics, theta = node.agent.numerics, node.agent.theta
+    rejected = numerics.rejected_transitions + numerics.rejected_updates
     if numerics.level == 'ERROR':
         return 'ERROR', (f'{numerics.consecutive} rejected transitions or updates in a '
                          f'row: {numerics.last_reason}'), values
@@ -48,3 +47,14 @@ def diagnose(node):
     if not node.region.contains(theta):
         return 'WARN', 'gains outside the safe region (nac)', values
     return 'OK', node.message, values
+
+
+def _agent_values(node, values):
+    """Add the action-space agent's values: critic, numerics, episode, gains and return."""
+    theta = node.agent.theta
+    values['fisher regularised'] = node.agent.critic.n_regularised
+    values.update(node.agent.numerics.summary())
+    values.update(episode=node.agent.episode, gains=theta.tolist(),
+                  margin=float(np.min(node.region.margins(theta))),
+                  **{'return': node.agent.returns[-1] if node.agent.returns else
+                     float('nan')})

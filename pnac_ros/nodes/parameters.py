@@ -32,6 +32,8 @@ _LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha
              'fisher_mu', 'fisher_mu_tau', 'fisher_closed_form', 'reward_bound', 'feature_bound',
              'bound_multiple', 'state_bound', 'numerics_error_after', 'kl_episode',
              'significance')
+_SEARCH = ('search_fraction', 'search_kl', 'search_pairs', 'search_kappa',
+           'search_significance')      # pnac-ps: pnac_ros.config.search_params
 NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',
                             'start_timeout', 'step_timeout', 'state_repeat',
@@ -44,15 +46,15 @@ NODE_PARAMETERS = {
                                       'checkpoint_file', 'gains_key_file', 'fast_cdr',
                                       'episodes',
                                       'certify_pairs', 'certify_every', 'certify_delta',
-                                      'certify_margin', 'certify_noise', 'certify_shrink'),
+                                      'certify_margin', 'certify_noise', 'certify_shrink')
+    + _SEARCH,
     'recorder': _COMMON + ('algorithm', 'gate', 'bag', 'record_topics', 'params_file',
                            'gains_key_file'),
     'plant': _COMMON + ('real_time_factor',),
-    'param_tuner': _COMMON + ('episodes', 'search_fraction', 'search_kl', 'search_pairs',
-                              'search_kappa', 'search_significance', 'certify_pairs',
-                              'certify_every', 'certify_delta', 'certify_margin',
-                              'certify_shrink', 'summary_file', 'wait_for_recorder',
-                              'tuner_search', 'evaluate_episodes'),
+    'param_tuner': _COMMON + _SEARCH + ('episodes', 'certify_pairs', 'certify_every',
+                                        'certify_delta', 'certify_margin', 'certify_shrink',
+                                        'summary_file', 'wait_for_recorder', 'tuner_search',
+                                        'evaluate_episodes'),
 }
 # Parameters that may be set while a node runs; every other one is read-only.
 RUNTIME = {

@@ -1,0 +1,132 @@
+"""
+The learner node's parameter-space side (algorithm pnac-ps): every plant episode runs fixed gains.
+
+The gains of each plant episode come from pnac_ros.core.param_schedule, as in-process and in
+the parameter tuner: the symmetric pairs mu +- s eps of pnac_ros.core.param_space (both
+inside the safe region) and the deployment tests planned over the ``episodes`` budget.
+They go out tagged ``noise=0``, so the controller applies the mean action K e: the
+exploration is in the gains, not in the commands. When episode e's final state arrives the
+learner tells the schedule its return (summed from /pnac/step by
+pnac_ros.wire.episodes.EpisodeReturn) and publishes the gains of episode e + 1. An episode
+is told only when it is the one those gains were published for and it was heard whole;
+otherwise (a learner that joined in its middle, a resume, learning frozen) it is not told
+and the same gains run again. A test episode carries GraphDeployment's tag fields
+(``certify=1 test=j pair=i candidate=0|1``); a decided test goes out on /pnac/deployment
+and /pnac/deployment_certificate through the node's GraphDeployment, whose rule is the
+schedule's. Once the plan is spent the plant runs the deployed gains (tag ``deployed=1``).
+The checkpoint keeps the schedule whole (``search``, JSON): a resumed learner publishes the
+very gains it had asked for.
+"""
+
+import json
+
+import numpy as np
+from pnac_ros.config.regions import ConfigError
+from pnac_ros.config.search_params import make_learner
+from pnac_ros.config.seeding import action_rng
+from pnac_ros.core.param_schedule import ParamSchedule
+from pnac_ros.wire import messages
+from pnac_ros.wire.episodes import EpisodeReturn
+
+__all__ = ['SearchStream']
+
+
+class SearchStream:
+    """The pnac-ps schedule of a learner node and the episodes it was told (docstring)."""
+
+    def __init__(self, node, theta0):
+        p, self.node = node.p, node
+        budget = node.deployment.budget
+        if budget is None:
+            raise ConfigError(f'{node.get_name()}: algorithm pnac-ps needs the episodes '
+                              'parameter: its pairs and deployment tests are planned over '
+                              'the budget of plant episodes')
+        self.learner = make_learner(p, node.region, theta0)
+        self.schedule = ParamSchedule(
+            self.learner, theta0, budget, action_rng(p['seed'], p['trial']),
+            pairs=p['certify_pairs'], every=p['certify_every'], delta=p['certify_delta'],
+            margin=p['certify_margin'], shrink=p['certify_shrink'])
+        node.deployment.rule = self.schedule.rule      # its messages, state and values
+        self.ret, self.episode = EpisodeReturn(), None
+        self.told = self.trained = self.untold = 0
+        self.last_return = float('nan')
+
+    # -- the interface the learner node and its operator use (NACAgent's, for a stream) --
+    @property
+    def theta(self):
+        """Return the search's mean (the gains a freeze or a roll-back keeps)."""
+        return self.learner.theta
+
+    def abort(self):
+        """Drop the pair and the test under way (the learner was frozen or rolled back)."""
+        self.schedule.abort()
+        self.episode = None
+
+    def state_dict(self):
+        """Return the checkpoint entry: the schedule as JSON."""
+        return {'search': json.dumps(self.schedule.state_dict())}
+
+    def load_state_dict(self, state):
+        """Restore state_dict()'s output (ValueError when it does not fit)."""
+        try:
+            self.schedule.load_state_dict(json.loads(str(state['search'])))
+        except (KeyError, TypeError, json.JSONDecodeError) as exc:
+            raise ValueError(f'no pnac-ps schedule in it ({exc!r})') from None
+
+    def describe(self):
+        """Return a line on the schedule's progress (the resume's log)."""
+        return (f'{self.schedule.episodes} episodes told, mean {self.theta.tolist()}, '
+                f'slot {self.schedule.slot} of {len(self.schedule.plan)}')
+
+    # -- episodes ---------------------------------------------------------------------
+    def gains(self, episode, **fields):
+        """Return (theta, tag) of plant episode `episode` (noise-free; module docstring)."""
+        asked = self.schedule.ask()
+        self.episode = episode
+        if asked is None:
+            return self.schedule.deployed, messages.tag('gains', episode=episode, **fields,
+                                                        deployed=1, noise=0)
+        theta, _ = asked
+        test = self.schedule.test_position()
+        if test is not None:
+            fields.update(certify=1, test=test[0], pair=test[1], candidate=int(test[2]))
+        return theta, messages.tag('gains', episode=episode, **fields, noise=0)
+
+    def take(self, rec):
+        """Account a state; at an episode's end tell its return and publish the next gains."""
+        ret = self.ret.add(rec)
+        if not rec.final:
+            return
+        node = self.node
+        if ret is None or rec.episode != self.episode:
+            self.untold += 1
+            why = ('not heard from its first state' if ret is None else
+                   f'the gains were published for episode {self.episode}')
+            node.get_logger().warning(f'episode {rec.episode}: not told to the search '
+                                      f'({why}); the same gains run again')
+        elif self.schedule.ask() is not None:
+            self._tell(rec.episode, ret)
+        theta, label = self.gains(rec.episode + 1)
+        if node.p['checkpoint_file']:           # saved before the gains go out
+            node._save(rec.episode + 1)
+        node.publish_gains(label, theta)
+
+    def _tell(self, episode, ret):
+        _, kind = self.schedule.ask()
+        cert = self.schedule.tell(ret)
+        self.told, self.last_return = self.told + 1, float(ret)
+        self.trained += kind == 'train'
+        self.node.get_logger().info(f'episode {episode} ({kind}): return {ret:.6g}, mean '
+                                    f'{self.theta.tolist()}')
+        if cert is not None:
+            self.node.deployment.announce(dict(cert, at_episode=episode + 1,
+                                               training_episodes=self.trained, noise=False))
+
+    def values(self):
+        """Return the search's diagnostics."""
+        theta = self.theta
+        return {'episodes told': self.told, 'episodes not told': self.untold,
+                'search statuses': ', '.join(self.schedule.statuses[-3:]) or '-',
+                'gains': theta.tolist(),
+                'margin': float(np.min(self.node.region.margins(theta))),
+                'return': self.last_return}
