@@ -1,9 +1,11 @@
 # Your robot: the default parameters of a joint task file (`pnac bringup --task-file F`,
 # `pnac experiment --task-file F`); the task file names its own safe region. The learner
-# settings are the Panda's (config/panda.yaml), chosen for every joint task by
-# `python bench/sweep_learning.py bench/sweeps/joint_steps.json --task panda --params
-# panda.yaml --trials 3 --eval-episodes 6 --workers 1` (and --task two_joint --params
-# joint.yaml; docs/tuning.md, step sizes); copy this file to change them (--params).
+# is parameter-space PNAC (pnac-ps: fixed, noise-free gains per episode; docs/tuning.md,
+# pnac-ps), the best tuner measured on every joint arm (docs/results.md, peers: the iiwa,
+# the xArm6, the Panda, the two-joint robot); its search_* settings were chosen by
+# `python bench/sweep_learning.py bench/sweeps/joint_search.json --trials 4 --workers 2`
+# (and panda_search.json). The action-space settings below are the Panda's
+# (config/panda.yaml), for `--algorithm pnac`. Copy this file to change them (--params).
 /**:
   ros__parameters:
     sigma: 1.0              # a factor on the task file's exploration_sigma per joint
@@ -12,7 +14,12 @@
     episodes: 200
 learner:
   ros__parameters:
-    algorithm: pnac
+    algorithm: pnac-ps      # parameter space (pnac_ros.core.param_space)
+    search_fraction: 0.1    # pnac-ps: each gain's search deviation / the region's chord
+    search_kl: 4.0          # pnac-ps: KL per step of the search mean
+    search_pairs: 2         # pnac-ps: symmetric pairs (2 plant episodes each) per step
+    search_kappa: 1.0       # pnac-ps: search deviations the mean keeps from every face
+    # action-space PNAC (--algorithm pnac):
     critic: enac            # episodic natural actor-critic (summed score and return)
     gamma: 1.0
     window: 20              # episodes in the regression window

@@ -1,7 +1,8 @@
 # Franka Panda set-point tracking (config/panda_task.yaml): ROS 2 parameters of the pnac_ros
 # nodes (--ros-args --params-file). `pnac experiment panda` reads the same file, so
-# in-process and ROS runs use identical settings. The learner's settings are those of
-# config/joint.yaml (every joint task), chosen by `python bench/sweep_learning.py
+# in-process and ROS runs use identical settings. The learner is pnac-ps, as for every
+# joint task (config/joint.yaml); the action-space settings (`--algorithm pnac`) were
+# chosen by `python bench/sweep_learning.py
 # bench/sweeps/joint_steps.json --task panda --params panda.yaml --trials 3
 # --eval-episodes 6 --workers 1` (training seed 100, 200 episodes, held-out evaluation;
 # docs/tuning.md, step sizes), after panda_npg, panda_explore and panda_enac*.
@@ -14,7 +15,12 @@
     episodes: 200
 learner:
   ros__parameters:
-    algorithm: pnac
+    algorithm: pnac-ps      # parameter space (pnac_ros.core.param_space)
+    search_fraction: 0.1    # pnac-ps: each gain's search deviation / the region's chord
+    search_kl: 4.0          # pnac-ps: KL per step of the search mean
+    search_pairs: 2         # pnac-ps: symmetric pairs (2 plant episodes each) per step
+    search_kappa: 1.0       # pnac-ps: search deviations the mean keeps from every face
+    # action-space PNAC (--algorithm pnac):
     critic: enac            # episodic natural actor-critic (summed score and return)
     gamma: 1.0
     window: 20              # episodes in the regression window (14 gains + baseline)

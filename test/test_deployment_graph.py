@@ -34,8 +34,9 @@ CERTIFY = {'certify_pairs': 2, 'certify_every': 3, 'certify_delta': 0.5,
 UBOT_EPISODES = 10          # train 6, then a test of 4 (certify_every 0)
 UBOT = {'update_episodes': 1, 'actor_alpha': 1.0, 'actor_alpha_tau': 0.0, 'certify_pairs': 2,
         'certify_every': 0, 'certify_delta': 0.5}
-FAST = {'critic': 'npg', 'gamma': 0.99, 'update_episodes': 1, 'actor_alpha': 1.0,
-        'actor_alpha_tau': 0.0, 'significance': 0.0}    # a step after every episode
+FAST = {'algorithm': 'pnac', 'critic': 'npg', 'gamma': 0.99, 'update_episodes': 1,
+        'actor_alpha': 1.0, 'actor_alpha_tau': 0.0,
+        'significance': 0.0}    # action space, a step after every episode
 
 
 def _params(path, seed=0, **learner):

@@ -14,8 +14,9 @@ import pytest
 import yaml
 
 EPISODES = 3
-FAST = {'critic': 'npg', 'gamma': 0.99, 'update_episodes': 1, 'actor_alpha': 1.0,
-        'actor_alpha_tau': 0.0, 'significance': 0.0}    # a step after every episode
+FAST = {'algorithm': 'pnac', 'critic': 'npg', 'gamma': 0.99, 'update_episodes': 1,
+        'actor_alpha': 1.0, 'actor_alpha_tau': 0.0,
+        'significance': 0.0}    # action space, a step after every episode
 
 
 def _params(path, base, **learner):

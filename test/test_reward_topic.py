@@ -5,7 +5,7 @@ import numpy as np
 from pnac_ros.config.params import load_parameters
 from pnac_ros.config.regions import config_path, ConfigError
 from pnac_ros.config.task_file import parse_task
-from pnac_ros.experiment.trial import run_trial
+from pnac_ros.experiment.run import runner
 from pnac_ros.wire import messages, qos
 import pytest
 from rclpy.node import Node
@@ -98,10 +98,12 @@ def test_a_reward_topic_is_declared_alone_and_needs_the_graph(tmp_path, capsys):
         parse_task(data, 'my.yaml')
     task_file = reward_task(tmp_path)
     overrides = {'task': 'file', 'task_file': str(task_file)}
-    params = load_parameters(CONFIG / 'joint.yaml', overrides=overrides)
-    with pytest.raises(ValueError, match=r'task\.reward\.topic: the rewards of two_joint '
-                                         r'come from /my_robot/reward'):
-        run_trial(params, 0, 1)
+    for algorithm in ('pnac', 'pnac-ps'):
+        params = load_parameters(CONFIG / 'joint.yaml',
+                                 overrides=dict(overrides, algorithm=algorithm))
+        with pytest.raises(ValueError, match=r'task\.reward\.topic: the rewards of '
+                                             r'two_joint come from /my_robot/reward'):
+            runner(params)(params, 0, 1)
     from pnac_ros.cli import main
     assert main(['experiment', '--task-file', str(task_file), '--trials', '1',
                  '--episodes', '1', '--out', str(tmp_path / 'out')]) == 1
