@@ -1,11 +1,15 @@
 """Task files: validation with named errors, the task's functions and its TaskSpec."""
 
 import copy
+from pathlib import Path
 
 import numpy as np
-from pnac_ros.config.regions import ConfigError, load_yaml
+from pnac_ros.config.regions import config_path, ConfigError, load_yaml
 from pnac_ros.config.task_file import load_task_file, parse_task
 import pytest
+import yaml
+
+CONFIG = config_path('two_joint_task.yaml').parent
 
 SOURCE = 'my_robot.yaml'
 
@@ -142,3 +146,36 @@ def test_a_spec_without_a_known_simulator_is_refused_by_name():
     with pytest.raises(ValueError, match=r'task ubot: no simulator for env_id '
                                          r"'my_robot/Unknown-v0'"):
         make_env(spec)
+
+
+def test_the_region_and_urdf_a_task_file_names_are_found_beside_it(tmp_path, monkeypatch):
+    """A user's folder, the commands run from elsewhere (docs/own-robot.md)."""
+    import shutil
+    import pybullet_data
+    from pnac_ros.config.params import load_parameters
+    from pnac_ros.config.run_config import load_region
+    robot = tmp_path / 'my_robot'
+    robot.mkdir()
+    data = yaml.safe_load((CONFIG / 'two_joint_task.yaml').read_text())
+    data['task'].update(safe_region='my_region.yaml')
+    data['task']['robot']['urdf'] = 'mine.urdf'
+    (robot / 'task.yaml').write_text(yaml.safe_dump(data))
+    region = yaml.safe_load((CONFIG / 'two_joint_safe_region.yaml').read_text())
+    region['safe_region']['initial_gains'] = {**region['safe_region']['initial_gains'],
+                                              'kp_joint_1': 23.0}     # this copy's own
+    (robot / 'my_region.yaml').write_text(yaml.safe_dump(region))
+    shutil.copy(Path(pybullet_data.getDataPath()) / 'TwoJointRobot_wo_fixedJoints.urdf',
+                robot / 'mine.urdf')
+    elsewhere = tmp_path / 'elsewhere'
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    task = load_task_file(robot / 'task.yaml')
+    assert task.safe_region_file == str(robot / 'my_region.yaml')
+    assert task.robot['urdf'] == str(robot / 'mine.urdf')
+    p = load_parameters(CONFIG / 'joint.yaml', overrides={'task': 'file',
+                                                          'task_file': str(robot / 'task.yaml')})
+    _, _, theta0 = load_region(p)
+    assert theta0[0] == 23.0
+    shipped = load_task_file('two_joint_task.yaml')     # a name in config/: found there
+    assert Path(shipped.safe_region_file).resolve() == (CONFIG /
+                                                        'two_joint_safe_region.yaml').resolve()

@@ -32,8 +32,8 @@ from pnac_ros.core import SafeRegion, SafeRegionBuilder, SafeRegionError
 from pnac_ros.core.array_types import FloatArray
 import yaml
 
-__all__ = ['config_path', 'load_reference', 'load_safe_region', 'load_yaml', 'parse_safe_region',
-           'ConfigError']
+__all__ = ['beside', 'config_path', 'load_reference', 'load_safe_region', 'load_yaml',
+           'parse_safe_region', 'ConfigError']
 
 # the optional reference optima: with the training noise, and without it (module doc)
 REFERENCES = ('reference', 'reference_noise_free')
@@ -64,6 +64,20 @@ def config_path(name: str | os.PathLike[str]) -> Path:
         if candidate.is_file():
             return candidate
     raise ConfigError(f'{name}: no such file (looked in {", ".join(map(str, candidates))})')
+
+
+def beside(source: str | os.PathLike[str], name: str) -> str:
+    """
+    Return a file that the file `source` names, resolved beside `source` if it is there.
+
+    A relative name is first looked for in the folder of `source` (a task file's region and
+    URDF); otherwise it is kept as it is (then found from the working directory, in config/
+    by config_path, or for a URDF in pybullet_data).
+    """
+    path = Path(name)
+    if not path.is_absolute() and (Path(source).parent / path).is_file():
+        return str(Path(source).parent / path)
+    return name
 
 
 def _number(value: object, where: str) -> float:

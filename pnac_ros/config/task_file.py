@@ -26,9 +26,10 @@ The file format (every key is checked; errors name the file and the key)::
         termination: {joint_limits: true, margin: 0.05, penalty: 100.0}
         # or topic: /my_robot/reward          std_msgs/Float64, one per /joint_states message
         #                                     (pnac_ros.nodes.reward_input), instead of cost
-      safe_region: my_robot_safe_region.yaml
+      safe_region: my_robot_safe_region.yaml   # beside this file, else the working
+                                          # directory, else config/
       robot:                              # read only by the simulator (robot: urdf)
-        urdf: franka_panda/panda.urdf     # a path, or a model in pybullet_data
+        urdf: franka_panda/panda.urdf     # beside this file, a path, or pybullet_data's
         gravity_compensation: true        # the robot's torque interface adds g(q)
         physics_substeps: 5
 
@@ -43,7 +44,7 @@ import os
 from typing import Any
 
 import numpy as np
-from pnac_ros.config.regions import ConfigError, load_yaml
+from pnac_ros.config.regions import beside, ConfigError, load_yaml
 from pnac_ros.config.task_reward import parse_reward
 from pnac_ros.config.task_spec import TaskSpec
 from pnac_ros.config.tune_target import parse_tune
@@ -103,7 +104,8 @@ class JointTask:
         self._episode(_need(t, 'episode', where), f'{where}.episode')
         (self.weights, self.reward_topic, self.terminate_at_limits, self.limit_margin,
          self.penalty) = parse_reward(_need(t, 'reward', where), f'{where}.reward')
-        self.safe_region_file = _text(_need(t, 'safe_region', where), f'{where}.safe_region')
+        self.safe_region_file = beside(source, _text(_need(t, 'safe_region', where),
+                                                     f'{where}.safe_region'))
         scales = t.get('feature_scales', {'position': 0.1, 'velocity': 1.0})
         _unknown(scales, {'position', 'velocity'}, f'{where}.feature_scales')
         self.scale_e = _positive(scales.get('position', 0.1), f'{where}.feature_scales.position')
@@ -111,6 +113,8 @@ class JointTask:
         self.robot = t.get('robot', {})
         if not isinstance(self.robot, dict):
             raise ConfigError(f'{where}.robot: expected a mapping')
+        if isinstance(self.robot.get('urdf'), str):
+            self.robot = dict(self.robot, urdf=beside(source, self.robot['urdf']))
         self.n_obs = 3 * n + 1
         self.tune = parse_tune(t.get('tune'), self, f'{where}.tune')
 
