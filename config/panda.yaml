@@ -20,6 +20,8 @@ learner:
     search_kl: 4.0          # pnac-ps: KL per step of the search mean
     search_pairs: 2         # pnac-ps: symmetric pairs (2 plant episodes each) per step
     search_kappa: 1.0       # pnac-ps: search deviations the mean keeps from every face
+    search_face_shrink: 0.7 # pnac-ps: a projected step narrows the search along the gains
+    search_sigma_floor: 0.1 #   of the faces it presses on, down to 0.1 of its start
     # action-space PNAC (--algorithm pnac):
     critic: enac            # episodic natural actor-critic (summed score and return)
     gamma: 1.0

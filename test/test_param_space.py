@@ -165,3 +165,32 @@ def test_no_sampled_gain_ever_leaves_a_random_polytope(seed, n, thin, on_face):
         assert np.all(A @ plus <= b) and np.all(A @ minus <= b)
         learner.tell(float(rng.normal()), float(rng.normal()))
         assert np.all(A @ learner.theta <= b)
+
+
+@pytest.mark.parametrize('face_shrink', [1.0, 0.7])
+def test_near_a_face_the_search_narrows_along_the_pressing_gain_only(face_shrink):
+    # 0 <= theta <= 2, the optimum at (3, 1): gain 0 presses on its upper face
+    A, b = np.vstack([np.eye(2), -np.eye(2)]), np.array([2.0, 2.0, 0.0, 0.0])
+    ret = lambda th: -float((th[0] - 3.0) ** 2 + (th[1] - 1.0) ** 2)     # noqa: E731
+    sigma0 = np.array([0.2, 0.2])
+    learner = ParameterSpacePNAC([0.5, 0.5], A, b, sigma0, kl=0.5, pairs=2,
+                                 face_shrink=face_shrink, sigma_floor=0.1)
+    draws = np.random.default_rng(4)
+    for _ in range(300):
+        plus, minus = learner.ask(draws)
+        assert np.all(A @ plus <= b) and np.all(A @ minus <= b)
+        learner.tell(ret(plus), ret(minus))
+    mu = learner.theta
+    if face_shrink == 1.0:          # held kappa sigma_0 = 0.2 from the face
+        assert learner.sigma.tolist() == sigma0.tolist()
+        assert 2.0 - 0.2 - 1e-6 <= mu[0] <= 2.0 - 0.2 + 1e-6
+    else:                           # narrowed to its floor: 0.02 from the face
+        assert np.allclose(learner.sigma, [0.02, 0.2], rtol=1e-12)  # gain 1: on no face
+        assert 2.0 - 0.02 - 1e-6 <= mu[0] <= 2.0 - 0.02 + 1e-6
+    assert abs(mu[1] - 1.0) < 0.05
+    state = learner.state_dict()            # a resumed learner has the narrowed search
+    again = ParameterSpacePNAC([0.5, 0.5], A, b, sigma0, face_shrink=face_shrink)
+    again.load_state_dict(state)
+    assert again.sigma.tolist() == learner.sigma.tolist() and np.array_equal(again.theta, mu)
+    with pytest.raises(ValueError, match='face_shrink'):
+        ParameterSpacePNAC([0.5, 0.5], A, b, sigma0, face_shrink=0.0)

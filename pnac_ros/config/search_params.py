@@ -26,6 +26,11 @@ SEARCH_PARAMETERS = {
                               'of the mean', 1, 10000),
     'search_kappa': Parameter(1.0, 'pnac-ps: standard deviations of the search distribution '
                               'the mean keeps from every face of the region', 0.0, 10.0),
+    'search_face_shrink': Parameter(0.7, 'pnac-ps: factor on the search deviations of the '
+                                    'gains in the faces a projected step leaves the mean on '
+                                    '(it can come closer to them); 1 = off', 1e-3, 1.0),
+    'search_sigma_floor': Parameter(0.1, 'pnac-ps: the smallest search deviation, as a '
+                                    'fraction of its start (search_face_shrink)', 1e-3, 1.0),
     'search_significance': Parameter(0.0, 'pnac-ps: sign-flip p-value of a batch of pairs at '
                                      'which its step is 0 (full at a quarter of it; needs '
                                      'search_pairs >= 4 to step at all); 0 = off', 0.0, 1.0),
@@ -38,4 +43,6 @@ def make_learner(params: Mapping[str, Any], region: SafeRegion,
     sigma = region_sigma(region.A, region.b, theta0, params['search_fraction'])
     return ParameterSpacePNAC(theta0, region.A, region.b, sigma, kl=params['search_kl'],
                               pairs=params['search_pairs'], kappa=params['search_kappa'],
-                              significance=params['search_significance'])
+                              significance=params['search_significance'],
+                              face_shrink=params['search_face_shrink'],
+                              sigma_floor=params['search_sigma_floor'])

@@ -35,6 +35,15 @@ normalised w of that length, times the learner's step scale (shrunk and grown by
 deployment tests, pnac_ros.core.deployment.Learner) and times the significance scale of
 the sign-flip test on the pairs' contributions u_i = Sigma^-1 eps_i Delta_i / s_i
 (pnac_ros.core.step_size.sign_flip_pvalue; no step when p >= ``significance``).
+
+Near a face (``face_shrink`` < 1, off at 1). When the region's optimum lies on a face, the
+band keeps the mean kappa c_j from it and every step ends projected. After such a step the
+deviations of the gains in the faces the mean now presses on (the active rows of
+Theta_kappa) are multiplied by face_shrink, down to ``sigma_floor`` of their start; c, the
+band and G = Sigma^-1 follow, so the band widens and the mean can come closer (and its
+steps, of Sigma^-1-length sqrt(2 kl), become finer along those gains). The mean stays where
+it is (the wider band holds it); a new batch starts with the new Sigma, so each batch's
+estimate is of one distribution.
 """
 
 import math
@@ -109,7 +118,8 @@ class ParameterSpacePNAC:
 
     def __init__(self, theta0: ArrayLike, A: ArrayLike, b: ArrayLike, sigma: ArrayLike,
                  kl: float = 0.5, pairs: int = 4, kappa: float = 1.0,
-                 significance: float = 0.0) -> None:
+                 significance: float = 0.0, face_shrink: float = 1.0,
+                 sigma_floor: float = 0.1) -> None:
         self.A, self.b = np.asarray(A, dtype=float), np.asarray(b, dtype=float)
         self.sigma = np.asarray(sigma, dtype=float)
         mu = np.asarray(theta0, dtype=float)
@@ -119,11 +129,12 @@ class ParameterSpacePNAC:
             raise ValueError('theta0 is outside the safe region A theta <= b')
         if not (kl > 0.0 and int(pairs) >= 1 and kappa >= 0.0 and significance >= 0.0):
             raise ValueError('kl > 0, pairs >= 1, kappa >= 0 and significance >= 0 needed')
+        if not (0.0 < face_shrink <= 1.0 and 0.0 < sigma_floor <= 1.0):
+            raise ValueError('face_shrink and sigma_floor must be in (0, 1]')
         self.kl, self.pairs, self.significance = float(kl), int(pairs), float(significance)
-        self.G = np.diag(self.sigma ** -2.0)        # the Fisher of the mean: Sigma^-1
-        c = np.sqrt((self.A ** 2) @ self.sigma ** 2)     # ||Sigma^(1/2) a_j||
+        self.face_shrink, self.sigma_min = float(face_shrink), sigma_floor * self.sigma
         self.kappa = float(kappa)
-        self.projector = self._band(c)
+        self._set_sigma(self.sigma)
         # the search starts kappa deviations inside: theta0 may lie on a face (a region
         # shrunk toward the initial gains does), where no pair has room along its normal
         self._mu = self.projector(mu, self.G)
@@ -132,6 +143,23 @@ class ParameterSpacePNAC:
         self._pending: tuple[FloatArray, float] | None = None
         self.history: dict[str, list[Any]] = {'theta': [], 'status': [], 'pvalue': []}
         self.last_w: FloatArray | None = None
+
+    def _set_sigma(self, sigma: FloatArray) -> None:
+        """Take the deviations sigma: G = Sigma^-1, c and the band Theta_kappa."""
+        self.sigma = np.asarray(sigma, dtype=float)
+        self.G = np.diag(self.sigma ** -2.0)        # the Fisher of the mean: Sigma^-1
+        self.c = np.sqrt((self.A ** 2) @ self.sigma ** 2)     # ||Sigma^(1/2) a_j||
+        self.projector = self._band(self.c)
+
+    def _narrow(self) -> None:
+        """Shrink the deviations of the gains in the band's faces the mean is on."""
+        slack = self.b - self.kappa * self.c - self.A @ self._mu
+        active = slack <= 1e-7 * (1.0 + np.abs(self.b))   # on the face (solver tolerance)
+        gains = np.any(self.A[active] != 0.0, axis=0)
+        sigma = np.where(gains, np.maximum(self.sigma * self.face_shrink, self.sigma_min),
+                         self.sigma)
+        if not np.array_equal(sigma, self.sigma):
+            self._set_sigma(sigma)
 
     def _band(self, c: FloatArray) -> Projector:
         """Return the projector onto Theta_kappa, halving kappa until it is not empty."""
@@ -184,6 +212,8 @@ class ParameterSpacePNAC:
             mu = self.projector(y, self.G)
             status = 'inside' if np.array_equal(mu, y) else 'projected'
             self._mu = mu
+            if status == 'projected' and self.face_shrink < 1.0:
+                self._narrow()
         for key, value in (('theta', self._mu.tolist()), ('status', status), ('pvalue', p)):
             self.history[key].append(value)
         return status
@@ -222,11 +252,18 @@ class ParameterSpacePNAC:
         pending = None if self._pending is None else [self._pending[0].tolist(),
                                                       self._pending[1]]
         return {'mu': self._mu.tolist(), 'step_scale': self.step_scale,
+                'sigma': self.sigma.tolist(), 'kappa': self.kappa,
                 'batch': [[eps.tolist(), s, d] for eps, s, d in self.batch],
                 'pending': pending}
 
     def load_state_dict(self, state: StateIn) -> None:
-        """Restore state_dict()'s output (one without ``pending``: no pair asked)."""
+        """Restore state_dict()'s output (one without ``pending`` or ``sigma``: none)."""
+        if state.get('sigma') is not None:
+            sigma = np.asarray(state['sigma'], dtype=float)
+            if sigma.shape != self.sigma.shape or not np.all(sigma > 0.0):
+                raise ValueError(f'sigma must be {self.sigma.shape} and > 0')
+            self.kappa = float(state['kappa'])
+            self._set_sigma(sigma)
         self._restart(self._member(state['mu']))     # exactly as saved
         self.step_scale = float(state['step_scale'])
         self.batch = [(np.asarray(e, dtype=float), float(s), float(d))
