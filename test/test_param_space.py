@@ -53,6 +53,16 @@ def test_pair_estimate_is_the_natural_gradient_on_a_quadratic_return():
     assert np.all(np.abs(w - sigma ** 2 * grad) < 4.0 * se)
 
 
+def _search(learner, ret, A, b, pairs, seed):
+    """Run `pairs` pairs on the return `ret`, each asked gain checked inside; return mu."""
+    draws = np.random.default_rng(seed)
+    for _ in range(pairs):
+        plus, minus = learner.ask(draws)
+        assert np.all(A @ plus <= b) and np.all(A @ minus <= b)
+        learner.tell(ret(plus), ret(minus))
+    return learner.theta
+
+
 def test_every_asked_gain_is_inside_and_the_mean_reaches_the_projected_optimum():
     # the return's optimum t* lies outside the region: the mean must end at the best point
     # of Theta_kappa (kappa deviations inside every face), no asked gains ever outside
@@ -63,12 +73,7 @@ def test_every_asked_gain_is_inside_and_the_mean_reaches_the_projected_optimum()
     theta0 = np.zeros(2)
     sigma = region_sigma(A, b, theta0, 0.05)
     learner = ParameterSpacePNAC(theta0, A, b, sigma, kl=0.5, pairs=2, kappa=1.0)
-    draws = np.random.default_rng(3)
-    for _ in range(400):
-        plus, minus = learner.ask(draws)
-        assert np.all(A @ plus <= b) and np.all(A @ minus <= b)
-        learner.tell(ret(plus), ret(minus))
-    mu = learner.theta
+    mu = _search(learner, ret, A, b, 400, seed=3)
     assert np.all(A @ mu <= b)
     # the best point of a fine grid of Theta_kappa (kappa deviations from every face)
     c = np.sqrt((A ** 2) @ sigma ** 2)
@@ -175,12 +180,7 @@ def test_near_a_face_the_search_narrows_along_the_pressing_gain_only(face_shrink
     sigma0 = np.array([0.2, 0.2])
     learner = ParameterSpacePNAC([0.5, 0.5], A, b, sigma0, kl=0.5, pairs=2,
                                  face_shrink=face_shrink, sigma_floor=0.1)
-    draws = np.random.default_rng(4)
-    for _ in range(300):
-        plus, minus = learner.ask(draws)
-        assert np.all(A @ plus <= b) and np.all(A @ minus <= b)
-        learner.tell(ret(plus), ret(minus))
-    mu = learner.theta
+    mu = _search(learner, ret, A, b, 300, seed=4)
     if face_shrink == 1.0:          # held kappa sigma_0 = 0.2 from the face
         assert learner.sigma.tolist() == sigma0.tolist()
         assert 2.0 - 0.2 - 1e-6 <= mu[0] <= 2.0 - 0.2 + 1e-6
