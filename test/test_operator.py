@@ -19,11 +19,14 @@ def _call(spinner, client, what):
 
 
 @pytest.mark.timeout(120)
-def test_rollback_freeze_and_resume_through_the_services(ros_domain):
+@pytest.mark.parametrize('algorithm', ['pnac', 'pnac-ps'])
+def test_rollback_freeze_and_resume_through_the_services(ros_domain, algorithm):
+    # pnac-ps: its pairs are published, its frozen and rolled-back gains are exactly
+    # the gains in effect and the deployed ones (not its search mean in the band)
     _, theta0 = load_safe_region('ubot_safe_region.yaml')
     overrides = {'simulator': {'episodes': 200,
                                'wait_for_nodes': ['controller', 'learner', 'probe']},
-                 'learner': LEARNER}
+                 'learner': dict(LEARNER, algorithm=algorithm, episodes=200)}
     with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as context:
         probe, controller, learner, sim = graph_nodes(context, overrides)
         events = []

@@ -187,8 +187,9 @@ class LearnerNode(GraphNode):
         """Learn from, or account, the authenticated state `rec` (after the first gains)."""
         if self.operator.frozen:            # no learning; every episode end is answered
             self.deployment.abandon('learning frozen')
-            if rec.final:
-                self.publish_gains(messages.tag('gains', episode=rec.episode + 1, frozen=1))
+            if rec.final:       # pnac-ps: the gains in effect, not the search's mean
+                self.publish_gains(messages.tag('gains', episode=rec.episode + 1, frozen=1),
+                                   None if self.search is None else self.writer.last)
             return
         if self.deployment.owns(rec):       # a test episode: its return, no learning
             decided = self.deployment.observe(rec)

@@ -128,7 +128,7 @@ class Operator:
             return False, f'no roll-back to the {what}: they are outside the safe region'
         node.stream.abort()
         node.deployment.abandon('roll-back')
-        node.agent.set_theta(theta)
-        node.publish_gains(tag('gains', rollback=1))
+        node.agent.set_theta(theta)     # (pnac-ps: its mean, projected into its band)
+        node.publish_gains(tag('gains', rollback=1), np.array(theta, dtype=float))
         self.frozen = True
         return True, f'rollback: {what} {np.asarray(theta).tolist()}; learning frozen'
