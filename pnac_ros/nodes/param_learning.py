@@ -10,7 +10,9 @@ learner tells the schedule its return (summed from /pnac/step by
 pnac_ros.wire.episodes.EpisodeReturn) and publishes the gains of episode e + 1. An episode
 is told only when it is the one those gains were published for and it was heard whole;
 otherwise (a learner that joined in its middle, a resume, learning frozen) it is not told
-and the same gains run again. A test episode carries GraphDeployment's tag fields
+and the same gains run again. In lock-step the simulator starts episode e + 1 only once
+the controller applied its gains; in real time its first steps may still run the gains
+before (as for the action-space learner's test episodes). A test episode carries GraphDeployment's tag fields
 (``certify=1 test=j pair=i candidate=0|1``); a decided test goes out on /pnac/deployment
 and /pnac/deployment_certificate through the node's GraphDeployment, whose rule is the
 schedule's. Once the plan is spent the plant runs the deployed gains (tag ``deployed=1``).
