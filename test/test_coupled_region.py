@@ -65,6 +65,8 @@ def test_initial_gains_that_fail_with_margin_are_refused_and_nothing_is_written(
     assert code == 1 and not out.exists()
     err = capsys.readouterr().err
     assert 'the initial gains fail the velocity check with a margin of 0.5' in err
+    for joint in ('joint_1', 'joint_2'):    # every failing joint, not only the first
+        assert f'joint {joint}: the initial gains fail the velocity check' in err
     assert 'nothing written' in err
 
 

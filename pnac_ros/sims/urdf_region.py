@@ -163,13 +163,14 @@ def derive(task_file, points=8, seeds=3, design=None, velocity_fraction=1.0,
                 task.source)
             fig0 = point(env, policy, theta0, range(seeds), scale)
             bad = failures(fig0, margin=margin, **bound)
-            if bad:
-                i, check, what = bad[0]
-                why = [w for w in task.sigma_warnings if w.startswith(f'{task.joints[i]}:')]
+            if bad:             # every failing joint (the first in order may not be worst)
+                joints = {task.joints[i] for i, _, _ in bad}
+                why = [w for w in task.sigma_warnings if w.split(':')[0] in joints]
                 why += _damping(env, m_min)
-                raise ValueError(f'{task.source}: joint {task.joints[i]}: the initial gains fail '
-                                 f'the {check} check with a margin of {margin:g} ({what}); '
-                                 'nothing written' + ''.join(f'; {w}' for w in why))
+                raise ValueError(f'{task.source}: ' + '; '.join(
+                    f'joint {task.joints[i]}: the initial gains fail the {check} check with '
+                    f'a margin of {margin:g} ({what})' for i, check, what in bad)
+                    + '; nothing written' + ''.join(f'; {w}' for w in why))
             corners, inside = _points(rows, region, points, np.random.default_rng(0))
             figs = [point(env, policy, x, range(seeds), scale) for x in corners + inside]
             bad = {}
@@ -179,10 +180,10 @@ def derive(task_file, points=8, seeds=3, design=None, velocity_fraction=1.0,
             if not bad:
                 break
             if k == rounds:
-                i, (check, what) = next(iter(bad.items()))
-                raise ValueError(f'{task.source}: joint {task.joints[i]}: the region fails the '
-                                 f'{check} check after {rounds} shrinking rounds ({what}); '
-                                 'nothing written')
+                raise ValueError(f'{task.source}: ' + '; '.join(
+                    f'joint {task.joints[i]}: the region fails the {check} check after '
+                    f'{rounds} shrinking rounds ({what})' for i, (check, what) in bad.items())
+                    + '; nothing written')
             for i, (check, what) in bad.items():
                 shrink[i] *= factor
                 history.append(f'round {k + 1}: {task.joints[i]} shrunk to x {shrink[i]:.3g} of '
