@@ -2,8 +2,9 @@
 
 import numpy as np
 from pnac_ros.config.joint_region import certificate, closed_loop_radius, design_joint_region
-from pnac_ros.config.regions import load_safe_region, parse_safe_region
+from pnac_ros.config.regions import config_path, load_safe_region, parse_safe_region
 import pytest
+import yaml
 
 DT = 0.005
 
@@ -98,3 +99,20 @@ def test_shipped_joint_tasks_resolve_their_sigma_from_the_regions_model(task):
     sigma = t.resolve_sigma()
     assert sigma.shape == (t.n,) and np.all(sigma > 0) and t.sigma_warnings == []
     assert all('not checked' not in r for r in t.sigma_reasons)   # the model was read
+
+
+def test_the_printed_region_is_yaml_even_when_pybullet_warns(tmp_path):
+    """pybullet's C-level b3Warning lines (bad inertia tags) go to stderr, not the result."""
+    import subprocess
+    import sys
+    data = yaml.safe_load(config_path('two_joint_task.yaml').read_text())
+    data['task']['robot']['inertia_from_file'] = True       # tags pybullet warns about
+    data['task']['safe_region'] = str(config_path('two_joint_safe_region.yaml'))
+    task = tmp_path / 'task.yaml'
+    task.write_text(yaml.safe_dump(data))
+    done = subprocess.run([sys.executable, '-m', 'pnac_ros.cli', 'joint-region', str(task),
+                           '--points', '2', '--seeds', '1'], capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert 'b3Warning' in done.stderr and 'b3Warning' not in done.stdout
+    assert set(yaml.safe_load(done.stdout)) == {'safe_region', 'model'}

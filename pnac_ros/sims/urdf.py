@@ -29,6 +29,7 @@ import gymnasium
 from gymnasium import spaces
 import numpy as np
 from pnac_ros.config.regions import ConfigError
+from pnac_ros.sims.c_stdout import to_stderr
 import pybullet as p
 import pybullet_data
 
@@ -72,8 +73,9 @@ class URDFJointEnv(gymnasium.Env):
         inertia = robot.get('inertia_from_file', True)
         if not isinstance(inertia, bool):
             raise ConfigError(f'{where}.inertia_from_file: expected true or false')
-        self._body = p.loadURDF(str(self.path), useFixedBase=True, physicsClientId=c,
-                                flags=p.URDF_USE_INERTIA_FROM_FILE if inertia else 0)
+        with to_stderr():               # its b3Warning lines (bad inertia tags, ...)
+            self._body = p.loadURDF(str(self.path), useFixedBase=True, physicsClientId=c,
+                                    flags=p.URDF_USE_INERTIA_FROM_FILE if inertia else 0)
         self._map_joints(where)
         n = task.n
         self.observation_space = spaces.Box(-np.inf, np.inf, (task.n_obs,), dtype=np.float64)
