@@ -132,6 +132,9 @@ def test_a_killed_pnac_ps_learner_resumes_its_schedule_from_the_checkpoint(
                                                 killed[-1][0]['episode'] + 1)
     if first['episode'] == killed[-1][0]['episode']:
         assert values == killed[-1][1]          # the very gains it had asked for
+    # and they are the uninterrupted in-process run's (lock-step; every episode before
+    # was told, no test before episode 8): the schedule resumed whole
+    assert values == run_param_trial(_params(), 0, EPISODES)['gains'][next_episode]
     spec, region, _ = load_region(_params())
     assert all(f['noise'] == 0 and region.contains(np.array(v)) for f, v in gains)
     assert main(['audit', str(out / 'run.mcap'), '--key', str(out / 'gains.key'),

@@ -118,7 +118,7 @@ def _run(s, ret, stop=None):
     return seen
 
 
-@pytest.mark.parametrize('cut', [3, 6, 11, 13])   # mid-pair, pair boundary, in a test
+@pytest.mark.parametrize('cut', [3, 6, 7, 8, 13])  # mid-pair, at, in (7, 8) and after a test
 def test_a_schedule_restored_from_its_state_goes_on_exactly_as_one_never_stopped(cut):
     import json
     ret = lambda th: -float(abs(th[0] - 1.4) + abs(th[1] - 0.9))     # noqa: E731

@@ -2,6 +2,7 @@
 
 import argparse
 
+from pnac_ros.config.command_line import CommandError
 from pnac_ros.config.params import agent_config, load_parameters
 from pnac_ros.config.regions import ConfigError, load_safe_region
 from pnac_ros.experiment.evaluate import evaluate_gains, improvement
@@ -71,3 +72,6 @@ def test_pnac_ps_runs_in_the_experiment_runner_and_through_bringup_by_name(tmp_p
     params.write_text('/**:\n  ros__parameters:\n    algorithm: pnac-ps\n')
     args = parser.parse_args(['--task', 'two_joint', '--params', str(params)])
     assert _settings(args)['algorithm'] == 'pnac-ps'
+    args = parser.parse_args(['--task', 'two_joint', '--algorithm', 'pnac-ps', '--real-time'])
+    with pytest.raises(CommandError, match='pnac-ps runs in lock-step only'):
+        _settings(args)

@@ -37,7 +37,7 @@ class ParamSchedule:
         self.plan = deployment_plan(int(budget), self.pairs, int(every))
         self.rule = CertifiedDeployment(theta0, delta, margin,
                                         planned_tests=self.plan.count('test'))
-        self.slot, self.episodes = 0, 0
+        self.slot, self.episodes, self.trained = 0, 0, 0     # told: all, training
         self._pair: tuple[FloatArray, float | None] | None = None   # (other end, 1st return)
         self._asked: tuple[FloatArray, str] | None = None   # (theta, kind) asked last
         self._test: dict[str, Any] | None = None   # candidate, rc, rd of the test under way
@@ -95,7 +95,8 @@ class ParamSchedule:
         pair = None if self._pair is None else [self._pair[0].tolist(), self._pair[1]]
         asked = None if self._asked is None else [self._asked[0].tolist(), self._asked[1]]
         test = None if self._test is None else {k: arrays(v) for k, v in self._test.items()}
-        return {'slot': self.slot, 'episodes': self.episodes, 'pair': pair, 'asked': asked,
+        return {'slot': self.slot, 'episodes': self.episodes, 'trained': self.trained,
+                'pair': pair, 'asked': asked,
                 'test': test, 'learner': self.learner.state_dict(),
                 'rng': self.rng.bit_generator.state, 'statuses': list(self.statuses),
                 'certificates': self.certificates}
@@ -107,6 +108,7 @@ class ParamSchedule:
         self.learner.load_state_dict(state['learner'])
         self.rng.bit_generator.state = state['rng']
         self.slot, self.episodes = int(state['slot']), int(state['episodes'])
+        self.trained = int(state.get('trained', 0))
         pair, asked, test = state['pair'], state['asked'], state['test']
         self._pair = None if pair is None else (np.array(pair[0], dtype=float), pair[1])
         self._asked = None if asked is None else (np.array(asked[0], dtype=float),
@@ -123,6 +125,7 @@ class ParamSchedule:
         self._asked = None
         self.episodes += 1
         if kind == 'train':
+            self.trained += 1
             assert self._pair is not None
             if self._pair[1] is None:
                 self._pair = (self._pair[0], float(ret))

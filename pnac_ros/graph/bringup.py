@@ -97,6 +97,11 @@ def _settings(args):
         binding = binding_of(dict(p, run_id=run_id), spec, region)
     except (ConfigError, ValueError) as exc:
         raise CommandError(str(exc)) from None
+    if p['algorithm'] == 'pnac-ps' and args.real_time:
+        raise CommandError(f'{params_file}: algorithm pnac-ps runs in lock-step only: in real '
+                           "time an episode's first steps run the gains before, so its "
+                           'return is not theirs (a ros2_control robot: ros2 run pnac_ros '
+                           'param_tuner)')
     gate = {'on': True, 'off': False, 'auto': p['algorithm'] != 'nac'}[args.gate]
     return {'task': p['task'], 'task_file': p['task_file'], 'algorithm': p['algorithm'],
             'seed': p['seed'],

@@ -179,6 +179,8 @@ class GraphDeployment:
         node, self.active = self.node, None
         cert, restarted = self.rule.settle(node.agent, test.candidate, test.rc, test.rd,
                                            node.p['certify_shrink'])
+        if node.p['checkpoint_file']:   # the verdict saved before it goes out: a respawned
+            node.save(at_episode)       # learner never decides (or numbers) this test again
         self.announce(dict(cert.as_dict(), at_episode=at_episode,
                            training_episodes=int(node.agent.episode),
                            candidate_returns=test.rc, deployed_returns=test.rd,

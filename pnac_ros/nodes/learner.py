@@ -131,6 +131,7 @@ class LearnerNode(GraphNode):
         else:                               # the schedule's gains for that episode
             theta, label = self.search.gains(**messages.parse_label(label)[1])
             self.publish_gains(label, theta)
+            self.search.started_before(self.pending)
         self.deployment.publish()
         while self.pending:                 # the states heard before, in order
             self._take(self.pending.popleft())
@@ -148,10 +149,9 @@ class LearnerNode(GraphNode):
             self.step_sizes_changed = True      # applied when the next episode begins
 
     def _begin_episode(self):
-        if self.step_sizes_changed:
-            self._apply_step_sizes()
-
-    def _apply_step_sizes(self):
+        """Apply step sizes changed while the last episode ran (runtime parameters)."""
+        if not self.step_sizes_changed:
+            return
         config = agent_config(self.p)
         actor, critic = (as_schedule(config.actor_alpha, 'alpha'),
                          as_schedule(config.critic_alpha, 'alpha'))
@@ -194,7 +194,7 @@ class LearnerNode(GraphNode):
         if self.deployment.owns(rec):       # a test episode: its return, no learning
             decided = self.deployment.observe(rec)
             if (decided or rec.final) and self.p['checkpoint_file']:
-                self._save(rec.episode + 1)
+                self.save(rec.episode + 1)
             if rec.final:
                 self._answer(rec.episode + 1, messages.tag('gains', episode=rec.episode + 1))
             return
@@ -238,13 +238,14 @@ class LearnerNode(GraphNode):
                 f'{update.status if update is not None else "no update"}, gains '
                 f'{self.agent.theta.tolist()}')
             if self.p['checkpoint_file']:       # saved before the gains go out
-                self._save(rec.episode + 1)
+                self.save(rec.episode + 1)
         if rec.final:
             self._answer(rec.episode + 1, label)
         else:
             self.publish_gains(label)
 
-    def _save(self, next_episode):
+    def save(self, next_episode):
+        """Write the checkpoint: the next gains are for plant episode next_episode."""
         learner_checkpoint.save(self, next_episode)
 
     def _answer(self, episode, label):
@@ -266,6 +267,8 @@ class LearnerNode(GraphNode):
             self.message = f'refused to publish gains outside the safe region: {theta}'
             self.get_logger().error(self.message)
             self.reporter.report()
+            if self.search is not None:
+                self.search.unsent()
             return
         if not self.region.contains(theta):
             self.get_logger().warning(f'nac: gains outside the safe region {theta.tolist()}')

@@ -8,11 +8,12 @@ They go out tagged ``noise=0``, so the controller applies the mean action K e: t
 exploration is in the gains, not in the commands. When episode e's final state arrives the
 learner tells the schedule its return (summed from /pnac/step by
 pnac_ros.wire.episodes.EpisodeReturn) and publishes the gains of episode e + 1. An episode
-is told only when it is the one those gains were published for and it was heard whole;
-otherwise (a learner that joined in its middle, a resume, learning frozen) it is not told
-and the same gains run again. In lock-step the simulator starts episode e + 1 only once
+is told only when it is the one those gains were published for, it was heard whole and it
+did not begin before them; otherwise (a learner that joined in its middle, a resume that
+came late, gains refused, learning frozen) it is not told and the schedule asks its gains
+again (after a freeze or a roll-back: a fresh pair). In lock-step the simulator starts episode e + 1 only once
 the controller applied its gains; in real time its first steps may still run the gains
-before (as for the action-space learner's test episodes). A test episode carries GraphDeployment's tag fields
+before, so `pnac bringup` runs pnac-ps in lock-step only. A test episode carries GraphDeployment's tag fields
 (``certify=1 test=j pair=i candidate=0|1``); a decided test goes out on /pnac/deployment
 and /pnac/deployment_certificate through the node's GraphDeployment, whose rule is the
 schedule's. Once the plan is spent the plant runs the deployed gains (tag ``deployed=1``).
@@ -50,7 +51,7 @@ class SearchStream:
             margin=p['certify_margin'], shrink=p['certify_shrink'])
         node.deployment.rule = self.schedule.rule      # its messages, state and values
         self.ret, self.episode = EpisodeReturn(), None
-        self.told = self.trained = self.untold = 0
+        self.told = self.untold = 0
         self.last_return = float('nan')
 
     # -- the interface the learner node and its operator use (NACAgent's, for a stream) --
@@ -97,32 +98,43 @@ class SearchStream:
     def take(self, rec):
         """Account a state; at an episode's end tell its return and publish the next gains."""
         ret = self.ret.add(rec)
-        if not rec.final:
-            return
+        if not rec.final or (self.episode is not None and rec.episode < self.episode):
+            return      # (an episode already answered: its final state sent again)
         node = self.node
         if ret is None or rec.episode != self.episode:
             self.untold += 1
             why = ('not heard from its first state' if ret is None else
                    f'the gains were published for episode {self.episode}')
             node.get_logger().warning(f'episode {rec.episode}: not told to the search '
-                                      f'({why}); the same gains run again')
+                                      f'({why}); its gains are asked again')
         elif self.schedule.ask() is not None:
             self._tell(rec.episode, ret)
         theta, label = self.gains(rec.episode + 1)
         if node.p['checkpoint_file']:           # saved before the gains go out
-            node._save(rec.episode + 1)
+            node.save(rec.episode + 1)
         node.publish_gains(label, theta)
+
+    def unsent(self):
+        """The gains asked last were not published (refused): no episode runs them."""
+        self.episode = None
+
+    def started_before(self, recs):
+        """After a resume: if the resumed episode began before its gains, it is not told."""
+        if self.episode is not None and any(r.episode >= self.episode for r in recs):
+            self.episode = None
 
     def _tell(self, episode, ret):
         _, kind = self.schedule.ask()
         cert = self.schedule.tell(ret)
         self.told, self.last_return = self.told + 1, float(ret)
-        self.trained += kind == 'train'
         self.node.get_logger().info(f'episode {episode} ({kind}): return {ret:.6g}, mean '
                                     f'{self.theta.tolist()}')
         if cert is not None:
+            if self.node.p['checkpoint_file']:  # the verdict saved before it goes out: a
+                self.node.save(episode + 1)     # respawn never decides this test again
             self.node.deployment.announce(dict(cert, at_episode=episode + 1,
-                                               training_episodes=self.trained, noise=False))
+                                               training_episodes=self.schedule.trained,
+                                               noise=False))
 
     def values(self):
         """Return the search's diagnostics."""
