@@ -102,7 +102,7 @@ def test_shipped_joint_tasks_resolve_their_sigma_from_the_regions_model(task):
 
 
 def test_the_printed_region_is_yaml_even_when_pybullet_warns(tmp_path):
-    """pybullet's C-level b3Warning lines (bad inertia tags) go to stderr, not the result."""
+    """The C-level b3Warning lines of pybullet (bad inertia tags) go to stderr."""
     import subprocess
     import sys
     data = yaml.safe_load(config_path('two_joint_task.yaml').read_text())

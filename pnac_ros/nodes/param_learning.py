@@ -11,11 +11,12 @@ pnac_ros.wire.episodes.EpisodeReturn) and publishes the gains of episode e + 1. 
 is told only when it is the one those gains were published for, it was heard whole and it
 did not begin before them; otherwise (a learner that joined in its middle, a resume that
 came late, gains refused, learning frozen) it is not told and the schedule asks its gains
-again (after a freeze or a roll-back: a fresh pair). In lock-step the simulator starts episode e + 1 only once
-the controller applied its gains; in real time its first steps may still run the gains
-before, so `pnac bringup` runs pnac-ps in lock-step only. A test episode carries GraphDeployment's tag fields
-(``certify=1 test=j pair=i candidate=0|1``); a decided test goes out on /pnac/deployment
-and /pnac/deployment_certificate through the node's GraphDeployment, whose rule is the
+again (after a freeze or a roll-back: a fresh pair). In lock-step the simulator starts
+episode e + 1 only once the controller applied its gains; in real time its first steps may
+still run the gains before, so `pnac bringup` runs pnac-ps in lock-step only. A test
+episode carries GraphDeployment's tag fields (``certify=1 test=j pair=i candidate=0|1``);
+a decided test is checkpointed, then goes out on /pnac/deployment and
+/pnac/deployment_certificate through the node's GraphDeployment, whose rule is the
 schedule's. Once the plan is spent the plant runs the deployed gains (tag ``deployed=1``).
 The checkpoint keeps the schedule whole (``search``, JSON): a resumed learner publishes the
 very gains it had asked for.
@@ -115,7 +116,7 @@ class SearchStream:
         node.publish_gains(label, theta)
 
     def unsent(self):
-        """The gains asked last were not published (refused): no episode runs them."""
+        """Forget the episode of the gains asked last: they were refused, none runs them."""
         self.episode = None
 
     def started_before(self, recs):

@@ -32,8 +32,8 @@ _LEARNING = ('algorithm', 'critic', 'gamma', 'lambda', 'unbiased', 'critic_alpha
              'fisher_mu', 'fisher_mu_tau', 'fisher_closed_form', 'reward_bound', 'feature_bound',
              'bound_multiple', 'state_bound', 'numerics_error_after', 'kl_episode',
              'significance')
-_SEARCH = ('search_fraction', 'search_kl', 'search_pairs', 'search_kappa',
-           'search_significance', 'search_face_shrink', 'search_sigma_floor')      # pnac-ps: pnac_ros.config.search_params
+_SEARCH = ('search_fraction', 'search_kl', 'search_pairs', 'search_kappa',   # pnac-ps:
+           'search_significance', 'search_face_shrink', 'search_sigma_floor')   # search_params
 NODE_PARAMETERS = {
     'simulator': _COMMON + ('episodes', 'real_time', 'wait_for_nodes', 'clock_period',
                             'start_timeout', 'step_timeout', 'state_repeat',
