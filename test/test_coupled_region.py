@@ -86,3 +86,30 @@ def test_a_written_region_carries_the_model_that_auto_sigma_reads(tmp_path):
     task_data['task']['safe_region'] = str(out)
     task = parse_task(task_data, path)
     assert np.all(task.resolve_sigma() > 0) and len(task.sigma_reasons) == 2
+
+
+def test_a_faster_region_moves_only_the_velocity_rows_and_says_so(two_joint, tmp_path):
+    from pnac_ros.cli import main
+    from pnac_ros.config.joint_region import DESIGN, design_at_speed
+    out = tmp_path / 'region.yaml'
+    code = main(['joint-region', 'two_joint_task.yaml', '--points', '3', '--seeds', '1',
+                 '--speed-fraction', '0.75', '--write', str(out)])
+    assert code == 0
+    text = out.read_text()
+    assert '--speed-fraction 0.75' in text.splitlines()[1]
+    assert 'step-velocity rows at v_d = 0.75 x the URDF velocity limit' in text
+    limits = np.array([r['velocity_limit'] for r in two_joint['rows']])
+    region = yaml.safe_load(text)['safe_region']
+    rows = [c for c in region['constraints'] if 'step velocity' in c.get('label', '')]
+    assert len(rows) == 2
+    for row, limit in zip(rows, limits):
+        kd = [v for g, v in row['row'].items() if g.startswith('kd_')][0]
+        assert kd == pytest.approx(-0.75 * limit, rel=1e-3)   # v_d, to the file's digits
+    # the initial gains start no faster than the default region's: 0.3 of the limit
+    for r, joint in zip(two_joint['rows'], ('joint_1', 'joint_2')):
+        kp, kd = (region['initial_gains'][f'{k}_{joint}'] for k in ('kp', 'kd'))
+        assert r['e_max'] * kp / kd <= 0.3 * r['velocity_limit'] * (1 + 1e-3)
+    assert design_at_speed(DESIGN['speed_fraction'])['initial_speed'] == DESIGN['initial_speed']
+    with pytest.raises(ValueError, match='speed fraction must be in'):
+        design_at_speed(1.5)
+    assert main(['joint-region', 'two_joint_task.yaml', '--speed-fraction', '0']) == 2

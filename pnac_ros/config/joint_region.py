@@ -45,11 +45,28 @@ import numpy as np
 if TYPE_CHECKING:       # for the checker only: this module imports numpy alone
     from pnac_ros.core.array_types import FloatArray
 
-__all__ = ['DESIGN', 'certificate', 'closed_loop_radius', 'design_joint_region']
+__all__ = ['DESIGN', 'certificate', 'closed_loop_radius', 'design_at_speed',
+           'design_joint_region']
 
-DESIGN = {'omega_low': 4.0, 'omega_high': 30.0, 'zeta_min': 0.4, 'kd_dt_max': 1.0,
-          'speed_fraction': 0.5, 'initial': (0.2, 0.5), 'initial_speed': 0.6}
+DESIGN: dict[str, Any] = {
+    'omega_low': 4.0, 'omega_high': 30.0, 'zeta_min': 0.4, 'kd_dt_max': 1.0,
+    'speed_fraction': 0.5, 'initial': (0.2, 0.5), 'initial_speed': 0.6}
 _MARGIN = 0.9           # the initial gains use at most 90 % of the effort row
+
+
+def design_at_speed(speed_fraction: float) -> dict[str, float]:
+    """
+    Return the design entries for step-velocity rows at v_d = speed_fraction x the limit.
+
+    The initial gains keep at most the default design's step velocity (initial_speed x
+    speed_fraction = 0.3 of the limit) and at most initial_speed of the new v_d, so a faster
+    region does not start its user at faster gains.
+    """
+    if not 0.0 < speed_fraction <= 1.0:
+        raise ValueError(f'the speed fraction must be in (0, 1], got {speed_fraction!r}')
+    initial_speed, default = DESIGN['initial_speed'], DESIGN['speed_fraction']
+    return {'speed_fraction': float(speed_fraction),
+            'initial_speed': min(initial_speed, initial_speed * default / speed_fraction)}
 
 
 def closed_loop_radius(kp: float, kd: float, M: float, dt: float) -> float:

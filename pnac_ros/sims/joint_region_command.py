@@ -9,6 +9,7 @@ __all__ = ['add_arguments', 'run_command']
 def add_arguments(parser):
     """Add the command's options to an argparse parser."""
     from pnac_ros.config.command_line import positive_int
+    from pnac_ros.config.joint_region import DESIGN
     parser.add_argument('task_file', help='the task file (a path or a name in config/)')
     parser.add_argument('--write', metavar='PATH', help='write the safe-region YAML at PATH')
     parser.add_argument('--force', action='store_true',
@@ -21,6 +22,10 @@ def add_arguments(parser):
                         help='a joint fails above this fraction of its URDF velocity limit (1)')
     parser.add_argument('--saturation-share', type=_fraction, default=0.1,
                         help='a joint fails at its effort limit in more of the steps (0.1)')
+    parser.add_argument('--speed-fraction', type=_fraction, default=DESIGN['speed_fraction'],
+                        help="the step-velocity rows' v_d as a fraction of each joint's URDF "
+                             f"velocity limit ({DESIGN['speed_fraction']:g}; larger: faster "
+                             'gains, less margin for the coupled check)')
     parser.add_argument('--margin', type=_fraction, default=0.5,
                         help='the initial gains pass within this fraction of the bounds (0.5)')
     parser.add_argument('--rounds', type=int, default=4,
@@ -47,10 +52,12 @@ def run_command(args):
         raise CommandError(f'{args.write} exists; add --force to replace it')
     if args.rounds < 0:
         raise CommandError(f'--rounds: expected >= 0, got {args.rounds}')
+    from pnac_ros.config.joint_region import DESIGN, design_at_speed
     from pnac_ros.sims.region_report import yaml_text
     from pnac_ros.sims.urdf_region import derive
     try:
         d = derive(args.task_file, points=args.points, seeds=args.seeds,
+                   design=design_at_speed(args.speed_fraction),
                    velocity_fraction=args.velocity_fraction,
                    saturation_share=args.saturation_share, margin=args.margin,
                    rounds=args.rounds)
@@ -58,7 +65,8 @@ def run_command(args):
         raise CommandError(str(exc)) from None
     options = [f'--points {args.points}', f'--seeds {args.seeds}']
     for key, default in (('velocity_fraction', 1.0), ('saturation_share', 0.1),
-                         ('margin', 0.5), ('rounds', 4)):
+                         ('speed_fraction', DESIGN['speed_fraction']), ('margin', 0.5),
+                         ('rounds', 4)):
         if getattr(args, key) != default:
             options.append(f'--{key.replace("_", "-")} {getattr(args, key):g}')
     command = f'pnac joint-region {args.task_file} {" ".join(options)}'

@@ -18,6 +18,8 @@ def _head(d, command):
             f"pybullet's differ from the URDF's tags: {replaced}",
             f'largest sampled pole radius over every box corner at M_min and M_max: '
             f'{d["radius"]:.4f} (< 1: each joint alone is stable)',
+            f'step-velocity rows at v_d = {b["speed_fraction"]:g} x the URDF velocity limit '
+            '(the peak velocity of each joint alone after the largest set-point step)',
             f'coupled arm, {d["seeds"]} seeded episodes with exploration noise per point, '
             f'{d["points"]} points ({d["corners"]} polygon corners, '
             f'{d["points"] - d["corners"]} interior) and the initial gains: 0 failures of the '

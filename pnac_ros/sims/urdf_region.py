@@ -22,7 +22,7 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 from pnac_ros.config.joint_model import sigma_report
-from pnac_ros.config.joint_region import certificate, design_joint_region
+from pnac_ros.config.joint_region import certificate, DESIGN, design_joint_region
 from pnac_ros.config.regions import ConfigError, parse_safe_region
 from pnac_ros.config.task_file import load_task_file
 from pnac_ros.sims.coupled_check import failures, point
@@ -205,4 +205,5 @@ def derive(task_file, points=8, seeds=3, design=None, velocity_fraction=1.0,
             'sigma': task.sigma, 'sigma_auto': task.sigma_auto,
             'sigma_reasons': task.sigma_reasons, 'sigma_warnings': task.sigma_warnings,
             'bounds': {'velocity_fraction': velocity_fraction, 'margin': margin,
-                       'saturation_share': saturation_share}}
+                       'saturation_share': saturation_share,
+                       'speed_fraction': dict(DESIGN, **(design or {}))['speed_fraction']}}
