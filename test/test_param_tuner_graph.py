@@ -83,6 +83,11 @@ def test_bringup_tunes_the_running_controller_and_the_audit_proves_every_vector(
     assert [last[n] for n in NAMES] == s['deployed_gains']      # set back at the end
     assert (f'audit: {p["held_vectors_checked"]} gain vectors the target held, 0 outside '
             'the region') in text
+    # every episode's trajectory, in the type the tuner offers (not one of pnac's topics)
+    topic = '/joint_trajectory_controller/joint_trajectory'
+    sent = [decode(m) for m in read_bag(out / 'run.mcap', topics=[topic]).messages]
+    assert len(sent) == 12
+    assert all(list(t.joint_names) == ['joint_1', 'joint_2'] and t.points for t in sent)
 
 
 def test_a_group_the_controller_skips_is_caught_on_the_read_back(

@@ -2,8 +2,8 @@
 ``pnac bringup --task-file F`` for a task file with ``tune:``: tune a running controller.
 
 Started as processes: the recorder (unless --no-record; it records the target's
-/parameter_events, the tuner's requests and read-backs, /joint_states and the deployment
-messages), the plant (pnac_ros.nodes.plant, the simulated joint_trajectory_controller,
+/parameter_events, the tuner's requests and read-backs, the episodes' trajectories,
+/joint_states and the deployment messages), the plant (pnac_ros.nodes.plant, the simulated joint_trajectory_controller,
 started at the region's initial gains) unless ``--no-plant`` says the controller already
 runs (a robot), and, once the recorder reads the tuner's topics, the param_tuner. The run
 ends when the tuner does; SIGINT / SIGTERM go to the tuner first (it sets the deployed
@@ -77,8 +77,9 @@ def run_tune(args, task, params_file, out, printer):
     with StopSignals() as signals:
         try:
             if bag:
+                topics = list(TUNE_RECORD) + [task.tune.trajectory_topic]
                 start('recorder', {'bag': bag, 'params_file': str(params_file),
-                                   'algorithm': 'pnac-ps', 'record_topics': list(TUNE_RECORD)})
+                                   'algorithm': 'pnac-ps', 'record_topics': topics})
                 if not _wait_for_reader('/pnac/param_readback', 60, procs.values()):
                     raise RuntimeError('the recorder did not start')
             if not args.no_plant:

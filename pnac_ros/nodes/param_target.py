@@ -70,14 +70,15 @@ class ParamTarget:
             self.read_names += [f'{p}.{f}' for p in prefixes for f in DEFAULTS
                                 if f'{p}.{f}' in have and f'{p}.{f}' not in self.names]
 
-    def wait_for_readers(self, names):
-        """Wait (bounded) until the named nodes read the requests, read-backs and events."""
+    def wait_for_readers(self, names, publishers=()):
+        """Wait (bounded) until the named nodes read the requests, read-backs, events and
+        ``publishers`` (the episodes' trajectories)."""
         end = time.monotonic() + self.tune.timeout
         while True:
             # the recorder's readers must also have matched every writer of the target's
             # /parameter_events (its first events are lost otherwise: pnac_ros.nodes.matches)
-            missing = self.node.missing_readers(self.requests, names) + \
-                self.node.missing_readers(self.readbacks, names) + \
+            missing = [m for pub in (self.requests, self.readbacks, *publishers)
+                       for m in self.node.missing_readers(pub, names)] + \
                 unmatched(self.node, self.node.matches.reports, names, RECORDED)
             if not missing:
                 return

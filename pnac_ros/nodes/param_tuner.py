@@ -86,7 +86,7 @@ class ParamTunerNode(GraphNode):
             target.wait_for_services()
             runner.ready()
             if self.p['wait_for_recorder']:
-                target.wait_for_readers(['recorder'])
+                target.wait_for_readers(['recorder'], [runner.trajectories])
             initial = target.read()
             target.check_groups(initial)
             theta0 = np.array(target.vector(initial))

@@ -12,7 +12,8 @@ everything else at least once a second, so a recorder killed with SIGKILL leaves
 whose readable part can be audited; SIGINT and SIGTERM close the bag properly. What it
 records is an allow-list: ``record_topics`` and the graph's topics (pnac_ros.wire.topics,
 not /pnac/matched, the start-up handshake); one of them that gets its first publisher later
-(/pnac/hold) is picked up within a second. A topic anyone else creates, under /pnac/ or
+(/pnac/hold) is picked up within a second, and a named topic outside the graph's (a
+controller's ``~/joint_trajectory``) once it has a publisher, in the type it offers. A topic anyone else creates, under /pnac/ or
 not, is never recorded, so a stranger cannot fill the disk by making topics. Each gains
 message of the learner, once written and flushed, is acknowledged on /pnac/recorded
 (``recorded seq=S``; with ``gains_key_file`` only the learner's own, verified, and the
@@ -87,10 +88,16 @@ class RecorderNode(GraphNode):
         self.acks = self.create_publisher(Float64MultiArray, 'pnac/recorded', qos.RECORDED)
         self.subscriptions_by_topic, self.messages, self.last_flush = {}, 0, time.monotonic()
         # The graph's topics not named in record_topics: subscribed once they have a writer.
-        self.later = {t.name for t in TOPICS if t.name != MATCHED_TOPIC} - {
-            self.resolve_topic_name(t) for t in p['record_topics']}
-        for topic in p['record_topics']:
-            self._subscribe(topic, TOPIC_TYPES.get(topic, FLOAT64_MULTI_ARRAY))
+        named = [self.resolve_topic_name(t) for t in p['record_topics']]
+        contract = {t.name for t in TOPICS}
+        self.later = contract - {MATCHED_TOPIC} - set(named)
+        # A named topic outside the contract (a controller's trajectory topic): its type is
+        # its publishers', as rosbag2 takes it, once it has one.
+        self.discovered = {t for t in named if t not in contract}
+        self.mixed: set[str] = set()        # discovered topics offered in two types
+        for topic in named:
+            if topic in contract:
+                self._subscribe(topic, TOPIC_TYPES.get(topic, FLOAT64_MULTI_ARRAY))
         self.create_timer(1.0, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'], p['task'])
         self.get_logger().info(f'recording {len(self.subscriptions_by_topic)} topics to '
@@ -169,6 +176,14 @@ class RecorderNode(GraphNode):
         for topic in sorted(self.later - set(self.subscriptions_by_topic)):
             if self.get_publishers_info_by_topic(topic):
                 self._subscribe(topic, TOPIC_TYPES.get(topic, FLOAT64_MULTI_ARRAY))
+        for topic in sorted(self.discovered - set(self.subscriptions_by_topic)):
+            types = {i.topic_type for i in self.get_publishers_info_by_topic(topic)}
+            if len(types) == 1:
+                self._subscribe(topic, types.pop())
+            elif len(types) > 1 and topic not in self.mixed:
+                self.mixed.add(topic)
+                self.get_logger().warning(f'not recording {topic} yet: its publishers offer '
+                                          f'{" and ".join(sorted(types))}')
 
     def _diagnose(self):
         values = {'bag': str(self.bag.path), 'messages': self.messages,
