@@ -71,8 +71,11 @@ class ParamTarget:
                                 if f'{p}.{f}' in have and f'{p}.{f}' not in self.names]
 
     def wait_for_readers(self, names, publishers=()):
-        """Wait (bounded) until the named nodes read the requests, read-backs, events and
-        ``publishers`` (the episodes' trajectories)."""
+        """
+        Wait (bounded) until the named nodes read the requests, read-backs and events.
+
+        And every writer of ``publishers`` (the episodes' trajectories).
+        """
         end = time.monotonic() + self.tune.timeout
         while True:
             # the recorder's readers must also have matched every writer of the target's

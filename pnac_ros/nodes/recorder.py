@@ -13,8 +13,9 @@ whose readable part can be audited; SIGINT and SIGTERM close the bag properly. W
 records is an allow-list: ``record_topics`` and the graph's topics (pnac_ros.wire.topics,
 not /pnac/matched, the start-up handshake); one of them that gets its first publisher later
 (/pnac/hold) is picked up within a second, and a named topic outside the graph's (a
-controller's ``~/joint_trajectory``) once it has a publisher, in the type it offers. A topic anyone else creates, under /pnac/ or
-not, is never recorded, so a stranger cannot fill the disk by making topics. Each gains
+controller's ``~/joint_trajectory``) once it has a publisher, in the type it offers. A
+topic anyone else creates, under /pnac/ or not, is never recorded, so a stranger cannot
+fill the disk by making topics. Each gains
 message of the learner, once written and flushed, is acknowledged on /pnac/recorded
 (``recorded seq=S``; with ``gains_key_file`` only the learner's own, verified, and the
 answer signed): the learner sends its next gains once the bag has the previous ones.
