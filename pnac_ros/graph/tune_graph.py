@@ -3,13 +3,14 @@
 
 Started as processes: the recorder (unless --no-record; it records the target's
 /parameter_events, the tuner's requests and read-backs, the episodes' trajectories,
-/joint_states and the deployment messages), the plant (pnac_ros.nodes.plant, the
-simulated joint_trajectory_controller, started at the region's initial gains) unless
-``--no-plant`` says the controller already runs (a robot), and, once the recorder reads
-the tuner's topics, the param_tuner. The run ends when the tuner does; SIGINT / SIGTERM go to the tuner first (it sets the deployed
-gains back), then the others stop. The bag is audited (pnac_ros.bags.audit: every gain
-vector the target held, replayed from its /parameter_events, inside the region) and
-summary.json holds the tuner's record and the audit.
+/joint_states and the deployment messages), the plant (pnac_ros.nodes.plant, the simulated
+joint_trajectory_controller, started at the region's initial gains) unless ``--no-plant``
+says the controller already runs (a robot), and, once the recorder reads the tuner's
+topics, the param_tuner. The run ends when the tuner does; SIGINT / SIGTERM go to the
+tuner first (it sets the deployed gains back), then the others stop. The bag is audited
+(pnac_ros.bags.audit: every gain vector the target held, replayed from its
+/parameter_events, inside the region) and summary.json holds the tuner's record and the
+audit.
 """
 
 import json
