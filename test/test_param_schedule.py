@@ -81,7 +81,6 @@ def test_a_tune_section_defaults_to_joint_trajectory_controller_names():
     ({'node': '/c', 'speed': 1}, {}, 'tune.speed: unknown key'),
     ({'node': '/c'}, {'gains': 'full'}, 'only per_joint gains'),
     ({}, {}, 'tune.node: missing'),
-    ({'node': '/c'}, {'reward': {'topic': '/my_robot/reward'}}, 'is not read by the param'),
 ])
 def test_bad_tune_sections_are_named(tune, task, words):
     with pytest.raises(ConfigError, match=words.replace('(', r'\(')) as err:

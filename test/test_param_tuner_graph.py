@@ -126,10 +126,17 @@ def test_a_group_the_controller_skips_is_caught_on_the_read_back(
 
 
 class _Double(Node):
-    """A controller's gain parameters: rounding what is set, or refusing a range."""
+    """
+    A controller's gain parameters: rounding what is set, or refusing a range.
 
-    def __init__(self, context, mode):
+    With ``reward`` (a float) it also publishes that reward on /test/reward with each state.
+    """
+
+    def __init__(self, context, mode, reward=None):
         super().__init__('joint_trajectory_controller', context=context)
+        from std_msgs.msg import Float64
+        self.reward = reward
+        self.rewards = self.create_publisher(Float64, '/test/reward', 100)
         for name, value in zip(NAMES, INITIAL):
             limits = ParameterDescriptor(floating_point_range=[FloatingPointRange(
                 from_value=0.0, to_value=value)]) if mode == 'range' else ParameterDescriptor()
@@ -155,6 +162,9 @@ class _Double(Node):
                          velocity=[0.0, 0.0], effort=[0.0, 0.0])
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.t, 1_000_000_000)
         self.states.publish(msg)
+        if self.reward is not None:
+            from std_msgs.msg import Float64
+            self.rewards.publish(Float64(data=self.reward))
 
 
 @pytest.mark.parametrize('mode, words', [
@@ -254,6 +264,49 @@ def test_an_exception_in_the_episode_logic_sets_the_initial_gains_back(
         assert calls[2] != INITIAL          # it failed while the learner's gains were set
         assert [double.get_parameter(n).value for n in NAMES] == INITIAL
         assert tuner.record['restored'] and tuner.record['deployed_gains'] == INITIAL
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if tuner is not None:
+            tuner.destroy_node()
+        spinner.close()
+
+
+@pytest.mark.parametrize('reward, error', [
+    (-0.25, None),
+    (None, 'no reward on /test/reward while the tracking window ran'),
+    (float('nan'), 'a non-finite reward on /test/reward: nan'),
+])
+def test_a_reward_topic_gives_the_returns_and_a_silent_one_ends_the_run(
+        ros_context, tmp_path, reward, error):
+    from pnac_ros.nodes.param_tuner import ParamTunerNode
+    from pnac_ros.wire.rclpy_tools import make_executor
+    task = tmp_path / 'reward_task.yaml'
+    text = TASK.read_text()
+    cost = '  reward:\n    cost: {position_error: 1.0, velocity: 0.01, effort: 0.0001}\n'
+    assert cost in text
+    task.write_text(text.replace(cost, '  reward: {topic: /test/reward}\n').replace(
+        'safe_region: two_joint_safe_region.yaml',
+        f'safe_region: {CONFIG / "two_joint_safe_region.yaml"}'))
+    double = _Double(ros_context, 'plain', reward)
+    spinner = Spinner(ros_context, [double])
+    tuner = executor = None
+    try:
+        tuner = ParamTunerNode(context=ros_context, parameter_overrides=[
+            Parameter('task_file', value=str(task)), Parameter('episodes', value=3),
+            Parameter('certify_pairs', value=1)])
+        executor = make_executor(ros_context)
+        executor.add_node(tuner)
+        tuner.drive(executor, lambda: False)
+        held = [double.get_parameter(n).value for n in NAMES]
+        if error is None:       # the mean reward of the window times its 150 steps
+            assert tuner.exit_code is None, tuner.record['error']
+            assert tuner.record['returns'] == [-0.25 * 150] * 3
+            assert tuner.record['status'] == 'completed'
+        else:       # the first episode gives no return: the run ends, nothing is told
+            assert tuner.exit_code == 1 and error in tuner.record['error']
+            assert tuner.record['returns'] == [] and held == INITIAL
+            assert tuner.record['restored']
     finally:
         if executor is not None:
             executor.shutdown()

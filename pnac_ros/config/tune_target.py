@@ -73,9 +73,6 @@ def parse_tune(value: object, task: Any, where: str) -> TuneTarget | None:
     if task.reference_topic:
         raise ConfigError(f'{where}: a reference topic ({task.reference_topic}) cannot be '
                           "tuned through parameters: an episode needs the task's set-points")
-    if task.reward_topic:
-        raise ConfigError(f'{where}: a reward topic ({task.reward_topic}) is not read by the '
-                          'param tuner: declare the cost (task.reward.cost)')
     if task.coupling != 'per_joint':
         raise ConfigError(f"{where}: only per_joint gains can be tuned through a controller's "
                           f'parameters (task.gains is {task.coupling!r})')

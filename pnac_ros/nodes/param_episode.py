@@ -8,6 +8,14 @@ task's declared reward (pnac_ros.config.task_file.JointTask.reward) over the sta
 in the tracking window, each against the trajectory's sample at its stamp, with the
 efforts the states report; a window holding fewer states than the task's steps (a state
 lost) is an EpisodeError, not a return.
+
+With ``task.reward.topic`` (std_msgs/Float64, the reward of one control step, from the
+user's node) the return is instead the mean of the rewards that arrive while the window's
+states do (from the first state stamped in the window to the first stamped after it: no
+clock is compared, so a reward node on the robot's clock or the wall clock both work),
+times the task's steps: the sum of one reward per control step, whatever the topic's rate.
+A reward's latency shifts its window by that latency. A window with no reward, or with a
+non-finite one, is an EpisodeError.
 """
 
 import time
@@ -18,6 +26,7 @@ from pnac_ros.nodes.runner import STOP_REQUESTED
 from pnac_ros.wire import messages, qos
 from pnac_ros.wire.trajectories import trajectory_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
 __all__ = ['EpisodeError', 'EpisodeRunner']
@@ -40,7 +49,14 @@ class EpisodeRunner:
         node.create_subscription(JointState, tune.state_topic, self._on_state, qos.STATE)
         self.latest, self.heard = None, 0
         self.collected = []             # (stamp ns, q, qdot, effort) from the window's start
-        self.collect_from = None
+        self.collect_from = self.collect_until = None
+        self.rewards, self.rewards_open = [], False     # the rewards heard in the window
+        if task.reward_topic:
+            node.create_subscription(Float64, task.reward_topic, self._on_reward, qos.COMMAND)
+
+    def _on_reward(self, msg):
+        if self.rewards_open:
+            self.rewards.append(float(msg.data))
 
     def _on_state(self, msg):
         names = list(msg.name)
@@ -51,6 +67,7 @@ class EpisodeRunner:
         stamp = messages.stamp_ns(msg.header.stamp)
         self.latest, self.heard = stamp, self.heard + 1
         if self.collect_from is not None and stamp >= self.collect_from:
+            self.rewards_open = stamp < self.collect_until
             effort = np.asarray(msg.effort, dtype=float)
             self.collected.append((stamp, np.asarray(msg.position, dtype=float)[idx],
                                    np.asarray(msg.velocity, dtype=float)[idx],
@@ -83,17 +100,20 @@ class EpisodeRunner:
         start = self.latest + int(round(self.tune.lead * 1e9))
         begin = start + int(round(self.window * 1e9))
         end = begin + int(round(self.task.duration * 1e9))
-        self.collected, self.collect_from = [], begin
+        self.collected, self.collect_from, self.collect_until = [], begin, end
+        self.rewards, self.rewards_open = [], False
         self.trajectories.publish(trajectory_message(self.task.joints, start, self.points))
         try:
             self._spin_until(lambda: self.latest >= end, budget,
                              'the episode did not end (states stopped)')
         finally:
-            self.collect_from = None
+            self.collect_from, self.rewards_open = None, False
         states = [s for s in self.collected if s[0] < end]
         if len(states) < self.task.steps:
             raise EpisodeError(f'{len(states)} states in the tracking window, '
                                f'{self.task.steps} expected (states lost)')
+        if self.task.reward_topic:
+            return self._reward_return(), len(states)
         total = 0.0
         for stamp, q, qd, effort in states:
             t = stamp * 1e-9
@@ -101,3 +121,13 @@ class EpisodeRunner:
             obs = np.concatenate((q, qd, r, ((stamp - begin) * 1e-9 / self.task.duration,)))
             total += self.task.reward(obs, effort)
         return total, len(states)
+
+    def _reward_return(self):
+        """Return the mean reward heard in the window times the task's steps (module doc)."""
+        topic, rewards = self.task.reward_topic, np.asarray(self.rewards, dtype=float)
+        if rewards.size == 0:
+            raise EpisodeError(f'no reward on {topic} while the tracking window ran')
+        if not np.all(np.isfinite(rewards)):
+            raise EpisodeError(f'a non-finite reward on {topic}: '
+                               f'{float(rewards[~np.isfinite(rewards)][0])!r}')
+        return float(rewards.mean()) * self.task.steps

@@ -68,6 +68,7 @@ class ParamTunerNode(GraphNode):
                                                   qos.EVENTS)
         self.schedule, self.deployment_seq = None, 0
         self.record = {'task_file': self.task.source, 'target': self.tune.node,
+                       'reward': self.task.reward_topic or 'the declared cost',
                        'parameters': list(self.tune.parameters), 'returns': [], 'gains': [],
                        'kinds': [], 'certificates': [], 'status': 'starting', 'error': ''}
         self.reporter = Reporter(self, self._diagnose, p['diagnostics_period'])
