@@ -110,6 +110,8 @@ def test_a_faster_region_moves_only_the_velocity_rows_and_says_so(two_joint, tmp
         kp, kd = (region['initial_gains'][f'{k}_{joint}'] for k in ('kp', 'kd'))
         assert r['e_max'] * kp / kd <= 0.3 * r['velocity_limit'] * (1 + 1e-3)
     assert design_at_speed(DESIGN['speed_fraction'])['initial_speed'] == DESIGN['initial_speed']
+    assert design_at_speed(0.75)['initial_speed'] == pytest.approx(0.4)   # 0.3 / 0.75
+    assert design_at_speed(0.25)['initial_speed'] == DESIGN['initial_speed']  # not above 0.6
     with pytest.raises(ValueError, match='speed fraction must be in'):
         design_at_speed(1.5)
     assert main(['joint-region', 'two_joint_task.yaml', '--speed-fraction', '0']) == 2

@@ -18,7 +18,7 @@ class _Node:
         overrides = dict({'task': 'two_joint', 'algorithm': 'pnac-ps', 'checkpoint_file':
                           'ckpt.npz'}, **learner)
         self.p = load_parameters(config_path('joint.yaml'), overrides=overrides)
-        _, self.region, self.theta0 = load_region(self.p)
+        self.spec, self.region, self.theta0 = load_region(self.p)
         self.calls = []
         self.deployment = SimpleNamespace(
             budget=budget, rule=None,
@@ -43,10 +43,13 @@ class _Node:
         return [c for c in self.calls if c[0] == 'gains']
 
 
-def _episode(stream, e, steps=3, reward=-1.0, start=0, final=True):
+def _episode(stream, e, steps=3, reward=-1.0, start=0, final=True, action=None, skip=()):
+    """Feed states start..steps of episode e: at rest on the set-point, so K e = 0."""
     for t in range(start, steps + 1):
-        stream.take(StepRecord(e, t, reward, final and t == steps, False, False, t > 0,
-                               np.zeros(2), np.zeros(7)))
+        if t not in skip:
+            a = np.zeros(2) if action is None or t != action[0] else np.array(action[1])
+            stream.take(StepRecord(e, t, reward, final and t == steps, False, False, t > 0,
+                                   a, np.zeros(7)))
 
 
 def test_each_episode_is_told_and_answered_with_the_schedules_next_gains():
@@ -104,3 +107,27 @@ def test_pnac_ps_needs_its_budget():
     node = _Node(budget=None)
     with pytest.raises(ValueError, match='pnac-ps needs the episodes parameter'):
         SearchStream(node, node.theta0)
+
+
+def test_an_episode_whose_steps_ran_other_gains_or_lost_a_state_is_not_told():
+    node = _Node()
+    stream = SearchStream(node, node.theta0)
+    theta, _ = stream.gains(0)
+    # the state before step 2 was at rest on the set-point: clamp(K e) = 0, not 0.5
+    _episode(stream, 0, action=(2, [0.5, 0.0]))
+    assert stream.told == 0 and stream.untold == 1
+    assert any('step 2 ran an action other than clamp(K e) of its gains' in c[1]
+               for c in node.calls if c[0] == 'log')
+    again = node.gains()[-1]
+    assert np.array_equal(again[2], theta)      # the same gains asked again
+    _episode(stream, 1, skip=(2,))              # a state lost: its reward is not in the sum
+    assert stream.told == 0 and stream.untold == 2
+    assert any('the state before step 3 was not heard' in c[1] for c in node.calls
+               if c[0] == 'log')
+    _episode(stream, 2, action=(1, [1e-12, 0.0]))   # within rounding of K e: told
+    assert stream.told == 1 and stream.untold == 2
+    # a state published again is checked once, not as a lost one
+    for t in (0, 1, 1, 2, 3):
+        stream.take(StepRecord(3, t, -1.0, t == 3, False, False, t > 0, np.zeros(2),
+                               np.zeros(7)))
+    assert stream.told == 2 and stream.untold == 2

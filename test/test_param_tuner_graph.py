@@ -9,18 +9,16 @@ than the one set. Every run is short (a few episodes at ten times real time).
 import json
 
 from graph_helpers import CONFIG, Spinner
+from jtc_double import ControllerDouble, INITIAL, NAMES
 from pnac_ros.bags.reader import decode, read_bag
 from processes import Bringup, Deadline
 import pytest
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 pytestmark = pytest.mark.timeout(240)
 
 TASK = CONFIG / 'two_joint_jtc_task.yaml'
-NAMES = ['gains.joint_1.p', 'gains.joint_1.d', 'gains.joint_2.p', 'gains.joint_2.d']
-INITIAL = [22.17, 13.21, 5.871, 6.167]          # two_joint_safe_region.yaml's
 
 
 def _params(tmp_path, episodes, pairs=2, extra=''):
@@ -125,48 +123,6 @@ def test_a_group_the_controller_skips_is_caught_on_the_read_back(
     assert s['restored'] is False       # every set back is skipped too: said, not hidden
 
 
-class _Double(Node):
-    """
-    A controller's gain parameters: rounding what is set, or refusing a range.
-
-    With ``reward`` (a float) it also publishes that reward on /test/reward with each state.
-    """
-
-    def __init__(self, context, mode, reward=None):
-        super().__init__('joint_trajectory_controller', context=context)
-        from std_msgs.msg import Float64
-        self.reward = reward
-        self.rewards = self.create_publisher(Float64, '/test/reward', 100)
-        for name, value in zip(NAMES, INITIAL):
-            limits = ParameterDescriptor(floating_point_range=[FloatingPointRange(
-                from_value=0.0, to_value=value)]) if mode == 'range' else ParameterDescriptor()
-            self.declare_parameter(name, value, limits)
-        if mode == 'round':
-            self.add_post_set_parameters_callback(self._round)
-        from sensor_msgs.msg import JointState
-        from trajectory_msgs.msg import JointTrajectory
-        self.create_subscription(JointTrajectory, '~/joint_trajectory', lambda m: None, 10)
-        self.states = self.create_publisher(JointState, '/joint_states', 100)
-        self.create_timer(0.01, self._state)
-        self.t = 0
-
-    def _round(self, params):
-        for p in params:
-            if p.value != round(p.value, 1):
-                self.set_parameters([Parameter(p.name, value=round(p.value, 1))])
-
-    def _state(self):
-        from sensor_msgs.msg import JointState
-        self.t += 10_000_000
-        msg = JointState(name=['joint_1', 'joint_2'], position=[0.0, 0.0],
-                         velocity=[0.0, 0.0], effort=[0.0, 0.0])
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.t, 1_000_000_000)
-        self.states.publish(msg)
-        if self.reward is not None:
-            from std_msgs.msg import Float64
-            self.rewards.publish(Float64(data=self.reward))
-
-
 @pytest.mark.parametrize('mode, words', [
     ('round', r'gains.joint_1.p reads back [\d.]+, not the [\d.]+ sent'),
     ('range', 'the set was refused'),
@@ -175,7 +131,7 @@ def test_a_set_not_held_as_sent_ends_the_run_and_the_initial_gains_are_restored(
         ros_env, ros_context, tmp_path, mode, words):
     # no value of INITIAL has one decimal: the double's rounding changes the very first
     # set (the initial gains set again); its range refuses every gain above INITIAL's
-    node = _Double(ros_context, mode)
+    node = ControllerDouble(ros_context, mode)
     spinner = Spinner(ros_context, [node])
     try:
         with _tuner(ros_env, episodes=20, summary=tmp_path / 's.json') as tuner:
@@ -242,7 +198,7 @@ def test_an_exception_in_the_episode_logic_sets_the_initial_gains_back(
     from pnac_ros.nodes import param_episode
     from pnac_ros.nodes.param_tuner import ParamTunerNode
     from pnac_ros.wire.rclpy_tools import make_executor
-    double = _Double(ros_context, 'plain')
+    double = ControllerDouble(ros_context, 'plain')
     spinner = Spinner(ros_context, [double])
     calls = []
 
@@ -264,49 +220,6 @@ def test_an_exception_in_the_episode_logic_sets_the_initial_gains_back(
         assert calls[2] != INITIAL          # it failed while the learner's gains were set
         assert [double.get_parameter(n).value for n in NAMES] == INITIAL
         assert tuner.record['restored'] and tuner.record['deployed_gains'] == INITIAL
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if tuner is not None:
-            tuner.destroy_node()
-        spinner.close()
-
-
-@pytest.mark.parametrize('reward, error', [
-    (-0.25, None),
-    (None, 'no reward on /test/reward while the tracking window ran'),
-    (float('nan'), 'a non-finite reward on /test/reward: nan'),
-])
-def test_a_reward_topic_gives_the_returns_and_a_silent_one_ends_the_run(
-        ros_context, tmp_path, reward, error):
-    from pnac_ros.nodes.param_tuner import ParamTunerNode
-    from pnac_ros.wire.rclpy_tools import make_executor
-    task = tmp_path / 'reward_task.yaml'
-    text = TASK.read_text()
-    cost = '  reward:\n    cost: {position_error: 1.0, velocity: 0.01, effort: 0.0001}\n'
-    assert cost in text
-    task.write_text(text.replace(cost, '  reward: {topic: /test/reward}\n').replace(
-        'safe_region: two_joint_safe_region.yaml',
-        f'safe_region: {CONFIG / "two_joint_safe_region.yaml"}'))
-    double = _Double(ros_context, 'plain', reward)
-    spinner = Spinner(ros_context, [double])
-    tuner = executor = None
-    try:
-        tuner = ParamTunerNode(context=ros_context, parameter_overrides=[
-            Parameter('task_file', value=str(task)), Parameter('episodes', value=3),
-            Parameter('certify_pairs', value=1)])
-        executor = make_executor(ros_context)
-        executor.add_node(tuner)
-        tuner.drive(executor, lambda: False)
-        held = [double.get_parameter(n).value for n in NAMES]
-        if error is None:       # the mean reward of the window times its 150 steps
-            assert tuner.exit_code is None, tuner.record['error']
-            assert tuner.record['returns'] == [-0.25 * 150] * 3
-            assert tuner.record['status'] == 'completed'
-        else:       # the first episode gives no return: the run ends, nothing is told
-            assert tuner.exit_code == 1 and error in tuner.record['error']
-            assert tuner.record['returns'] == [] and held == INITIAL
-            assert tuner.record['restored']
     finally:
         if executor is not None:
             executor.shutdown()

@@ -8,12 +8,16 @@ They go out tagged ``noise=0``, so the controller applies the mean action K e: t
 exploration is in the gains, not in the commands. When episode e's final state arrives the
 learner tells the schedule its return (summed from /pnac/step by
 pnac_ros.wire.episodes.EpisodeReturn) and publishes the gains of episode e + 1. An episode
-is told only when it is the one those gains were published for, it was heard whole and it
-did not begin before them; otherwise (a learner that joined in its middle, a resume that
-came late, gains refused, learning frozen) it is not told and the schedule asks its gains
-again (after a freeze or a roll-back: a fresh pair). In lock-step the simulator starts
-episode e + 1 only once the controller applied its gains; in real time its first steps may
-still run the gains before, so `pnac bringup` runs pnac-ps in lock-step only. A test
+is told only when it is the one those gains were published for, it was heard whole, it
+did not begin before them, and every step's action (as the simulator reports it on
+/pnac/step) is clamp(K e) of those gains at the state before it; otherwise (a learner that
+joined in its middle, a resume that came late, gains refused, learning frozen, a step that
+ran other gains) it is not told and the schedule asks its gains again (after a freeze or a
+roll-back: a fresh pair). In lock-step the simulator starts episode e + 1 only once the
+controller applied its gains; in real time its first steps may still run the gains
+before, so `pnac bringup` runs pnac-ps in lock-step only, and a graph started by hand in
+real time (or a controller that applies other gains) has such episodes refused by the
+action check, not learnt from. A test
 episode carries GraphDeployment's tag fields (``certify=1 test=j pair=i candidate=0|1``);
 a decided test is checkpointed, then goes out on /pnac/deployment and
 /pnac/deployment_certificate through the node's GraphDeployment, whose rule is the
@@ -52,6 +56,8 @@ class SearchStream:
             margin=p['certify_margin'], shrink=p['certify_shrink'])
         node.deployment.rule = self.schedule.rule      # its messages, state and values
         self.ret, self.episode = EpisodeReturn(), None
+        self.policy, self.sent = node.spec.make_policy(1.0), None     # gains of self.episode
+        self.prev, self.mismatch = None, None   # (episode, step, obs) before; a step not K e
         self.told = self.untold = 0
         self.last_return = float('nan')
 
@@ -86,11 +92,13 @@ class SearchStream:
     def gains(self, episode, **fields):
         """Return (theta, tag) of plant episode `episode` (noise-free; module docstring)."""
         asked = self.schedule.ask()
-        self.episode = episode
+        self.episode, self.mismatch = episode, None
         if asked is None:
-            return self.schedule.deployed, messages.tag('gains', episode=episode, **fields,
-                                                        deployed=1, noise=0)
+            self.sent = self.schedule.deployed
+            return self.sent, messages.tag('gains', episode=episode, **fields,
+                                           deployed=1, noise=0)
         theta, _ = asked
+        self.sent = np.array(theta)
         test = self.schedule.test_position()
         if test is not None:
             fields.update(certify=1, test=test[0], pair=test[1], candidate=int(test[2]))
@@ -99,13 +107,15 @@ class SearchStream:
     def take(self, rec):
         """Account a state; at an episode's end tell its return and publish the next gains."""
         ret = self.ret.add(rec)
+        self._check_action(rec)
         if not rec.final or (self.episode is not None and rec.episode < self.episode):
             return      # (an episode already answered: its final state sent again)
         node = self.node
-        if ret is None or rec.episode != self.episode:
+        if ret is None or rec.episode != self.episode or self.mismatch is not None:
             self.untold += 1
             why = ('not heard from its first state' if ret is None else
-                   f'the gains were published for episode {self.episode}')
+                   f'the gains were published for episode {self.episode}'
+                   if rec.episode != self.episode else self.mismatch)
             node.get_logger().warning(f'episode {rec.episode}: not told to the search '
                                       f'({why}); its gains are asked again')
         elif self.schedule.ask() is not None:
@@ -114,6 +124,24 @@ class SearchStream:
         if node.p['checkpoint_file']:           # saved before the gains go out
             node.save(rec.episode + 1)
         node.publish_gains(label, theta)
+
+    def _check_action(self, rec):
+        """Note the first step of this episode not to count: a state lost, or not K e."""
+        prev = self.prev
+        if prev is not None and prev[:2] == (rec.episode, rec.step):
+            return                      # published again: checked once
+        self.prev = (rec.episode, rec.step, rec.obs)
+        if (rec.episode != self.episode or self.sent is None or not rec.has_action
+                or self.mismatch is not None):
+            return
+        if prev is None or prev[:2] != (rec.episode, rec.step - 1):
+            self.mismatch = f'the state before step {rec.step} was not heard'
+            return
+        pol = self.policy
+        expected = pol.clip(pol.mean(self.sent, self.node.spec.features(prev[2])))
+        if not np.allclose(rec.action, expected, rtol=1e-9, atol=1e-9):
+            self.mismatch = (f'step {rec.step} ran an action other than clamp(K e) of its '
+                             'gains')
 
     def unsent(self):
         """Forget the episode of the gains asked last: they were refused, none runs them."""
