@@ -1,10 +1,13 @@
 """A stand-in for a joint_trajectory_controller's gain parameters (the tuner's tests)."""
 
+from contextlib import contextmanager
+
+from graph_helpers import Spinner
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-__all__ = ['ControllerDouble', 'INITIAL', 'NAMES']
+__all__ = ['ControllerDouble', 'INITIAL', 'NAMES', 'tuner_run']
 
 NAMES = ['gains.joint_1.p', 'gains.joint_1.d', 'gains.joint_2.p', 'gains.joint_2.d']
 INITIAL = [22.17, 13.21, 5.871, 6.167]          # two_joint_safe_region.yaml's
@@ -50,3 +53,25 @@ class ControllerDouble(Node):
         if self.reward is not None:
             from std_msgs.msg import Float64
             self.rewards.publish(Float64(data=self.reward))
+
+
+@contextmanager
+def tuner_run(context, double, **parameters):
+    """Drive a ParamTunerNode against `double` in this process; yield it once it ended."""
+    from pnac_ros.nodes.param_tuner import ParamTunerNode
+    from pnac_ros.wire.rclpy_tools import make_executor
+    spinner = Spinner(context, [double])
+    tuner = executor = None
+    try:
+        tuner = ParamTunerNode(context=context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in parameters.items()])
+        executor = make_executor(context)
+        executor.add_node(tuner)
+        tuner.drive(executor, lambda: False)
+        yield tuner
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if tuner is not None:
+            tuner.destroy_node()
+        spinner.close()

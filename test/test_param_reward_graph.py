@@ -1,9 +1,8 @@
 """The param_tuner with a task's reward topic, against a stand-in controller in this process."""
 
-from graph_helpers import CONFIG, Spinner
-from jtc_double import ControllerDouble, INITIAL, NAMES
+from graph_helpers import CONFIG
+from jtc_double import ControllerDouble, INITIAL, NAMES, tuner_run
 import pytest
-from rclpy.parameter import Parameter
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -17,8 +16,6 @@ TASK = CONFIG / 'two_joint_jtc_task.yaml'
 ])
 def test_a_reward_topic_gives_the_returns_and_a_silent_one_ends_the_run(
         ros_context, tmp_path, reward, error):
-    from pnac_ros.nodes.param_tuner import ParamTunerNode
-    from pnac_ros.wire.rclpy_tools import make_executor
     task = tmp_path / 'reward_task.yaml'
     text = TASK.read_text()
     cost = '  reward:\n    cost: {position_error: 1.0, velocity: 0.01, effort: 0.0001}\n'
@@ -27,27 +24,14 @@ def test_a_reward_topic_gives_the_returns_and_a_silent_one_ends_the_run(
         'safe_region: two_joint_safe_region.yaml',
         f'safe_region: {CONFIG / "two_joint_safe_region.yaml"}'))
     double = ControllerDouble(ros_context, 'plain', reward)
-    spinner = Spinner(ros_context, [double])
-    tuner = executor = None
-    try:
-        tuner = ParamTunerNode(context=ros_context, parameter_overrides=[
-            Parameter('task_file', value=str(task)), Parameter('episodes', value=3),
-            Parameter('certify_pairs', value=1)])
-        executor = make_executor(ros_context)
-        executor.add_node(tuner)
-        tuner.drive(executor, lambda: False)
+    with tuner_run(ros_context, double, task_file=str(task), episodes=3,
+                   certify_pairs=1) as tuner:
         held = [double.get_parameter(n).value for n in NAMES]
-        if error is None:       # the mean reward of the window times its 150 steps
-            assert tuner.exit_code is None, tuner.record['error']
-            assert tuner.record['returns'] == [-0.25 * 150] * 3
-            assert tuner.record['status'] == 'completed'
-        else:       # the first episode gives no return: the run ends, nothing is told
-            assert tuner.exit_code == 1 and error in tuner.record['error']
-            assert tuner.record['returns'] == [] and held == INITIAL
-            assert tuner.record['restored']
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if tuner is not None:
-            tuner.destroy_node()
-        spinner.close()
+    if error is None:       # the mean reward of the window times its 150 steps
+        assert tuner.exit_code is None, tuner.record['error']
+        assert tuner.record['returns'] == [-0.25 * 150] * 3
+        assert tuner.record['status'] == 'completed'
+    else:       # the first episode gives no return: the run ends, nothing is told
+        assert tuner.exit_code == 1 and error in tuner.record['error']
+        assert tuner.record['returns'] == [] and held == INITIAL
+        assert tuner.record['restored']

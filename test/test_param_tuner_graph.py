@@ -9,7 +9,7 @@ than the one set. Every run is short (a few episodes at ten times real time).
 import json
 
 from graph_helpers import CONFIG, Spinner
-from jtc_double import ControllerDouble, INITIAL, NAMES
+from jtc_double import ControllerDouble, INITIAL, NAMES, tuner_run
 from pnac_ros.bags.reader import decode, read_bag
 from processes import Bringup, Deadline
 import pytest
@@ -196,10 +196,7 @@ def test_the_random_search_and_a_held_out_evaluation_through_the_same_graph(ros_
 def test_an_exception_in_the_episode_logic_sets_the_initial_gains_back(
         ros_context, monkeypatch, tmp_path):
     from pnac_ros.nodes import param_episode
-    from pnac_ros.nodes.param_tuner import ParamTunerNode
-    from pnac_ros.wire.rclpy_tools import make_executor
     double = ControllerDouble(ros_context, 'plain')
-    spinner = Spinner(ros_context, [double])
     calls = []
 
     def fails_at_the_third(self, budget):
@@ -208,21 +205,9 @@ def test_an_exception_in_the_episode_logic_sets_the_initial_gains_back(
             raise RuntimeError('a bug in the episode logic')
         return -1.0, self.task.steps
     monkeypatch.setattr(param_episode.EpisodeRunner, 'run', fails_at_the_third)
-    tuner = executor = None
-    try:
-        tuner = ParamTunerNode(context=ros_context, parameter_overrides=[
-            Parameter('task_file', value=str(TASK)), Parameter('episodes', value=20),
-            Parameter('summary_file', value=str(tmp_path / 's.json'))])
-        executor = make_executor(ros_context)
-        executor.add_node(tuner)
-        tuner.drive(executor, lambda: False)
+    with tuner_run(ros_context, double, task_file=str(TASK), episodes=20,
+                   summary_file=str(tmp_path / 's.json')) as tuner:
         assert tuner.exit_code == 1 and 'a bug in the episode logic' in tuner.record['error']
         assert calls[2] != INITIAL          # it failed while the learner's gains were set
         assert [double.get_parameter(n).value for n in NAMES] == INITIAL
         assert tuner.record['restored'] and tuner.record['deployed_gains'] == INITIAL
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if tuner is not None:
-            tuner.destroy_node()
-        spinner.close()
