@@ -30,7 +30,7 @@ class _Plant:
 
     A state every control period, each followed by its reward (``reward(stamp)``), with
     ``lag`` rewards still on their way: the reward of state k is handled after state k +
-    lag. The episode's trajectory is taken and ignored.
+    lag (None: no reward node at all). The episode's trajectory is taken and ignored.
     """
 
     def __init__(self, reward, lag=0):
@@ -43,6 +43,9 @@ class _Plant:
     def create_subscription(self, msg_type, topic, callback, qos):
         self.subs[topic] = callback
 
+    def count_publishers(self, topic):
+        return int(topic in self.subs and self.lag is not None)     # the reward node is up
+
     def spin_once(self, timeout_sec=None):
         if not self.queue:
             self.t += DT
@@ -51,7 +54,7 @@ class _Plant:
             state.header.stamp.sec, state.header.stamp.nanosec = divmod(self.t, 10 ** 9)
             self.backlog.append(Float64(data=self.reward(self.t)))
             self.queue.append(('/joint_states', state))
-            if len(self.backlog) > self.lag:
+            if self.lag is not None and len(self.backlog) > self.lag:
                 self.queue.append(('/test/reward', self.backlog.pop(0)))
         topic, msg = self.queue.pop(0)
         self.subs[topic](msg)
@@ -96,3 +99,11 @@ def test_a_window_without_a_reward_or_with_a_non_finite_one_gives_no_return(tmp_
     with pytest.raises(EpisodeError, match='a non-finite reward on /test/reward: nan'):
         _run(tmp_path, nan)
     assert np.isnan(nan(3 * DT, 0, 10 ** 12))
+
+
+def test_without_a_writer_of_the_reward_topic_the_runner_is_not_ready(tmp_path):
+    task = _task(tmp_path)
+    plant = _Plant(lambda stamp: -1.0, lag=None)
+    runner = EpisodeRunner(plant, task, task.tune, plant)
+    with pytest.raises(EpisodeError, match='no writer of the reward topic /test/reward'):
+        runner.ready()

@@ -130,3 +130,52 @@ def test_the_monitor_counts_a_foreign_flood_and_keeps_its_first_messages(ros_dom
         assert all(len(values) == 64 for _, values, _ in monitor.foreign)
         listed = monitor.all_messages()['foreign_gains']
         assert len(listed) == FOREIGN_KEPT and not any(row['inside'] for row in listed)
+
+
+@pytest.mark.timeout(120)
+def test_a_named_topic_outside_the_graph_is_recorded_in_its_type_and_a_mixed_one_not(
+        ros_domain, tmp_path):
+    import time
+
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory
+    bag = tmp_path / 'named.mcap'
+    named = ['/clock', '/user/joint_trajectory', '/user/mixed']
+    with GraphContext(ros_domain, CONFIG / 'ubot.yaml') as rec_ctx, \
+            GraphContext(ros_domain) as other, GraphContext(ros_domain) as third:
+        recorder = RecorderNode(context=rec_ctx, parameter_overrides=[
+            Parameter('bag', value=str(bag)), Parameter('record_topics', value=named),
+            Parameter('params_file', value=str(CONFIG / 'ubot.yaml'))])
+        user, another = Node('user', context=other), Node('another', context=third)
+        trajectory = user.create_publisher(JointTrajectory, '/user/joint_trajectory', 10)
+        # (a participant holds one type per topic: the second type from another one)
+        mixed = [user.create_publisher(Float64MultiArray, '/user/mixed', 10),
+                 another.create_publisher(String, '/user/mixed', 10)]
+        unnamed = user.create_publisher(JointTrajectory, '/user/other', 10)
+        # the recorder looks at a topic's writers when it is spun: once it knows both
+        end = time.monotonic() + 30
+        while len({i.topic_type for i in recorder.get_publishers_info_by_topic(
+                '/user/mixed')}) < 2:
+            assert time.monotonic() < end, "the recorder's graph lacks a /user/mixed writer"
+            time.sleep(0.02)
+        spinner = Spinner(rec_ctx, [recorder])
+        try:
+            spinner.wait_for(lambda: trajectory.get_subscription_count() > 0, 30,
+                             'the recorder to read /user/joint_trajectory')
+            spinner.wait_for(lambda: '/user/mixed' in recorder.refused, 30,
+                             'the recorder to refuse /user/mixed (two types)')
+            trajectory.publish(JointTrajectory(joint_names=['a', 'b']))
+            spinner.wait_for(lambda: '/user/joint_trajectory' in recorder.bag.channels, 30,
+                             'the trajectory in the bag')
+            assert recorder.subscriptions_by_topic['/user/joint_trajectory'][0] == \
+                'trajectory_msgs/msg/JointTrajectory'
+            assert '/user/mixed' not in recorder.subscriptions_by_topic
+            assert '/user/other' not in recorder.subscriptions_by_topic
+            assert mixed[0].get_subscription_count() == unnamed.get_subscription_count() == 0
+        finally:
+            spinner.close()
+            user.destroy_node()
+            another.destroy_node()
+            recorder.destroy_node()
+    contents = read_bag(bag, topics=['/user/joint_trajectory'])
+    assert len(contents.messages) == 1

@@ -78,7 +78,8 @@ def run_tune(args, task, params_file, out, printer):
     with StopSignals() as signals:
         try:
             if bag:
-                topics = list(TUNE_RECORD) + [task.tune.trajectory_topic]
+                topics = list(TUNE_RECORD) + [task.tune.trajectory_topic] + (
+                    [task.reward_topic] if task.reward_topic else [])
                 start('recorder', {'bag': bag, 'params_file': str(params_file),
                                    'algorithm': 'pnac-ps', 'record_topics': topics})
                 if not _wait_for_reader('/pnac/param_readback', 60, procs.values()):

@@ -10,12 +10,13 @@ efforts the states report; a window holding fewer states than the task's steps (
 lost) is an EpisodeError, not a return.
 
 With ``task.reward.topic`` (std_msgs/Float64, the reward of one control step, from the
-user's node) the return is instead the mean of the rewards that arrive while the window's
-states do (from the first state stamped in the window to the first stamped after it: no
-clock is compared, so a reward node on the robot's clock or the wall clock both work),
-times the task's steps: the sum of one reward per control step, whatever the topic's rate.
-A reward's latency shifts its window by that latency. A window with no reward, or with a
-non-finite one, is an EpisodeError.
+user's node; read best effort, so any writer matches) the return is instead the mean of
+the rewards handled while the window's states are (from the first state stamped in the
+window to the first stamped after it: no clock is compared, so a reward node on the
+robot's clock or the wall clock both work), times the task's steps: the sum of one reward
+per control step, whatever the topic's rate. A reward's latency, or a backlog of rewards
+behind the states, shifts its window by that much. ``ready()`` waits for a writer of the
+topic; a window with no reward, or with a non-finite one, is an EpisodeError.
 """
 
 import time
@@ -52,7 +53,7 @@ class EpisodeRunner:
         self.collect_from = self.collect_until = None
         self.rewards, self.rewards_open = [], False     # the rewards heard in the window
         if task.reward_topic:
-            node.create_subscription(Float64, task.reward_topic, self._on_reward, qos.COMMAND)
+            node.create_subscription(Float64, task.reward_topic, self._on_reward, qos.REWARDS)
 
     def _on_reward(self, msg):
         if self.rewards_open:
@@ -91,6 +92,10 @@ class EpisodeRunner:
                          and self.trajectories.get_subscription_count() > 0,
                          self.tune.timeout, f'no state on {self.tune.state_topic} or no reader '
                          f'of {self.tune.trajectory_topic}')
+        topic = self.task.reward_topic
+        if topic:
+            self._spin_until(lambda: self.node.count_publishers(topic) > 0, self.tune.timeout,
+                             f'no writer of the reward topic {topic}')
 
     def run(self, budget):
         """Run one episode with the gains in force; return (return, states summed)."""

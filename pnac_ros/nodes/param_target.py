@@ -74,7 +74,8 @@ class ParamTarget:
         """
         Wait (bounded) until the named nodes read the requests, read-backs and events.
 
-        And every writer of ``publishers`` (the episodes' trajectories).
+        Also each of ``publishers`` (the episodes' trajectories): the named nodes read it
+        and every reader the graph shows has matched it (the controller reads it too).
         """
         end = time.monotonic() + self.tune.timeout
         while True:
@@ -82,7 +83,10 @@ class ParamTarget:
             # /parameter_events (its first events are lost otherwise: pnac_ros.nodes.matches)
             missing = [m for pub in (self.requests, self.readbacks, *publishers)
                        for m in self.node.missing_readers(pub, names)] + \
-                unmatched(self.node, self.node.matches.reports, names, RECORDED)
+                unmatched(self.node, self.node.matches.reports, names, RECORDED) + [
+                    f'every reader of {pub.topic_name} matched' for pub in publishers
+                    if pub.get_subscription_count()
+                    < len(self.node.get_subscriptions_info_by_topic(pub.topic_name))]
             if not missing:
                 return
             if time.monotonic() >= end:

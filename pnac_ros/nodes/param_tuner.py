@@ -173,7 +173,12 @@ class ParamTunerNode(GraphNode):
                 target.apply(theta, 'evaluate', len(self.record['returns']) + i)
                 out[side].append(runner.run(budget)[0])
         init, dep = float(np.mean(out['initial'])), float(np.mean(out['deployed']))
-        self.record['evaluation'] = dict(out, improvement=(dep - init) / abs(init))
+        if init == 0.0:         # a reward topic's returns can be 0: no relative figure
+            self.record['evaluation'] = dict(out, improvement=None, difference=dep - init,
+                                             note="the initial gains' mean return is 0")
+            return
+        self.record['evaluation'] = dict(out, improvement=(dep - init) / abs(init),
+                                         difference=dep - init)
 
     def _publish_deployment(self, cert):
         """Publish the deployed gains (and a test's certificate: pnac_ros.wire.certificates)."""

@@ -95,7 +95,7 @@ class RecorderNode(GraphNode):
         # A named topic outside the contract (a controller's trajectory topic): its type is
         # its publishers', as rosbag2 takes it, once it has one.
         self.discovered = {t for t in named if t not in contract}
-        self.mixed: set[str] = set()        # discovered topics offered in two types
+        self.refused: set[str] = set()      # discovered topics not recordable: said once
         for topic in named:
             if topic in contract:
                 self._subscribe(topic, TOPIC_TYPES.get(topic, FLOAT64_MULTI_ARRAY))
@@ -178,12 +178,16 @@ class RecorderNode(GraphNode):
             if self.get_publishers_info_by_topic(topic):
                 self._subscribe(topic, TOPIC_TYPES.get(topic, FLOAT64_MULTI_ARRAY))
         for topic in sorted(self.discovered - set(self.subscriptions_by_topic)):
+            if topic in self.refused:
+                continue
             types = {i.topic_type for i in self.get_publishers_info_by_topic(topic)}
             if len(types) == 1:
                 self._subscribe(topic, types.pop())
-            elif len(types) > 1 and topic not in self.mixed:
-                self.mixed.add(topic)
-                self.get_logger().warning(f'not recording {topic} yet: its publishers offer '
+                if topic not in self.subscriptions_by_topic:
+                    self.refused.add(topic)         # its type is not installed: said once
+            elif len(types) > 1:
+                self.refused.add(topic)
+                self.get_logger().warning(f'not recording {topic}: its publishers offer '
                                           f'{" and ".join(sorted(types))}')
 
     def _diagnose(self):

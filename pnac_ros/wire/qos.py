@@ -59,6 +59,11 @@ STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
                    reliability=ReliabilityPolicy.RELIABLE)
 
+# A user's reward topic (the param tuner): best effort, so that a best-effort (sensor data)
+# writer matches as well as a reliable one.
+REWARDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP,
+                     reliability=ReliabilityPolicy.BEST_EFFORT)
+
 # rclpy's /parameter_events writer (reliable, volatile, depth 1000).
 PARAMETER_EVENTS = qos_profile_parameter_events
 
