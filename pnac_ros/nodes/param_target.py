@@ -84,7 +84,7 @@ class ParamTarget:
             missing = [m for pub in (self.requests, self.readbacks, *publishers)
                        for m in self.node.missing_readers(pub, names)] + \
                 unmatched(self.node, self.node.matches.reports, names, RECORDED) + [
-                    f'every reader of {pub.topic_name} matched' for pub in publishers
+                    f'match with every reader of {pub.topic_name}' for pub in publishers
                     if pub.get_subscription_count()
                     < len(self.node.get_subscriptions_info_by_topic(pub.topic_name))]
             if not missing:
