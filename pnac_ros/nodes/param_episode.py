@@ -106,7 +106,7 @@ class EpisodeRunner:
         begin = start + int(round(self.window * 1e9))
         end = begin + int(round(self.task.duration * 1e9))
         self.collected, self.collect_from, self.collect_until = [], begin, end
-        self.rewards, self.rewards_open = [], False
+        self.rewards = []           # (the gate is shut between episodes: run's finally)
         self.trajectories.publish(trajectory_message(self.task.joints, start, self.points))
         try:
             self._spin_until(lambda: self.latest >= end, budget,

@@ -177,9 +177,7 @@ class RecorderNode(GraphNode):
         for topic in sorted(self.later - set(self.subscriptions_by_topic)):
             if self.get_publishers_info_by_topic(topic):
                 self._subscribe(topic, TOPIC_TYPES.get(topic, FLOAT64_MULTI_ARRAY))
-        for topic in sorted(self.discovered - set(self.subscriptions_by_topic)):
-            if topic in self.refused:
-                continue
+        for topic in sorted(self.discovered - set(self.subscriptions_by_topic) - self.refused):
             types = {i.topic_type for i in self.get_publishers_info_by_topic(topic)}
             if len(types) == 1:
                 self._subscribe(topic, types.pop())
